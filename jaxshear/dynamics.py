@@ -1,0 +1,146 @@
+"""One time step of one sample, and chunks of steps.
+
+A step (PRL 84, 3851): find the band B_t of the current field, record the requested
+observables, give every cell of B_t a fresh draw. State is carried only for what the
+model asks for: the running total of density levels only for ``mean_density``, the
+previous band only for ``hamming_distance``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from jaxshear import rng, transfer
+from jaxshear.arithmetic import Arithmetic
+from jaxshear.lattice import Lattice
+from jaxshear.observables import check_observables, records_for
+
+
+@dataclasses.dataclass(frozen=True)
+class Model:
+    """Everything that fixes shapes and code of the compiled step (hashable, static)."""
+
+    lattice: Lattice
+    arithmetic: Arithmetic = dataclasses.field(default_factory=Arithmetic)
+    observables: tuple[str, ...] = ("mean_density", "hamming_distance", "band_density")
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "observables", check_observables(self.observables))
+        self.arithmetic.check_size(self.lattice.n_cells)
+
+    @property
+    def dtype(self):
+        return self.arithmetic.path_dtype(self.lattice.band_cells)
+
+    @property
+    def records(self) -> tuple[str, ...]:
+        return records_for(self.observables)
+
+    @property
+    def carries_total(self) -> bool:
+        return "offband_sum" in self.records
+
+    @property
+    def carries_band(self) -> bool:
+        return "hamming" in self.records
+
+
+class State(NamedTuple):
+    """State of one sample. Leaves the model does not need are None.
+
+    field: internal-layout densities in ``model.dtype`` (levels m in exact mode).
+    total: int64 sum of the levels m over every cell (for ``mean_density``).
+    prev_j: (L,) int32 and prev_k: (L - 1,) int8, the previous band (for ``hamming``).
+    """
+
+    field: jax.Array
+    total: jax.Array | None = None
+    prev_j: jax.Array | None = None
+    prev_k: jax.Array | None = None
+
+
+def state_from_levels(model: Model, levels: jax.Array) -> State:
+    """State of a field given as internal-layout integer levels m."""
+    lat = model.lattice
+    field = model.arithmetic.encode(levels, model.dtype)
+    total = jnp.sum(levels.astype(jnp.int64)) if model.carries_total else None
+    prev_j = prev_k = None
+    if model.carries_band:
+        prev_j = jnp.zeros(lat.length, jnp.int32)
+        prev_k = jnp.zeros(lat.length - 1, transfer.CHOICE_DTYPE) if lat.is_bond else None
+    return State(field=field, total=total, prev_j=prev_j, prev_k=prev_k)
+
+
+def initial_state(model: Model, seed, sample) -> State:
+    """State with the random initial field of sample ``sample`` (pure in seed, sample)."""
+    lat = model.lattice
+    words = rng.initial_words(rng.sample_key(seed, sample), lat.public_shape)
+    return state_from_levels(model, lat.to_internal(model.arithmetic.levels(words)))
+
+
+def _band_index(lat: Lattice, band: transfer.Band):
+    if lat.is_bond:
+        return (jnp.arange(lat.length - 1), band.k, band.j[1:])
+    return (jnp.arange(lat.length), band.j)
+
+
+def measure(model: Model, state: State):
+    """Find the band of the state's field. Returns (band, its level sum, records)."""
+    lat, arith = model.lattice, model.arithmetic
+    band = transfer.solve(lat, state.field)
+    if arith.mode == "exact":
+        band_sum = band.energy.astype(jnp.int64)
+    else:
+        band_sum = jnp.sum(arith.decode(state.field[_band_index(lat, band)]))
+    records = {}
+    if "band_sum" in model.records:
+        records["band_sum"] = band_sum
+    if "offband_sum" in model.records:
+        records["offband_sum"] = state.total - band_sum
+    if "hamming" in model.records:
+        differs = band.j != state.prev_j
+        if lat.is_bond:
+            differs = differs[1:] | (band.k != state.prev_k)
+        records["hamming"] = jnp.sum(differs, dtype=jnp.int64)
+    return band, band_sum, records
+
+
+def step(model: Model, state: State, key, t) -> tuple[State, dict]:
+    """One time step at time t: measure B_t, then refresh its cells."""
+    lat, arith = model.lattice, model.arithmetic
+    band, band_sum, records = measure(model, state)
+    index = _band_index(lat, band)
+    new_levels = arith.levels(rng.refresh_words(key, t, lat.band_cells))
+    field = state.field.at[index].set(arith.encode(new_levels, model.dtype))
+    total = None
+    if model.carries_total:
+        total = state.total + jnp.sum(new_levels.astype(jnp.int64)) - band_sum
+    prev_j = band.j if model.carries_band else None
+    prev_k = band.k if (model.carries_band and lat.is_bond) else None
+    return State(field=field, total=total, prev_j=prev_j, prev_k=prev_k), records
+
+
+def run_chunk(model: Model, chunk: int, state: State, seed, sample, t0, n):
+    """Advance one sample by n <= chunk steps from time t0 (n may be traced).
+
+    Returns (state, records) with records[name] of shape (chunk,): entry i is the record
+    at time t0 + i for i < n (the rest is zero).
+    """
+    key = rng.sample_key(seed, sample)
+    buffers = {name: jnp.zeros(chunk, jnp.int64) for name in model.records}
+
+    def body(i, carry):
+        st, buf = carry
+        st, rec = step(model, st, key, t0 + i)
+        return st, {name: buf[name].at[i].set(rec[name]) for name in buf}
+
+    return jax.lax.fori_loop(0, n, body, (state, buffers))
+
+
+def measure_records(model: Model, state: State) -> dict:
+    """Records of the current field without refreshing (the last recorded time)."""
+    return measure(model, state)[2]

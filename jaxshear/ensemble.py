@@ -1,0 +1,291 @@
+"""The ensemble entry point: vmap over samples, jit, batching and the host time loop.
+
+This is the one place where the per-sample kernels of :mod:`jaxshear.dynamics` are
+vmapped and jitted. Samples run in batches of ``batch_size`` (the last batch is padded
+with repeats of its last sample, whose results are dropped), so one configuration
+compiles a bounded number of functions whatever the run length, the seed or the number
+of samples: the initial state, one chunk of up to ``chunk`` steps (the number of steps
+is data), and the final measurement.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxshear import dynamics, rng
+from jaxshear.arithmetic import Arithmetic, levels_of_values, values_of_levels
+from jaxshear.dynamics import Model
+from jaxshear.lattice import Lattice
+from jaxshear.observables import NAMES, OBSERVABLES, to_value
+from jaxshear.recording import Recorder, time_grid
+
+
+# --- compiled, vmapped kernels (model and chunk length are static) ------------------
+@functools.partial(jax.jit, static_argnums=0)
+def _initial(model: Model, seed, samples):
+    return jax.vmap(lambda s: dynamics.initial_state(model, seed, s))(samples)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _from_levels(model: Model, levels):
+    return jax.vmap(lambda lv: dynamics.state_from_levels(model, lv))(levels)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _chunk(model: Model, chunk: int, state, seed, samples, t0, n):
+    def one(st, s):
+        return dynamics.run_chunk(model, chunk, st, seed, s, t0, n)
+
+    return jax.vmap(one)(state, samples)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _measure(model: Model, state):
+    return jax.vmap(lambda st: dynamics.measure_records(model, st))(state)
+
+
+# --- results ------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class EnsembleResult:
+    """Observables of an ensemble on the time grid, as NumPy arrays.
+
+    t: (G,) recorded steps. values[name] / window[name]: (S, G) float64 per sample, the
+    value at t and the average over the window (t_{g-1}, t] (NaN where missing: the
+    Hamming distance at t = 0). samples: (S,) sample indices. snapshot_t: (P,) steps of
+    the snapshots; snapshots: (S, P, *public_shape) float64 densities, NaN off the
+    lattice (None if none were asked). final_levels / final_total: the final field as
+    integer levels in the public layout (-1 off the lattice) and its level sum, if asked.
+    info: what produced the result.
+    """
+
+    t: np.ndarray
+    values: dict
+    window: dict
+    samples: np.ndarray
+    snapshot_t: np.ndarray
+    snapshots: np.ndarray | None
+    info: dict
+    final_levels: np.ndarray | None = None
+    final_total: np.ndarray | None = None
+
+    def mean(self, name: str, window: bool = False) -> np.ndarray:
+        """Ensemble mean on the grid (summed over samples in sample order)."""
+        return (self.window if window else self.values)[name].mean(axis=0)
+
+    def sem(self, name: str, window: bool = False) -> np.ndarray:
+        """Standard error of the ensemble mean (NaN for one sample)."""
+        data = (self.window if window else self.values)[name]
+        if data.shape[0] < 2:
+            return np.full(data.shape[1], np.nan)
+        return data.std(axis=0, ddof=1) / math.sqrt(data.shape[0])
+
+
+def _check_int(name, value, minimum):
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise TypeError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def _initial_levels(lat: Lattice, field, n_samples: int, bits: int) -> np.ndarray:
+    """Validated user field(s) -> internal-layout levels, shape (n_samples, *internal)."""
+    arr = np.asarray(field)
+    if arr.shape == lat.public_shape:
+        arr = np.broadcast_to(arr, (n_samples, *lat.public_shape))
+    if arr.shape != (n_samples, *lat.public_shape):
+        raise ValueError(
+            f"initial_field must have shape {lat.public_shape} or "
+            f"{(n_samples, *lat.public_shape)}, got {arr.shape}"
+        )
+    if not np.issubdtype(arr.dtype, np.floating):
+        raise TypeError(f"initial_field must hold floats in [0, 1), got dtype {arr.dtype}")
+    internal = lat.to_internal(arr.astype(np.float64))
+    bad = ~np.isfinite(internal) | (internal < 0) | (internal >= 1)
+    if bad.any():
+        raise ValueError(
+            f"initial_field must be finite and in [0, 1) on every lattice cell, got "
+            f"{internal[bad].flat[0]!r}"
+        )
+    return levels_of_values(internal, bits)
+
+
+def simulate(
+    lattice: str = "square",
+    disorder: str = "site",
+    size: int | None = None,
+    *,
+    length: int | None = None,
+    width: int | None = None,
+    samples: int = 1,
+    steps: int = 0,
+    seed: int = 0,
+    arithmetic: str = "exact",
+    bits: int | None = None,
+    observables=NAMES,
+    initial_field=None,
+    snapshot_steps=(),
+    linear_until: int = 10,
+    points_per_decade: int = 10,
+    batch_size: int | None = None,
+    chunk: int = 256,
+    first_sample: int = 0,
+    return_final: bool = False,
+) -> EnsembleResult:
+    """Run an ensemble of the shear-band dynamics and return its observables.
+
+    Parameters
+    ----------
+    lattice, disorder : see :mod:`jaxshear.lattice`.
+    size : N, meaning L = W = N; or give ``length`` (L) and ``width`` (W).
+    samples : number of independent samples, with indices first_sample + 0..samples-1.
+    steps : number of refreshes; observables are recorded at grid times 0..steps
+        (t = steps measures the final field without refreshing it).
+    seed : integer in [0, 2**63); sample i's randomness depends on (seed, i) only.
+    arithmetic, bits : see :mod:`jaxshear.arithmetic` (default exact, 20 bits).
+    observables : subset of ``jaxshear.OBSERVABLES``; only these are computed.
+    initial_field : optional densities in [0, 1), public layout, one field for all
+        samples or one per sample (leading axis); each value is mapped to its k-bit bin.
+    snapshot_steps : steps t at which the field (after t refreshes) is saved.
+    linear_until, points_per_decade : the time grid (:func:`jaxshear.time_grid`).
+    batch_size : samples per compiled batch (default: all).
+    chunk : steps per compiled chunk of the time loop.
+    return_final : also return the final field's levels and level sums.
+    """
+    if size is not None:
+        if length is not None or width is not None:
+            raise ValueError("give either size or length and width, not both")
+        length = width = size
+    if length is None or width is None:
+        raise ValueError("give size, or both length and width")
+    lat = Lattice(lattice, disorder, length, width)
+    model = Model(lat, Arithmetic(arithmetic, bits), tuple(observables))
+    samples = _check_int("samples", samples, 1)
+    steps = _check_int("steps", steps, 0)
+    if steps > rng.MAX_STEP:
+        raise ValueError(f"steps must be <= {rng.MAX_STEP}, got {steps}")
+    seed = _check_int("seed", seed, 0)
+    if seed > rng.MAX_SEED:
+        raise ValueError(f"seed must be < 2**63, got {seed}")
+    first_sample = _check_int("first_sample", first_sample, 0)
+    if first_sample + samples > 2**32:
+        raise ValueError(f"sample indices must be < 2**32, got up to {first_sample + samples}")
+    chunk = _check_int("chunk", chunk, 1)
+    batch = samples if batch_size is None else _check_int("batch_size", batch_size, 1)
+    batch = min(batch, samples)
+    grid = time_grid(steps, linear_until, points_per_decade)
+    snaps = np.unique(np.asarray(snapshot_steps, dtype=np.int64).reshape(-1))
+    if snaps.size and (snaps.min() < 0 or snaps.max() > steps):
+        raise ValueError(
+            f"snapshot_steps must lie in [0, steps={steps}], got {snaps.tolist()}"
+        )
+    arith = model.arithmetic
+    levels0 = None
+    if initial_field is not None:
+        levels0 = _initial_levels(lat, initial_field, samples, arith.bits)
+
+    max_record = lat.n_cells * arith.max_level
+    ids_all = first_sample + np.arange(samples, dtype=np.int64)
+    parts = []
+    with jax.enable_x64(True):
+        seed_arr = jnp.asarray(seed, jnp.int64)
+        for start in range(0, samples, batch):
+            stop = min(start + batch, samples)
+            pad = batch - (stop - start)
+            ids = np.concatenate([ids_all[start:stop], np.repeat(ids_all[stop - 1], pad)])
+            if levels0 is None:
+                state = _initial(model, seed_arr, jnp.asarray(ids))
+            else:
+                lv = np.concatenate([levels0[start:stop], np.repeat(levels0[stop - 1:stop],
+                                                                    pad, 0)])
+                state = _from_levels(model, jnp.asarray(lv))
+            parts.append(
+                _run_batch(model, chunk, state, seed_arr, ids, steps, grid, snaps,
+                           max_record, return_final, keep=stop - start)
+            )
+
+    return _assemble(model, grid, snaps, parts, ids_all, seed, steps, return_final)
+
+
+def _run_batch(model, chunk, state, seed_arr, ids, steps, grid, snaps, max_record,
+               return_final, keep):
+    """Host time loop of one batch: chunks up to each snapshot and the end."""
+    names = model.records
+    rec = Recorder(grid, len(ids), names, max_record)
+    ids_j = jnp.asarray(ids)
+    snapshots = []
+    t = 0
+    for stop in [*snaps.tolist(), steps]:
+        while t < stop:
+            n = min(chunk, stop - t)
+            state, out = _chunk(model, chunk, state, seed_arr, ids_j, jnp.int64(t),
+                                jnp.int64(n))
+            rec.add(t, n, {k: np.asarray(v) for k, v in out.items()})
+            t += n
+        if stop in snaps and (not snapshots or snapshots[-1][0] != stop):
+            snapshots.append((stop, np.asarray(state.field)[:keep]))
+    out = _measure(model, state)
+    rec.add(steps, 1, {k: np.asarray(v)[:, None] for k, v in out.items()})
+    final = None
+    if return_final:
+        final = (np.asarray(state.field)[:keep],
+                 None if state.total is None else np.asarray(state.total)[:keep])
+    return rec, keep, snapshots, final
+
+
+def _assemble(model, grid, snaps, parts, ids_all, seed, steps, return_final):
+    lat, arith = model.lattice, model.arithmetic
+    off_cells = lat.n_cells - lat.band_cells
+    lengths = np.diff(grid, prepend=-1)
+    values, window = {}, {}
+    for name in model.observables:
+        record = OBSERVABLES[name].record
+        raw_v = np.concatenate([r.value[record][:keep] for r, keep, _, _ in parts])
+        raw_w = np.concatenate([r.window[record][:keep] for r, keep, _, _ in parts])
+        kw = {"bits": arith.bits, "band_cells": lat.band_cells, "off_cells": off_cells}
+        v = to_value(name, raw_v, 1, **kw)
+        w = to_value(name, raw_w, lengths, **kw)
+        if record == "hamming":
+            v[:, grid == 0] = np.nan
+            w[:, grid == 0] = np.nan
+        values[name], window[name] = v, w
+
+    def to_density(stored):
+        levels = arith.decode(np.asarray(stored))
+        return lat.to_public(values_of_levels(levels, arith.bits))
+
+    snapshots = None
+    if snaps.size:
+        snapshots = np.concatenate(
+            [np.stack([to_density(f) for _, f in snaps_b], axis=1) for _, _, snaps_b, _ in parts]
+        )
+    final_levels = final_total = None
+    if return_final:
+        lv = [arith.decode(f[0]) for *_, f in parts]
+        final_levels = np.concatenate([lat.to_public(v, fill=-1) for v in lv]).astype(np.int64)
+        if model.carries_total:
+            final_total = np.concatenate([f[1] for *_, f in parts])
+    info = {
+        "lattice": lat.kind,
+        "disorder": lat.disorder,
+        "length": lat.length,
+        "width": lat.width,
+        "arithmetic": arith.mode,
+        "bits": arith.bits,
+        "path_dtype": np.dtype(model.dtype).name,
+        "seed": seed,
+        "steps": steps,
+        "jax_version": jax.__version__,
+        "prng_impl": rng.PRNG_IMPL,
+        "backend": jax.default_backend(),
+    }
+    return EnsembleResult(
+        t=grid, values=values, window=window, samples=ids_all, snapshot_t=snaps,
+        snapshots=snapshots, info=info, final_levels=final_levels, final_total=final_total,
+    )

@@ -1,0 +1,188 @@
+"""Lattice geometry: steps, minimum sizes, and the public and internal array layouts.
+
+A sample has L columns (x = 0..L-1) and W rows (y = 0..W-1), periodic in y. A band is
+a directed path with one site per column; from column x to x + 1 it takes one of the
+lattice's steps, y -> (y + step) mod W, with the steps ordered as in ``STEPS``:
+
+- ``square``: axis-parallel lattice with first and second neighbours, steps (-1, 0, +1).
+- ``tilted``: the square lattice turned by 45 degrees with nearest neighbours only. Its
+  sites are the (x, y) with x + y even (W even), and the steps are (-1, +1).
+
+Densities live on sites (``site`` disorder; a band's energy is the sum over its L sites)
+or on bonds (``bond`` disorder; the sum over its L - 1 bonds).
+
+Public layouts (what users pass in and get back):
+
+- site field: shape (L, W). On the tilted lattice the entries with x + y odd are not
+  part of the lattice and are ignored.
+- bond field: shape (L - 1, W, S), S = len(STEPS): bond [x, y, k] joins (x, y) to
+  (x + 1, (y + STEPS[k]) mod W). On the tilted lattice the bonds leaving sites with
+  x + y odd are ignored.
+
+Internal (compact) layout used by the kernels: each column holds only its Wc lattice
+sites, indexed by j, so that the predecessor of site j through step k is site
+(j + OFFSETS[k]) mod Wc of the previous column, with static offsets:
+
+- square: j = y, Wc = W, offsets (+1, 0, -1);
+- tilted: j = ((x + y) / 2) mod (W / 2) (a light-cone coordinate), Wc = W / 2,
+  offsets (0, -1): a step -1 keeps j, a step +1 increases it by one.
+
+An internal site field has shape (L, Wc). An internal bond field has shape
+(L - 1, S, Wc) and is stored by destination: entry [x, k, j] is the bond through which
+step k enters site j of column x + 1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+
+LATTICES = ("square", "tilted")
+DISORDERS = ("site", "bond")
+
+STEPS = {"square": (-1, 0, 1), "tilted": (-1, 1)}
+OFFSETS = {"square": (1, 0, -1), "tilted": (0, -1)}
+
+# Smallest lattices: L >= 2 so that a band has at least one step, and W large enough
+# that the steps of a site lead to distinct sites (so that a band's rows name its steps).
+MIN_LENGTH = 2
+MIN_WIDTH = {"square": 3, "tilted": 4}
+
+
+def check_geometry(lattice: str, disorder: str, length: int, width: int) -> None:
+    """Raise ValueError naming the field, the value and the rule if the geometry is bad."""
+    if lattice not in LATTICES:
+        raise ValueError(f"lattice must be one of {LATTICES}, got {lattice!r}")
+    if disorder not in DISORDERS:
+        raise ValueError(f"disorder must be one of {DISORDERS}, got {disorder!r}")
+    for name, value in (("length", length), ("width", width)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer):
+            raise TypeError(f"{name} must be an integer, got {value!r}")
+    if length < MIN_LENGTH:
+        raise ValueError(f"length (L) must be >= {MIN_LENGTH}, got {length}")
+    if width < MIN_WIDTH[lattice]:
+        raise ValueError(
+            f"width (W) must be >= {MIN_WIDTH[lattice]} on the {lattice} lattice, got {width}"
+        )
+    if lattice == "tilted" and width % 2:
+        raise ValueError(f"width (W) must be even on the tilted lattice, got {width}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Lattice:
+    """Geometry of one sample: lattice kind, disorder kind, L columns and W rows."""
+
+    kind: str
+    disorder: str
+    length: int
+    width: int
+
+    def __post_init__(self) -> None:
+        check_geometry(self.kind, self.disorder, self.length, self.width)
+        object.__setattr__(self, "length", int(self.length))
+        object.__setattr__(self, "width", int(self.width))
+
+    @property
+    def steps(self) -> tuple[int, ...]:
+        return STEPS[self.kind]
+
+    @property
+    def offsets(self) -> tuple[int, ...]:
+        return OFFSETS[self.kind]
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.steps)
+
+    @property
+    def compact_width(self) -> int:
+        """Wc: lattice sites per column."""
+        return self.width if self.kind == "square" else self.width // 2
+
+    @property
+    def is_bond(self) -> bool:
+        return self.disorder == "bond"
+
+    @property
+    def band_cells(self) -> int:
+        """Cells (sites or bonds) on one band: L or L - 1."""
+        return self.length - 1 if self.is_bond else self.length
+
+    @property
+    def n_cells(self) -> int:
+        """Cells (sites or bonds) of the lattice."""
+        sites = self.length * self.compact_width
+        if self.is_bond:
+            return (self.length - 1) * self.compact_width * self.n_steps
+        return sites
+
+    @property
+    def public_shape(self) -> tuple[int, ...]:
+        if self.is_bond:
+            return (self.length - 1, self.width, self.n_steps)
+        return (self.length, self.width)
+
+    @property
+    def internal_shape(self) -> tuple[int, ...]:
+        if self.is_bond:
+            return (self.length - 1, self.n_steps, self.compact_width)
+        return (self.length, self.compact_width)
+
+    def rows(self, x: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Public row y of compact site j in column x (works on NumPy and JAX arrays)."""
+        if self.kind == "square":
+            return j
+        return (2 * j - x) % self.width
+
+    def valid_mask(self) -> np.ndarray:
+        """Boolean array of the public shape: True where a cell is part of the lattice."""
+        return _index_maps(self)[2]
+
+    def to_internal(self, public):
+        """Gather a public-layout field (NumPy or JAX, trailing axes = public_shape)."""
+        index = _index_maps(self)[0]
+        lead = public.shape[: public.ndim - len(self.public_shape)]
+        flat = public.reshape((*lead, -1))
+        return flat[..., index]
+
+    def to_public(self, internal, fill=np.nan) -> np.ndarray:
+        """Scatter an internal-layout NumPy field back into the public layout."""
+        internal = np.asarray(internal)
+        index = _index_maps(self)[0]
+        lead = internal.shape[: internal.ndim - len(self.internal_shape)]
+        dtype = np.result_type(internal.dtype, np.min_scalar_type(fill))
+        out = np.full((*lead, int(np.prod(self.public_shape))), fill, dtype=dtype)
+        out[..., index.reshape(-1)] = internal.reshape((*lead, -1))
+        return out.reshape((*lead, *self.public_shape))
+
+
+@functools.cache
+def _index_maps(lat: Lattice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(flat public index of every internal cell, end-row order, public validity mask)."""
+    length, _width, wc = lat.length, lat.width, lat.compact_width
+    x = np.arange(length)[:, None]
+    j = np.arange(wc)[None, :]
+    y = lat.rows(x, j)  # (L, Wc) public row of every compact site
+    if lat.is_bond:
+        offsets = np.asarray(lat.offsets)
+        xs = np.arange(length - 1)[:, None, None]
+        ks = np.arange(lat.n_steps)[None, :, None]
+        src_j = (np.arange(wc)[None, None, :] + offsets[None, :, None]) % wc
+        src_y = lat.rows(xs, src_j)
+        index = np.ravel_multi_index(
+            np.broadcast_arrays(xs, src_y, ks), lat.public_shape
+        )  # (L-1, S, Wc)
+    else:
+        index = np.ravel_multi_index(np.broadcast_arrays(x, y), lat.public_shape)
+    mask = np.zeros(int(np.prod(lat.public_shape)), dtype=bool)
+    mask[index.reshape(-1)] = True
+    # Order of the compact sites of the last column by increasing public row.
+    end_order = np.argsort(y[-1], kind="stable")
+    return index.astype(np.int32), end_order.astype(np.int32), mask.reshape(lat.public_shape)
+
+
+def end_order(lat: Lattice) -> np.ndarray:
+    """Compact indices of the last column's sites sorted by public row."""
+    return _index_maps(lat)[1]

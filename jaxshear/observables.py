@@ -1,0 +1,101 @@
+"""The observables: what each one means, what raw per-step record it needs, its units.
+
+Conventions (PRL 84, 3851; the contract the tests check). Time t counts the refreshes
+done so far and B_t is the band of the field after t refreshes. At every recorded
+t >= 0, before B_t is refreshed:
+
+- ``mean_density``: mean density of the cells (sites or bonds) not on B_t (Fig. 2
+  plots 1 - <rho>); monotone non-decreasing in t in exact mode.
+- ``band_density``: mean density of the cells on B_t (Fig. 3b plots 0.5 - rho_SB).
+- ``hamming_distance``: for t >= 1, the number of positions where B_t differs from
+  B_{t-1}: columns for sites, bond positions for bonds (Fig. 3a); missing at t = 0.
+
+The kernels emit exact integer records per step (sums of density levels m, see
+:mod:`jaxshear.arithmetic`); this module turns them into values on the host.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+# Raw per-step records emitted by the kernel (all exact integers).
+RECORDS = ("band_sum", "offband_sum", "hamming")
+
+
+@dataclasses.dataclass(frozen=True)
+class Observable:
+    name: str
+    long_name: str
+    units: str
+    record: str  # the raw record it is computed from
+    paper: str  # where the paper shows it
+
+
+OBSERVABLES = {
+    o.name: o
+    for o in (
+        Observable(
+            "mean_density",
+            "mean density of the cells off the shear band",
+            "1",
+            "offband_sum",
+            "Fig. 2 (as 1 - <rho>)",
+        ),
+        Observable(
+            "hamming_distance",
+            "Hamming distance between successive shear bands",
+            "cells",
+            "hamming",
+            "Fig. 3a",
+        ),
+        Observable(
+            "band_density",
+            "mean density along the shear band before its refresh",
+            "1",
+            "band_sum",
+            "Fig. 3b (as 0.5 - rho_SB)",
+        ),
+    )
+}
+NAMES = tuple(OBSERVABLES)
+
+
+def check_observables(names) -> tuple[str, ...]:
+    """Validated observables in canonical order."""
+    if isinstance(names, str):
+        names = (names,)
+    names = tuple(names)
+    for n in names:
+        if n not in OBSERVABLES:
+            raise ValueError(f"observables: unknown observable {n!r}; known: {NAMES}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"observables must not repeat, got {names}")
+    return tuple(n for n in NAMES if n in names)
+
+
+def records_for(names: tuple[str, ...]) -> tuple[str, ...]:
+    needed = {OBSERVABLES[n].record for n in names}
+    return tuple(r for r in RECORDS if r in needed)
+
+
+def to_value(name: str, raw_sum, count, *, bits: int, band_cells: int,
+             off_cells: int) -> np.ndarray:
+    """Mean over ``count`` steps of an observable from its summed raw record (float64).
+
+    raw_sum: integer sums over the steps of the record (any array of ints, Python ints
+    included); count: number of steps (>= 1), broadcast against raw_sum. A level m
+    stands for the density (2 m + 1) / 2**(bits + 1), so the mean density of n cells
+    with level sum S is (2 S + n) / (2**(bits + 1) n). The ratio is formed in Python
+    integers and rounded once, so it is exact to the last bit whatever the size.
+    """
+    raw = np.asarray(raw_sum, dtype=object)
+    counts = np.broadcast_to(np.asarray(count, dtype=object), raw.shape)
+    if name == "hamming_distance":
+        ratio = np.frompyfunc(lambda r, c: int(r) / int(c), 2, 1)
+    else:
+        n = off_cells if name == "mean_density" else band_cells
+        scale = 2 ** (bits + 1) * n
+        ratio = np.frompyfunc(lambda r, c: (2 * int(r) + n * int(c)) / (scale * int(c)), 2, 1)
+    return ratio(raw, counts).astype(np.float64)

@@ -1,0 +1,181 @@
+"""The min-plus transfer matrix: forward sweep and backtrack of one sample.
+
+The band is the ground state of a directed polymer (PRL 84, 3851: "the spanning
+directed path along which sum rho_i is minimal", found with the transfer matrix).
+With the internal layout of :mod:`jaxshear.lattice`, the cost front of column x is
+
+    site disorder:  F_x(j) = rho(x, j) + min_k F_{x-1}(j + o_k),   F_{-1} = 0
+    bond disorder:  F_{x+1}(j) = min_k [F_x(j + o_k) + b(x, k, j)],  F_0 = 0
+
+The forward sweep is a ``lax.scan`` over columns whose carry is the front and whose
+output is the predecessor choice k of every site (int8); the backtrack is a reverse
+``lax.scan`` over those choices.
+
+Tie rule (a total order on paths): among paths of minimal energy the band is the one
+with the smallest end row y_{L-1}; among those, the one whose step indices read
+backwards, (k_{L-1}, k_{L-2}, ..., k_1), are lexicographically smallest, where k_x is
+the index in ``lattice.STEPS`` of the step from column x - 1 to x. The sweep realises
+it by keeping, at every site, the smallest k among the minimal candidates.
+Energies are summed from left to right in the dtype of the costs.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxshear.lattice import Lattice, end_order
+
+CHOICE_DTYPE = jnp.int8
+
+
+class Band(NamedTuple):
+    """A band in internal coordinates.
+
+    j: (L,) int32 compact site of the band in every column.
+    k: (L - 1,) int8 index of the step from column x to x + 1 (entry x).
+    energy: scalar, the band's summed cost in the dtype of the costs.
+    """
+
+    j: jax.Array
+    k: jax.Array
+    energy: jax.Array
+
+
+def _relax(front: jax.Array, bond: jax.Array | None, offsets: tuple[int, ...]):
+    """min_k over predecessors, smallest k on ties. Returns (best, choice)."""
+    best = choice = None
+    for k, o in enumerate(offsets):
+        cand = front if o == 0 else jnp.roll(front, -o)  # cand[j] = front[(j + o) % Wc]
+        if bond is not None:
+            cand = cand + bond[k]
+        if best is None:
+            best, choice = cand, jnp.zeros(front.shape, CHOICE_DTYPE)
+        else:
+            better = cand < best
+            best = jnp.where(better, cand, best)
+            choice = jnp.where(better, jnp.asarray(k, CHOICE_DTYPE), choice)
+    return best, choice
+
+
+def forward(lat: Lattice, cost: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Forward min-plus sweep of one sample.
+
+    cost: internal-layout field, (L, Wc) for sites or (L - 1, S, Wc) for bonds.
+    Returns (front, choices): the cost front of the last column, shape (Wc,), and the
+    predecessor choices, shape (L, Wc) for sites (row 0 unused) or (L - 1, Wc) for bonds
+    (row x: choices of column x + 1).
+    """
+    offsets = lat.offsets
+    front0 = jnp.zeros(cost.shape[-1], cost.dtype)
+    if lat.is_bond:
+
+        def body(front, bond):
+            return _relax(front, bond, offsets)
+    else:
+
+        def body(front, site):
+            best, choice = _relax(front, None, offsets)
+            return best + site, choice
+
+    return jax.lax.scan(body, front0, cost)
+
+
+def backtrack(lat: Lattice, front: jax.Array, choices: jax.Array) -> Band:
+    """Reverse scan over the choices from the end site of minimal energy (tie rule above)."""
+    offsets = jnp.asarray(lat.offsets, jnp.int32)
+    wc = lat.compact_width
+    order = jnp.asarray(end_order(lat))
+    end = order[jnp.argmin(front[order])]  # argmin takes the first, i.e. smallest row
+
+    def body(j, choice):
+        k = choice[j]
+        return (j + offsets[k]) % wc, (j, k)
+
+    first, (js, ks) = jax.lax.scan(body, end.astype(jnp.int32), choices, reverse=True)
+    if lat.is_bond:
+        js = jnp.concatenate([first[None], js])
+    else:
+        ks = ks[1:]
+    return Band(j=js, k=ks, energy=front[end])
+
+
+def solve(lat: Lattice, cost: jax.Array) -> Band:
+    """Band of one internal-layout cost field."""
+    front, choices = forward(lat, cost)
+    return backtrack(lat, front, choices)
+
+
+class PublicBand(NamedTuple):
+    """The band of a public-layout field (see :func:`find_band`)."""
+
+    rows: np.ndarray  # (L,) row y of the band in each column
+    steps: np.ndarray  # (L - 1,) y-increment from column x to x + 1 (-1, 0 or +1)
+    step_index: np.ndarray  # (L - 1,) index of that step in lattice.STEPS
+    energy: float | int  # summed density along the band (L sites or L - 1 bonds)
+
+
+_solve_jit = jax.jit(solve, static_argnums=0)
+
+
+def find_band(density, lattice: str = "square", disorder: str = "site") -> PublicBand:
+    """The shear band of one density field: the minimal directed path spanning x.
+
+    Parameters
+    ----------
+    density : array_like
+        Public layout (see :mod:`jaxshear.lattice`): shape (L, W) for site disorder,
+        (L - 1, W, S) for bond disorder. Any finite real values; on the tilted lattice
+        the cells that are not part of the lattice are ignored (they may hold anything).
+    lattice : "square" or "tilted"
+    disorder : "site" or "bond"
+
+    Returns
+    -------
+    PublicBand with ``rows`` (L,), ``steps`` and ``step_index`` (L - 1,) and ``energy``.
+    Sums are computed in the input's own floating dtype (float32 or float64, from left
+    to right, no quantization); integer inputs are summed exactly in int64. Ties are
+    broken by the rule in :mod:`jaxshear.transfer`.
+    """
+    arr = np.asarray(density)
+    n_axes = 3 if disorder == "bond" else 2
+    if arr.ndim != n_axes:
+        raise ValueError(
+            f"density must have {n_axes} axes for {disorder} disorder "
+            f"({'(L - 1, W, S)' if disorder == 'bond' else '(L, W)'}), got shape {arr.shape}"
+        )
+    if np.issubdtype(arr.dtype, np.bool_) or not (
+        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
+    ):
+        raise TypeError(f"density must hold real numbers, got dtype {arr.dtype}")
+    if disorder == "bond":
+        length, width, n_s = arr.shape[0] + 1, arr.shape[1], arr.shape[2]
+    else:
+        (length, width), n_s = arr.shape, None
+    lat = Lattice(lattice, disorder, length, width)
+    if n_s is not None and n_s != lat.n_steps:
+        raise ValueError(
+            f"density must have {lat.n_steps} bonds per site on the {lattice} lattice "
+            f"(last axis), got {n_s}"
+        )
+    if np.issubdtype(arr.dtype, np.integer):
+        arr = arr.astype(np.int64)
+    elif arr.dtype not in (np.float32, np.float64):
+        raise TypeError(f"density must be float32, float64 or integer, got dtype {arr.dtype}")
+    internal = lat.to_internal(arr)
+    if not np.all(np.isfinite(internal)):
+        raise ValueError("density must be finite on every cell of the lattice")
+    with jax.enable_x64(True):
+        band = _solve_jit(lat, jnp.asarray(internal))
+        j, k, energy = (np.asarray(a) for a in band)
+    x = np.arange(lat.length)
+    k = k.astype(np.int64)
+    return PublicBand(
+        rows=np.asarray(lat.rows(x, j.astype(np.int64))),
+        steps=np.asarray(lat.steps)[k],
+        step_index=k,
+        energy=energy[()].item(),
+    )

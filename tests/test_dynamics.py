@@ -1,0 +1,225 @@
+"""Band-refresh dynamics: against the NumPy reference, invariances, exactness, the paper."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import reference as ref
+
+import jaxshear
+from jaxshear import rng
+from jaxshear.lattice import Lattice
+
+VARIANTS = [(lat, dis) for lat in ("square", "tilted") for dis in ("site", "bond")]
+
+
+def words_of(seed, sample, shape=None, step=None, n=None):
+    """Canonical words, drawn through the documented key derivation."""
+    with jax.enable_x64(True):
+        key = rng.sample_key(jnp.int64(seed), sample)
+        if shape is not None:
+            return np.asarray(rng.initial_words(key, shape))
+        return np.asarray(rng.refresh_words(key, jnp.int64(step), n))
+
+
+def level_of(values, bits):
+    return np.floor(values * 2.0**bits).astype(np.int64)
+
+
+@pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
+def test_matches_numpy_reference_step_by_step(lattice, disorder):
+    length, width, steps, seed, bits = 9, 6, 300, 5, 20
+    lat = Lattice(lattice, disorder, length, width)
+    res = jaxshear.simulate(lattice, disorder, length=length, width=width, samples=2,
+                            steps=steps, seed=seed, linear_until=steps, return_final=True,
+                            snapshot_steps=[0, 17, steps])
+    assert np.array_equal(res.t, np.arange(steps + 1))
+    n_band = lat.band_cells
+    n_off = lat.n_cells - n_band
+    scale = 2.0 ** (bits + 1)
+    for s in range(2):
+        m0 = np.asarray(words_of(seed, s, shape=lat.public_shape)) >> (32 - bits)
+        dyn = ref.Dynamics(m0, lattice, disorder, bits)
+        for t in range(steps + 1):
+            words = None if t == steps else words_of(seed, s, step=t, n=n_band)
+            band_sum, off_sum, hamming, _ = dyn.step(words)
+            assert res.values["band_density"][s, t] == (2 * band_sum + n_band) / (scale * n_band)
+            assert res.values["mean_density"][s, t] == (2 * off_sum + n_off) / (scale * n_off)
+            if t == 0:
+                assert np.isnan(res.values["hamming_distance"][s, t])
+            else:
+                assert res.values["hamming_distance"][s, t] == hamming
+            if t == 16:  # the snapshot at 17 is the field after 17 refreshes
+                snap = res.snapshots[s, 1]
+                np.testing.assert_array_equal(
+                    level_of(snap[lat.valid_mask()], bits), dyn.m[lat.valid_mask()])
+        np.testing.assert_array_equal(res.final_levels[s][lat.valid_mask()],
+                                      dyn.m[lat.valid_mask()])
+        np.testing.assert_array_equal(level_of(res.snapshots[s, 0][lat.valid_mask()], bits),
+                                      m0[lat.valid_mask()])
+        assert np.all(np.isnan(res.snapshots[s, 0][~lat.valid_mask()]))
+
+
+def run(**kw):
+    base = {"lattice": "square", "disorder": "site", "length": 12, "width": 7, "samples": 8,
+            "steps": 150, "seed": 3, "return_final": True, "snapshot_steps": [40]}
+    base.update(kw)
+    return jaxshear.simulate(**base)
+
+
+def assert_same_result(a, b):
+    np.testing.assert_array_equal(a.t, b.t)
+    np.testing.assert_array_equal(a.samples, b.samples)
+    for name in a.values:
+        np.testing.assert_array_equal(a.values[name], b.values[name])
+        np.testing.assert_array_equal(a.window[name], b.window[name])
+        np.testing.assert_array_equal(a.mean(name), b.mean(name))
+        np.testing.assert_array_equal(a.sem(name, window=True), b.sem(name, window=True))
+    np.testing.assert_array_equal(a.final_levels, b.final_levels)
+    np.testing.assert_array_equal(a.snapshots, b.snapshots)
+
+
+@pytest.mark.parametrize(("lattice", "disorder"), [("square", "site"), ("tilted", "bond")])
+def test_identical_for_any_batch_size_and_chunk_length(lattice, disorder):
+    kw = {"lattice": lattice, "disorder": disorder, "width": 8}
+    ref_run = run(**kw)
+    for batch, chunk in [(1, 256), (3, 7), (8, 64)]:
+        assert_same_result(ref_run, run(batch_size=batch, chunk=chunk, **kw))
+
+
+def test_vmapped_ensemble_equals_a_loop_over_samples():
+    whole = run()
+    for i in range(whole.samples.size):
+        one = run(samples=1, first_sample=i)
+        for name in whole.values:
+            np.testing.assert_array_equal(one.values[name][0], whole.values[name][i])
+            np.testing.assert_array_equal(one.window[name][0], whole.window[name][i])
+        np.testing.assert_array_equal(one.final_levels[0], whole.final_levels[i])
+
+
+def test_window_averages_are_means_of_every_step():
+    fine = run(linear_until=150, samples=3)
+    coarse = run(samples=3, points_per_decade=4, linear_until=3)
+    for name in fine.values:
+        per_step = fine.values[name]
+        for g, t in enumerate(coarse.t):
+            prev = coarse.t[g - 1] if g else -1
+            expect = per_step[:, prev + 1:t + 1].mean(axis=1)
+            np.testing.assert_allclose(coarse.window[name][:, g], expect, rtol=1e-14)
+            np.testing.assert_array_equal(coarse.values[name][:, g], per_step[:, t])
+
+
+def test_float_modes_follow_exact_on_the_same_stream():
+    a = run(arithmetic="exact", bits=32)
+    b = run(arithmetic="float64")
+    assert b.info["bits"] == 32
+    assert a.info["path_dtype"] == "int64"
+    assert_same_result(a, b)
+    c = run(arithmetic="float32", bits=12)
+    d = run(arithmetic="exact", bits=12)
+    # Sums of 12 sites of 12-bit values are exact in float32: same bands.
+    assert_same_result(c, d)
+
+
+def test_new_seed_or_length_does_not_recompile():
+    compiles = []
+
+    def listener(name, *_, **__):
+        if name == "/jax/core/compile/backend_compile_duration":
+            compiles.append(name)
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        run(seed=10, steps=90)
+        compiles.clear()
+        run(seed=11, steps=333, snapshot_steps=[5, 200])
+        assert compiles == []
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+
+
+def test_zero_steps_is_the_ground_state_of_the_initial_field():
+    res = run(steps=0, snapshot_steps=[0], samples=2)
+    np.testing.assert_array_equal(res.t, [0])
+    for s in range(2):
+        field = res.snapshots[s, 0]
+        band = jaxshear.find_band(field, "square", "site")
+        assert res.values["band_density"][s, 0] == band.energy / 12
+
+
+def test_given_initial_field():
+    rng_np = np.random.default_rng(0)
+    field = rng_np.random((12, 7))
+    res = run(initial_field=field, steps=0, samples=2, snapshot_steps=[0])
+    bits = res.info["bits"]
+    expect = (2 * np.floor(field * 2**bits) + 1) / 2 ** (bits + 1)
+    np.testing.assert_array_equal(res.snapshots[:, 0], np.broadcast_to(expect, (2, 12, 7)))
+    band = jaxshear.find_band(expect, "square", "site")
+    assert res.values["band_density"][0, 0] == band.energy / 12
+    with pytest.raises(ValueError, match=r"initial_field must be finite and in \[0, 1\)"):
+        run(initial_field=field + 1)
+    with pytest.raises(ValueError, match=r"initial_field must have shape \(12, 7\)"):
+        run(initial_field=field[:, :5])
+
+
+def test_exact_mode_is_monotone_and_running_totals_are_exact():
+    steps = 10_000
+    res = jaxshear.simulate("square", "site", 16, samples=2, steps=steps, seed=1,
+                            linear_until=steps, return_final=True, chunk=1000,
+                            observables=["mean_density"])
+    rho = res.values["mean_density"]
+    assert rho.shape == (2, steps + 1)
+    assert np.all(np.diff(rho, axis=1) >= 0)
+    assert np.any(np.diff(rho, axis=1) > 0)
+    np.testing.assert_array_equal(res.final_total, res.final_levels.sum(axis=(1, 2)))
+
+
+@pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
+def test_running_totals_equal_from_scratch_on_every_variant(lattice, disorder):
+    res = jaxshear.simulate(lattice, disorder, length=10, width=8, samples=3, steps=500,
+                            return_final=True, seed=9)
+    valid = Lattice(lattice, disorder, 10, 8).valid_mask()
+    totals = np.where(valid, res.final_levels, 0).reshape(3, -1).sum(axis=1)
+    np.testing.assert_array_equal(res.final_total, totals)
+    assert np.all(res.final_levels[:, ~valid] == -1)
+    assert np.all(np.diff(res.values["mean_density"], axis=1) >= 0)
+
+
+def test_paper_early_time_claims():
+    """PRL 84, 3851: d ~ N for t < t_c1 ~ N; the first band's density is much below 0.5."""
+    n = 64
+    res = jaxshear.simulate("square", "site", n, samples=16, steps=n // 10, seed=2)
+    d_over_n = res.mean("hamming_distance")[1:] / n
+    assert np.all(d_over_n > 0.95), d_over_n
+    assert res.mean("band_density")[0] < 0.25
+    assert np.all(res.values["band_density"][:, 0] < 0.25)
+
+
+@pytest.mark.parametrize(
+    ("kw", "error", "match"),
+    [
+        ({"samples": 0}, ValueError, r"samples must be >= 1, got 0"),
+        ({"samples": 2.5}, TypeError, r"samples must be an integer, got 2.5"),
+        ({"steps": -1}, ValueError, r"steps must be >= 0, got -1"),
+        ({"seed": -3}, ValueError, r"seed must be >= 0, got -3"),
+        ({"width": 2}, ValueError, r"width \(W\) must be >= 3 on the square lattice, got 2"),
+        ({"lattice": "tilted", "width": 7}, ValueError, r"width \(W\) must be even"),
+        ({"arithmetic": "float16"}, ValueError, r"arithmetic must be one of"),
+        ({"arithmetic": "float32", "bits": 24}, ValueError,
+         r"bits must be between 1 and 23 in float32 mode, got 24"),
+        ({"bits": 0}, ValueError, r"bits must be between 1 and 32 in exact mode, got 0"),
+        ({"observables": ["density"]}, ValueError, r"unknown observable 'density'"),
+        ({"snapshot_steps": [151]}, ValueError, r"snapshot_steps must lie in \[0, steps=150\]"),
+        ({"batch_size": 0}, ValueError, r"batch_size must be >= 1, got 0"),
+        ({"chunk": 0}, ValueError, r"chunk must be >= 1, got 0"),
+    ],
+)
+def test_bad_arguments_are_refused_before_compiling(kw, error, match):
+    with pytest.raises(error, match=match):
+        run(**kw)
+
+
+def test_overflow_of_the_running_total_is_refused():
+    # n_cells * (2**32 - 1) must fit int64: 2**31 cells is the limit at 32 bits
+    with pytest.raises(ValueError, match=r"could overflow the int64 running total.*at most"):
+        jaxshear.simulate("square", "site", length=2**16, width=2**15 + 1, bits=32)
