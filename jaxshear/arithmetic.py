@@ -52,8 +52,7 @@ class Arithmetic:
             raise TypeError(f"bits must be an integer, got {bits!r}")
         if not 1 <= bits <= MAX_BITS[self.mode]:
             raise ValueError(
-                f"bits must be between 1 and {MAX_BITS[self.mode]} in {self.mode} mode, "
-                f"got {bits}"
+                f"bits must be between 1 and {MAX_BITS[self.mode]} in {self.mode} mode, got {bits}"
             )
         object.__setattr__(self, "bits", int(bits))
 
@@ -65,10 +64,12 @@ class Arithmetic:
         """Refuse a lattice whose exact running total could overflow int64."""
         if n_cells * self.max_level > INT64_MAX:
             largest = INT64_MAX // self.max_level
+            bits_ok = max(b for b in range(0, 33) if n_cells * (2**b - 1) <= INT64_MAX)
+            hint = f"use bits <= {bits_ok}, or" if bits_ok >= 1 else "use"
             raise ValueError(
-                f"lattice of {n_cells} cells at bits={self.bits} could overflow the int64 "
-                f"running total: n_cells * (2**bits - 1) must be <= 2**63 - 1, so at most "
-                f"{largest} cells at this bit depth"
+                f"a lattice of {n_cells} cells at bits={self.bits} could overflow the int64 "
+                f"running total (n_cells * (2**bits - 1) must be <= 2**63 - 1): {hint} at "
+                f"most {largest} cells at bits={self.bits}"
             )
 
     def path_dtype(self, band_cells: int):

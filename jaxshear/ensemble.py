@@ -182,9 +182,7 @@ def simulate(
     grid = time_grid(steps, linear_until, points_per_decade)
     snaps = np.unique(np.asarray(snapshot_steps, dtype=np.int64).reshape(-1))
     if snaps.size and (snaps.min() < 0 or snaps.max() > steps):
-        raise ValueError(
-            f"snapshot_steps must lie in [0, steps={steps}], got {snaps.tolist()}"
-        )
+        raise ValueError(f"snapshot_steps must lie in [0, steps={steps}], got {snaps.tolist()}")
     arith = model.arithmetic
     levels0 = None
     if initial_field is not None:
@@ -202,19 +200,32 @@ def simulate(
             if levels0 is None:
                 state = _initial(model, seed_arr, jnp.asarray(ids))
             else:
-                lv = np.concatenate([levels0[start:stop], np.repeat(levels0[stop - 1:stop],
-                                                                    pad, 0)])
+                lv = np.concatenate(
+                    [levels0[start:stop], np.repeat(levels0[stop - 1 : stop], pad, 0)]
+                )
                 state = _from_levels(model, jnp.asarray(lv))
             parts.append(
-                _run_batch(model, chunk, state, seed_arr, ids, steps, grid, snaps,
-                           max_record, return_final, keep=stop - start)
+                _run_batch(
+                    model,
+                    chunk,
+                    state,
+                    seed_arr,
+                    ids,
+                    steps,
+                    grid,
+                    snaps,
+                    max_record,
+                    return_final,
+                    keep=stop - start,
+                )
             )
 
     return _assemble(model, grid, snaps, parts, ids_all, seed, steps, return_final)
 
 
-def _run_batch(model, chunk, state, seed_arr, ids, steps, grid, snaps, max_record,
-               return_final, keep):
+def _run_batch(
+    model, chunk, state, seed_arr, ids, steps, grid, snaps, max_record, return_final, keep
+):
     """Host time loop of one batch: chunks up to each snapshot and the end."""
     names = model.records
     rec = Recorder(grid, len(ids), names, max_record)
@@ -224,8 +235,7 @@ def _run_batch(model, chunk, state, seed_arr, ids, steps, grid, snaps, max_recor
     for stop in [*snaps.tolist(), steps]:
         while t < stop:
             n = min(chunk, stop - t)
-            state, out = _chunk(model, chunk, state, seed_arr, ids_j, jnp.int64(t),
-                                jnp.int64(n))
+            state, out = _chunk(model, chunk, state, seed_arr, ids_j, jnp.int64(t), jnp.int64(n))
             rec.add(t, n, {k: np.asarray(v) for k, v in out.items()})
             t += n
         if stop in snaps and (not snapshots or snapshots[-1][0] != stop):
@@ -234,8 +244,10 @@ def _run_batch(model, chunk, state, seed_arr, ids, steps, grid, snaps, max_recor
     rec.add(steps, 1, {k: np.asarray(v)[:, None] for k, v in out.items()})
     final = None
     if return_final:
-        final = (np.asarray(state.field)[:keep],
-                 None if state.total is None else np.asarray(state.total)[:keep])
+        final = (
+            np.asarray(state.field)[:keep],
+            None if state.total is None else np.asarray(state.total)[:keep],
+        )
     return rec, keep, snapshots, final
 
 
@@ -286,6 +298,13 @@ def _assemble(model, grid, snaps, parts, ids_all, seed, steps, return_final):
         "backend": jax.default_backend(),
     }
     return EnsembleResult(
-        t=grid, values=values, window=window, samples=ids_all, snapshot_t=snaps,
-        snapshots=snapshots, info=info, final_levels=final_levels, final_total=final_total,
+        t=grid,
+        values=values,
+        window=window,
+        samples=ids_all,
+        snapshot_t=snaps,
+        snapshots=snapshots,
+        info=info,
+        final_levels=final_levels,
+        final_total=final_total,
     )

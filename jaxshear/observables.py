@@ -80,8 +80,9 @@ def records_for(names: tuple[str, ...]) -> tuple[str, ...]:
     return tuple(r for r in RECORDS if r in needed)
 
 
-def to_value(name: str, raw_sum, count, *, bits: int, band_cells: int,
-             off_cells: int) -> np.ndarray:
+def to_value(
+    name: str, raw_sum, count, *, bits: int, band_cells: int, off_cells: int
+) -> np.ndarray:
     """Mean over ``count`` steps of an observable from its summed raw record (float64).
 
     raw_sum: integer sums over the steps of the record (any array of ints, Python ints

@@ -21,9 +21,7 @@ def time_grid(steps: int, linear_until: int = 10, points_per_decade: int = 10) -
     if not isinstance(linear_until, int | np.integer) or linear_until < 0:
         raise ValueError(f"linear_until must be a non-negative integer, got {linear_until!r}")
     if not isinstance(points_per_decade, int | np.integer) or points_per_decade < 1:
-        raise ValueError(
-            f"points_per_decade must be a positive integer, got {points_per_decade!r}"
-        )
+        raise ValueError(f"points_per_decade must be a positive integer, got {points_per_decade!r}")
     lin = np.arange(min(linear_until, steps) + 1, dtype=np.int64)
     n_dec = np.log10(max(steps, 1)) * points_per_decade
     log = np.rint(10.0 ** (np.arange(int(np.ceil(n_dec)) + 1) / points_per_decade))
@@ -38,8 +36,7 @@ class Recorder:
     Records named in ``missing_at_zero`` have no value at t = 0 (the Hamming distance).
     """
 
-    def __init__(self, grid, n_samples: int, names, max_record: int,
-                 missing_at_zero=("hamming",)):
+    def __init__(self, grid, n_samples: int, names, max_record: int, missing_at_zero=("hamming",)):
         self.grid = np.asarray(grid, dtype=np.int64)
         self.names = tuple(names)
         self.max_record = int(max_record)

@@ -8,6 +8,8 @@ import reference as ref
 
 import jaxshear
 from jaxshear import rng
+from jaxshear.arithmetic import Arithmetic
+from jaxshear.dynamics import Model
 from jaxshear.lattice import Lattice
 
 VARIANTS = [(lat, dis) for lat in ("square", "tilted") for dis in ("site", "bond")]
@@ -30,9 +32,18 @@ def level_of(values, bits):
 def test_matches_numpy_reference_step_by_step(lattice, disorder):
     length, width, steps, seed, bits = 9, 6, 300, 5, 20
     lat = Lattice(lattice, disorder, length, width)
-    res = jaxshear.simulate(lattice, disorder, length=length, width=width, samples=2,
-                            steps=steps, seed=seed, linear_until=steps, return_final=True,
-                            snapshot_steps=[0, 17, steps])
+    res = jaxshear.simulate(
+        lattice,
+        disorder,
+        length=length,
+        width=width,
+        samples=2,
+        steps=steps,
+        seed=seed,
+        linear_until=steps,
+        return_final=True,
+        snapshot_steps=[0, 17, steps],
+    )
     assert np.array_equal(res.t, np.arange(steps + 1))
     n_band = lat.band_cells
     n_off = lat.n_cells - n_band
@@ -52,17 +63,29 @@ def test_matches_numpy_reference_step_by_step(lattice, disorder):
             if t == 16:  # the snapshot at 17 is the field after 17 refreshes
                 snap = res.snapshots[s, 1]
                 np.testing.assert_array_equal(
-                    level_of(snap[lat.valid_mask()], bits), dyn.m[lat.valid_mask()])
-        np.testing.assert_array_equal(res.final_levels[s][lat.valid_mask()],
-                                      dyn.m[lat.valid_mask()])
-        np.testing.assert_array_equal(level_of(res.snapshots[s, 0][lat.valid_mask()], bits),
-                                      m0[lat.valid_mask()])
+                    level_of(snap[lat.valid_mask()], bits), dyn.m[lat.valid_mask()]
+                )
+        np.testing.assert_array_equal(
+            res.final_levels[s][lat.valid_mask()], dyn.m[lat.valid_mask()]
+        )
+        np.testing.assert_array_equal(
+            level_of(res.snapshots[s, 0][lat.valid_mask()], bits), m0[lat.valid_mask()]
+        )
         assert np.all(np.isnan(res.snapshots[s, 0][~lat.valid_mask()]))
 
 
 def run(**kw):
-    base = {"lattice": "square", "disorder": "site", "length": 12, "width": 7, "samples": 8,
-            "steps": 150, "seed": 3, "return_final": True, "snapshot_steps": [40]}
+    base = {
+        "lattice": "square",
+        "disorder": "site",
+        "length": 12,
+        "width": 7,
+        "samples": 8,
+        "steps": 150,
+        "seed": 3,
+        "return_final": True,
+        "snapshot_steps": [40],
+    }
     base.update(kw)
     return jaxshear.simulate(**base)
 
@@ -104,7 +127,7 @@ def test_window_averages_are_means_of_every_step():
         per_step = fine.values[name]
         for g, t in enumerate(coarse.t):
             prev = coarse.t[g - 1] if g else -1
-            expect = per_step[:, prev + 1:t + 1].mean(axis=1)
+            expect = per_step[:, prev + 1 : t + 1].mean(axis=1)
             np.testing.assert_allclose(coarse.window[name][:, g], expect, rtol=1e-14)
             np.testing.assert_array_equal(coarse.values[name][:, g], per_step[:, t])
 
@@ -164,9 +187,18 @@ def test_given_initial_field():
 
 def test_exact_mode_is_monotone_and_running_totals_are_exact():
     steps = 10_000
-    res = jaxshear.simulate("square", "site", 16, samples=2, steps=steps, seed=1,
-                            linear_until=steps, return_final=True, chunk=1000,
-                            observables=["mean_density"])
+    res = jaxshear.simulate(
+        "square",
+        "site",
+        16,
+        samples=2,
+        steps=steps,
+        seed=1,
+        linear_until=steps,
+        return_final=True,
+        chunk=1000,
+        observables=["mean_density"],
+    )
     rho = res.values["mean_density"]
     assert rho.shape == (2, steps + 1)
     assert np.all(np.diff(rho, axis=1) >= 0)
@@ -176,8 +208,9 @@ def test_exact_mode_is_monotone_and_running_totals_are_exact():
 
 @pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
 def test_running_totals_equal_from_scratch_on_every_variant(lattice, disorder):
-    res = jaxshear.simulate(lattice, disorder, length=10, width=8, samples=3, steps=500,
-                            return_final=True, seed=9)
+    res = jaxshear.simulate(
+        lattice, disorder, length=10, width=8, samples=3, steps=500, return_final=True, seed=9
+    )
     valid = Lattice(lattice, disorder, 10, 8).valid_mask()
     totals = np.where(valid, res.final_levels, 0).reshape(3, -1).sum(axis=1)
     np.testing.assert_array_equal(res.final_total, totals)
@@ -205,8 +238,11 @@ def test_paper_early_time_claims():
         ({"width": 2}, ValueError, r"width \(W\) must be >= 3 on the square lattice, got 2"),
         ({"lattice": "tilted", "width": 7}, ValueError, r"width \(W\) must be even"),
         ({"arithmetic": "float16"}, ValueError, r"arithmetic must be one of"),
-        ({"arithmetic": "float32", "bits": 24}, ValueError,
-         r"bits must be between 1 and 23 in float32 mode, got 24"),
+        (
+            {"arithmetic": "float32", "bits": 24},
+            ValueError,
+            r"bits must be between 1 and 23 in float32 mode, got 24",
+        ),
         ({"bits": 0}, ValueError, r"bits must be between 1 and 32 in exact mode, got 0"),
         ({"observables": ["density"]}, ValueError, r"unknown observable 'density'"),
         ({"snapshot_steps": [151]}, ValueError, r"snapshot_steps must lie in \[0, steps=150\]"),
@@ -219,7 +255,28 @@ def test_bad_arguments_are_refused_before_compiling(kw, error, match):
         run(**kw)
 
 
-def test_overflow_of_the_running_total_is_refused():
-    # n_cells * (2**32 - 1) must fit int64: 2**31 cells is the limit at 32 bits
-    with pytest.raises(ValueError, match=r"could overflow the int64 running total.*at most"):
+def test_overflow_of_the_running_total_is_refused_right_at_the_boundary():
+    # n_cells * (2**32 - 1) must fit int64: 2**31 cells is the largest lattice at 32 bits
+    arith = Arithmetic("exact", 32)
+    Model(Lattice("square", "site", 2**16, 2**15), arith)  # 2**31 cells: accepted
+    with pytest.raises(ValueError, match=r"could overflow the int64 running total.*bits <= 31"):
+        Model(Lattice("square", "site", 2**16 + 1, 2**15), arith)
+    with pytest.raises(ValueError, match=r"could overflow the int64 running total"):
         jaxshear.simulate("square", "site", length=2**16, width=2**15 + 1, bits=32)
+
+
+@pytest.mark.parametrize("length", [8, 9])
+def test_path_sums_switch_to_int64_without_wrapping(length):
+    # at 28 bits int32 path sums hold 8 sites of the largest level, not 9
+    bits = 28
+    res = jaxshear.simulate(
+        "square",
+        "site",
+        length=length,
+        width=3,
+        bits=bits,
+        initial_field=np.full((length, 3), 1 - 2.0**-30),
+    )
+    assert res.info["path_dtype"] == ("int32" if length == 8 else "int64")
+    assert res.values["band_density"][0, 0] == 1 - 2.0 ** -(bits + 1)
+    assert res.values["mean_density"][0, 0] == 1 - 2.0 ** -(bits + 1)

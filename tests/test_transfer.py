@@ -12,8 +12,10 @@ from jaxshear.lattice import Lattice
 
 VARIANTS = [(lat, dis) for lat in ("square", "tilted") for dis in ("site", "bond")]
 # tiny sizes per lattice, the smallest allowed included
-TINY = {"square": [(2, 3), (3, 4), (5, 3), (4, 5), (6, 4)],
-        "tilted": [(2, 4), (3, 4), (5, 6), (6, 4), (7, 8)]}
+TINY = {
+    "square": [(2, 3), (3, 4), (5, 3), (4, 5), (6, 4)],
+    "tilted": [(2, 4), (3, 4), (5, 6), (6, 4), (7, 8)],
+}
 
 
 def shape_of(lattice, disorder, length, width):
