@@ -35,7 +35,7 @@ def check_numpy_baseline() -> None:
         assert energy[s] == band.energy
 
 
-def time_jaxshear(lattice, n, samples, steps, repeats):
+def time_jaxshear(lattice, n, samples, steps, repeats, observables=tuple(jaxshear.OBSERVABLES)):
     kw = {
         "lattice": lattice,
         "disorder": "site",
@@ -43,7 +43,7 @@ def time_jaxshear(lattice, n, samples, steps, repeats):
         "samples": samples,
         "steps": steps,
         "chunk": steps,
-        "observables": jaxshear.OBSERVABLES,
+        "observables": observables,
     }
     t0 = time.perf_counter()
     jaxshear.simulate(**kw)
@@ -123,6 +123,27 @@ def main(argv=None) -> None:
                     f"{lattice:8} {n:5d} {s:7d} {steps:6d} {rate:11.3g} {compile_s:9.2f} {np_txt}",
                     flush=True,
                 )
+    print("\nOnly what a scene asks for: one observable against all three, same run")
+    print(f"{'N':>5} {'samples':>7} {'observables':>40} {'cell-updates/s':>14} {'ratio':>6}")
+    minimal = ("mean_density",)
+    for n, samp in [(64, 16), (128, 16)]:
+        steps = max(8, int(args.work / (n * n * samp)))
+        rates = {}
+        for obs in (tuple(jaxshear.OBSERVABLES), minimal):
+            wall, _ = time_jaxshear("square", n, samp, steps, args.repeats, obs)
+            rates[obs] = n * n * samp * steps / wall
+        full = rates[tuple(jaxshear.OBSERVABLES)]
+        for obs, rate in rates.items():
+            print(f"{n:5d} {samp:7d} {','.join(obs):>40} {rate:14.3g} {rate / full:6.2f}")
+            rows.append(
+                {
+                    "comparison": "scene observables",
+                    "N": n,
+                    "samples": samp,
+                    "observables": list(obs),
+                    "cell_updates_per_s": rate,
+                }
+            )
     meta = {
         "jaxshear": jaxshear.__version__,
         "jax": jax.__version__,

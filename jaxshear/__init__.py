@@ -3,20 +3,28 @@ Kertesz and Roux, Phys. Rev. Lett. 84, 3851 (2000).
 
 Public API (everything else may change):
 
+- :class:`Scene` (with :class:`Grid`, :class:`Snapshots`, :class:`Distribution`): one
+  declarative experiment, validated, read from and written to TOML; :func:`default_scene`.
+- :func:`run`: run a scene; returns an xarray Dataset (and writes it to netCDF).
+- :func:`open_result`, :func:`scene_of`, :func:`write_netcdf`: result files.
+- :func:`simulate`: the array-level ensemble entry point (NumPy results).
 - :func:`find_band`: the band (minimal directed path) of one density field.
-- :func:`simulate`: an ensemble of the band-refresh dynamics, observables on a time grid.
 - :func:`time_grid`: the recording grid.
-- constants ``LATTICES``, ``DISORDERS``, ``STEPS``, ``MODES``, ``OBSERVABLES``.
+- constants ``LATTICES``, ``DISORDERS``, ``STEPS``, ``MIN_LENGTH``, ``MIN_WIDTH``,
+  ``MODES``, ``DEFAULT_BITS``, ``OBSERVABLES``.
 """
+
+__version__ = "0.1.0"
 
 from jaxshear.arithmetic import DEFAULT_BITS, MODES
 from jaxshear.ensemble import EnsembleResult, simulate
+from jaxshear.io import open_result, scene_of, write_netcdf
 from jaxshear.lattice import DISORDERS, LATTICES, MIN_LENGTH, MIN_WIDTH, STEPS
 from jaxshear.observables import OBSERVABLES
 from jaxshear.recording import time_grid
+from jaxshear.runner import run
+from jaxshear.scene import Distribution, Grid, Scene, SceneError, Snapshots, default_scene
 from jaxshear.transfer import PublicBand, find_band
-
-__version__ = "0.1.0"
 
 __all__ = [
     "DEFAULT_BITS",
@@ -27,10 +35,20 @@ __all__ = [
     "MODES",
     "OBSERVABLES",
     "STEPS",
+    "Distribution",
     "EnsembleResult",
+    "Grid",
     "PublicBand",
+    "Scene",
+    "SceneError",
+    "Snapshots",
     "__version__",
+    "default_scene",
     "find_band",
+    "open_result",
+    "run",
+    "scene_of",
     "simulate",
     "time_grid",
+    "write_netcdf",
 ]

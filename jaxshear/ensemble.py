@@ -58,8 +58,9 @@ class EnsembleResult:
     t: (G,) recorded steps. values[name] / window[name]: (S, G) float64 per sample, the
     value at t and the average over the window (t_{g-1}, t] (NaN where missing: the
     Hamming distance at t = 0). samples: (S,) sample indices. snapshot_t: (P,) steps of
-    the snapshots; snapshots: (S, P, *public_shape) float64 densities, NaN off the
-    lattice (None if none were asked). final_levels / final_total: the final field as
+    the snapshots; snapshots: (Q, P, *public_shape) float64 densities of the Q samples
+    ``snapshot_samples``, NaN off the lattice (None if none were asked). final_levels /
+    final_total: the final field as
     integer levels in the public layout (-1 off the lattice) and its level sum, if asked.
     info: what produced the result.
     """
@@ -69,6 +70,7 @@ class EnsembleResult:
     window: dict
     samples: np.ndarray
     snapshot_t: np.ndarray
+    snapshot_samples: np.ndarray
     snapshots: np.ndarray | None
     info: dict
     final_levels: np.ndarray | None = None
@@ -131,12 +133,14 @@ def simulate(
     observables=NAMES,
     initial_field=None,
     snapshot_steps=(),
+    snapshot_samples=None,
     linear_until: int = 10,
     points_per_decade: int = 10,
     batch_size: int | None = None,
     chunk: int = 256,
     first_sample: int = 0,
     return_final: bool = False,
+    progress=None,
 ) -> EnsembleResult:
     """Run an ensemble of the shear-band dynamics and return its observables.
 
@@ -153,10 +157,12 @@ def simulate(
     initial_field : optional densities in [0, 1), public layout, one field for all
         samples or one per sample (leading axis); each value is mapped to its k-bit bin.
     snapshot_steps : steps t at which the field (after t refreshes) is saved.
+    snapshot_samples : sample indices whose snapshots are kept (default: all).
     linear_until, points_per_decade : the time grid (:func:`jaxshear.time_grid`).
     batch_size : samples per compiled batch (default: all).
     chunk : steps per compiled chunk of the time loop.
     return_final : also return the final field's levels and level sums.
+    progress : optional callable, called with the number of steps each chunk advanced.
     """
     if size is not None:
         if length is not None or width is not None:
@@ -183,14 +189,23 @@ def simulate(
     snaps = np.unique(np.asarray(snapshot_steps, dtype=np.int64).reshape(-1))
     if snaps.size and (snaps.min() < 0 or snaps.max() > steps):
         raise ValueError(f"snapshot_steps must lie in [0, steps={steps}], got {snaps.tolist()}")
+    ids_all = first_sample + np.arange(samples, dtype=np.int64)
+    if snapshot_samples is None:
+        snap_ids = ids_all
+    else:
+        snap_ids = np.asarray(snapshot_samples, dtype=np.int64).reshape(-1)
+        missing = np.setdiff1d(snap_ids, ids_all)
+        if missing.size:
+            raise ValueError(
+                f"snapshot_samples must be among the samples {first_sample}.."
+                f"{first_sample + samples - 1}, got {missing.tolist()}"
+            )
     arith = model.arithmetic
     levels0 = None
     if initial_field is not None:
         levels0 = _initial_levels(lat, initial_field, samples, arith.bits)
 
-    max_record = lat.n_cells * arith.max_level
-    ids_all = first_sample + np.arange(samples, dtype=np.int64)
-    parts = []
+    runs = []
     with jax.enable_x64(True):
         seed_arr = jnp.asarray(seed, jnp.int64)
         for start in range(0, samples, batch):
@@ -200,67 +215,71 @@ def simulate(
             if levels0 is None:
                 state = _initial(model, seed_arr, jnp.asarray(ids))
             else:
-                lv = np.concatenate(
-                    [levels0[start:stop], np.repeat(levels0[stop - 1 : stop], pad, 0)]
-                )
+                lv = np.concatenate([levels0[start:stop], np.repeat(levels0[stop - 1 :], pad, 0)])
                 state = _from_levels(model, jnp.asarray(lv))
-            parts.append(
-                _run_batch(
-                    model,
-                    chunk,
-                    state,
-                    seed_arr,
-                    ids,
-                    steps,
-                    grid,
-                    snaps,
-                    max_record,
-                    return_final,
-                    keep=stop - start,
-                )
+            run = _BatchRun(model, chunk, seed_arr, ids, stop - start, state, grid)
+            snap_rows = np.flatnonzero(np.isin(ids[: stop - start], snap_ids))
+            for t_stop in [*snaps.tolist(), steps]:
+                run.advance(t_stop, progress)
+                if t_stop in snaps and t_stop not in run.snapshots:
+                    run.snapshots[t_stop] = np.asarray(run.state.field)[snap_rows]
+            run.finish()
+            runs.append(run)
+    snap_ids = np.intersect1d(ids_all, snap_ids) if snaps.size else ids_all[:0]
+    return _assemble(model, grid, snaps, runs, ids_all, snap_ids, seed, steps, return_final)
+
+
+class _BatchRun:
+    """Host time loop of one padded batch of samples (the first ``keep`` are real)."""
+
+    def __init__(self, model, chunk, seed_arr, ids, keep, state, grid):
+        self.model, self.chunk, self.seed_arr = model, chunk, seed_arr
+        self.ids, self.keep, self.state = jnp.asarray(ids), keep, state
+        max_record = model.lattice.n_cells * model.arithmetic.max_level
+        self.recorder = Recorder(grid, len(ids), model.records, max_record)
+        self.t = 0
+        self.snapshots: dict[int, np.ndarray] = {}
+
+    def advance(self, stop: int, progress=None) -> None:
+        """Run chunks until t == stop."""
+        while self.t < stop:
+            n = min(self.chunk, stop - self.t)
+            self.state, out = _chunk(
+                self.model,
+                self.chunk,
+                self.state,
+                self.seed_arr,
+                self.ids,
+                jnp.int64(self.t),
+                jnp.int64(n),
             )
+            self.recorder.add(self.t, n, {k: np.asarray(v) for k, v in out.items()})
+            self.t += n
+            if progress is not None:
+                progress(n)
 
-    return _assemble(model, grid, snaps, parts, ids_all, seed, steps, return_final)
+    def finish(self) -> None:
+        """Record the final field (t = steps) without refreshing it."""
+        out = _measure(self.model, self.state)
+        self.recorder.add(self.t, 1, {k: np.asarray(v)[:, None] for k, v in out.items()})
 
-
-def _run_batch(
-    model, chunk, state, seed_arr, ids, steps, grid, snaps, max_record, return_final, keep
-):
-    """Host time loop of one batch: chunks up to each snapshot and the end."""
-    names = model.records
-    rec = Recorder(grid, len(ids), names, max_record)
-    ids_j = jnp.asarray(ids)
-    snapshots = []
-    t = 0
-    for stop in [*snaps.tolist(), steps]:
-        while t < stop:
-            n = min(chunk, stop - t)
-            state, out = _chunk(model, chunk, state, seed_arr, ids_j, jnp.int64(t), jnp.int64(n))
-            rec.add(t, n, {k: np.asarray(v) for k, v in out.items()})
-            t += n
-        if stop in snaps and (not snapshots or snapshots[-1][0] != stop):
-            snapshots.append((stop, np.asarray(state.field)[:keep]))
-    out = _measure(model, state)
-    rec.add(steps, 1, {k: np.asarray(v)[:, None] for k, v in out.items()})
-    final = None
-    if return_final:
-        final = (
-            np.asarray(state.field)[:keep],
-            None if state.total is None else np.asarray(state.total)[:keep],
-        )
-    return rec, keep, snapshots, final
+    def per_sample(self, table: dict, record: str) -> np.ndarray:
+        return table[record][: self.keep]
 
 
-def _assemble(model, grid, snaps, parts, ids_all, seed, steps, return_final):
+def _assemble(model, grid, snaps, runs, ids_all, snap_ids, seed, steps, return_final):
     lat, arith = model.lattice, model.arithmetic
-    off_cells = lat.n_cells - lat.band_cells
+    kw = {
+        "bits": arith.bits,
+        "band_cells": lat.band_cells,
+        "off_cells": lat.n_cells - lat.band_cells,
+    }
     lengths = np.diff(grid, prepend=-1)
     values, window = {}, {}
     for name in model.observables:
         record = OBSERVABLES[name].record
-        raw_v = np.concatenate([r.value[record][:keep] for r, keep, _, _ in parts])
-        raw_w = np.concatenate([r.window[record][:keep] for r, keep, _, _ in parts])
-        kw = {"bits": arith.bits, "band_cells": lat.band_cells, "off_cells": off_cells}
+        raw_v = np.concatenate([r.per_sample(r.recorder.value, record) for r in runs])
+        raw_w = np.concatenate([r.per_sample(r.recorder.window, record) for r in runs])
         v = to_value(name, raw_v, 1, **kw)
         w = to_value(name, raw_w, lengths, **kw)
         if record == "hamming":
@@ -268,21 +287,24 @@ def _assemble(model, grid, snaps, parts, ids_all, seed, steps, return_final):
             w[:, grid == 0] = np.nan
         values[name], window[name] = v, w
 
-    def to_density(stored):
-        levels = arith.decode(np.asarray(stored))
-        return lat.to_public(values_of_levels(levels, arith.bits))
+    def density(stored):
+        return lat.to_public(values_of_levels(arith.decode(np.asarray(stored)), arith.bits))
 
     snapshots = None
     if snaps.size:
         snapshots = np.concatenate(
-            [np.stack([to_density(f) for _, f in snaps_b], axis=1) for _, _, snaps_b, _ in parts]
+            [np.stack([density(r.snapshots[int(t)]) for t in snaps], axis=1) for r in runs]
         )
     final_levels = final_total = None
     if return_final:
-        lv = [arith.decode(f[0]) for *_, f in parts]
-        final_levels = np.concatenate([lat.to_public(v, fill=-1) for v in lv]).astype(np.int64)
+        final_levels = np.concatenate(
+            [
+                lat.to_public(arith.decode(np.asarray(r.state.field)[: r.keep]), fill=-1)
+                for r in runs
+            ]
+        ).astype(np.int64)
         if model.carries_total:
-            final_total = np.concatenate([f[1] for *_, f in parts])
+            final_total = np.concatenate([np.asarray(r.state.total)[: r.keep] for r in runs])
     info = {
         "lattice": lat.kind,
         "disorder": lat.disorder,
@@ -303,6 +325,7 @@ def _assemble(model, grid, snaps, parts, ids_all, seed, steps, return_final):
         window=window,
         samples=ids_all,
         snapshot_t=snaps,
+        snapshot_samples=snap_ids,
         snapshots=snapshots,
         info=info,
         final_levels=final_levels,

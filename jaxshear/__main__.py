@@ -1,0 +1,5 @@
+import sys
+
+from jaxshear.cli import main
+
+sys.exit(main())

@@ -1,0 +1,255 @@
+"""xarray Datasets and netCDF files: the schema, provenance, atomic writes, reading back.
+
+Schema of a result (one Dataset for all sizes of a scene):
+
+dimensions ``size`` (the scene's sizes N), ``sample`` (0 .. the largest sample count - 1)
+and ``t`` (the union of the sizes' recording steps). For every observable NAME:
+
+- ``NAME`` (size, t): ensemble mean; ``NAME_sem`` (size, t): its standard error;
+- ``NAME_per_sample`` (size, sample, t): the value of every sample;
+- ``NAME_window``, ``NAME_window_sem``, ``NAME_window_per_sample``: the same for the
+  average over the steps since the previous grid point.
+
+Entries that a size did not record (t beyond its run, samples beyond its count, the
+Hamming distance at t = 0) are NaN. Coordinates: ``size``, ``t`` (steps), ``sample``,
+``t_over_N`` (size, t); variables ``n_samples`` (size) and ``steps`` (size). Snapshots
+of size N are ``snapshots_N{N}`` with dimensions (``snapshot_sample``,
+``snapshot_t_N{N}``, ``x_N{N}``, ``y_N{N}``), plus ``bond_step`` for bond fields (the
+public layouts of :mod:`jaxshear.lattice`; NaN off the tilted lattice).
+"""
+
+from __future__ import annotations
+
+import datetime
+import functools
+import os
+import subprocess
+import tempfile
+from pathlib import Path
+
+import jax
+import jaxlib
+import numpy as np
+import xarray as xr
+
+from jaxshear import __version__, rng
+from jaxshear.lattice import STEPS
+from jaxshear.observables import OBSERVABLES
+from jaxshear.scene import Scene
+
+PAPER = "J. Torok, S. Krishnamurthy, J. Kertesz and S. Roux, Phys. Rev. Lett. 84, 3851 (2000)"
+FORMAT_VERSION = 1
+
+
+@functools.cache
+def git_commit() -> str:
+    """Commit of the jaxshear source tree, with '-dirty' if modified; 'unknown' if none."""
+    here = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        )
+        dirty = subprocess.run(
+            ["git", "-C", str(here), "status", "--porcelain", "--", "."],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return commit.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+
+
+def provenance(scene: Scene) -> dict:
+    """Global attributes: CF conventions and what produced the result."""
+    created = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return {
+        "Conventions": "CF-1.10",
+        "title": f"jaxshear shear-band ensemble: scene {scene.name!r}",
+        "source": f"jaxshear {__version__} (JAX {jax.__version__})",
+        "history": f"{created}: jaxshear run of scene {scene.name!r}",
+        "references": PAPER,
+        "comment": (
+            "t counts band refreshes; observables at t are measured on the band of "
+            "the field after t refreshes, before its refresh"
+        ),
+        "jaxshear_version": __version__,
+        "jaxshear_format_version": FORMAT_VERSION,
+        "git_commit": git_commit(),
+        "jax_version": jax.__version__,
+        "jaxlib_version": jaxlib.__version__,
+        "backend": jax.default_backend(),
+        "device_count": jax.device_count(),
+        "prng_impl": rng.PRNG_IMPL,
+        "seed": str(scene.seed),
+        "scene": scene.to_toml(),
+        "created": created,
+        "partial": 0,
+    }
+
+
+def _attrs(name: str, kind: str) -> dict:
+    obs = OBSERVABLES[name]
+    long = obs.long_name
+    if "window" in kind:
+        long = f"average since the previous grid point of the {long}"
+    if kind.endswith("sem"):
+        long = f"standard error of the ensemble mean of the {long}"
+    elif kind.endswith("per_sample"):
+        long = f"{long}, per sample"
+    else:
+        long = f"ensemble mean of the {long}"
+    return {"long_name": long, "units": obs.units, "paper": obs.paper}
+
+
+def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> xr.Dataset:
+    """Gather the per-size :class:`EnsembleResult` objects of a scene into one Dataset."""
+    sizes = list(scene.sizes)
+    t = np.unique(np.concatenate([results[n].t for n in sizes]))
+    n_sample = max(results[n].samples.size for n in sizes)
+    data = {}
+    for name in scene.observables:
+        for kind, window in (("", False), ("_window", True)):
+            mean = np.full((len(sizes), t.size), np.nan)
+            sem = np.full((len(sizes), t.size), np.nan)
+            per = np.full((len(sizes), n_sample, t.size), np.nan)
+            for i, n in enumerate(sizes):
+                r = results[n]
+                where = np.searchsorted(t, r.t)
+                mean[i, where] = r.mean(name, window)
+                sem[i, where] = r.sem(name, window)
+                per[i, : r.samples.size][:, where] = (r.window if window else r.values)[name]
+            data[f"{name}{kind}"] = (("size", "t"), mean, _attrs(name, kind))
+            data[f"{name}{kind}_sem"] = (("size", "t"), sem, _attrs(name, f"{kind}_sem"))
+            data[f"{name}{kind}_per_sample"] = (
+                ("size", "sample", "t"),
+                per,
+                _attrs(name, f"{kind}_per_sample"),
+            )
+    data["n_samples"] = (
+        "size",
+        np.array([results[n].samples.size for n in sizes]),
+        {"long_name": "number of samples", "units": "1"},
+    )
+    data["steps"] = (
+        "size",
+        np.array([int(results[n].info["steps"]) for n in sizes]),
+        {"long_name": "number of time steps run", "units": "1"},
+    )
+    coords = {
+        "size": ("size", np.array(sizes), {"long_name": "linear size N (L = W = N)", "units": "1"}),
+        "t": ("t", t, {"long_name": "time step: band refreshes so far", "units": "1"}),
+        "sample": ("sample", np.arange(n_sample), {"long_name": "sample index", "units": "1"}),
+        "t_over_N": (
+            ("size", "t"),
+            t[None, :] / np.array(sizes)[:, None],
+            {"long_name": "time in units of the linear size, t / N", "units": "1"},
+        ),
+    }
+    ds = xr.Dataset(data, coords=coords)
+    for n in sizes:
+        r = results[n]
+        if r.snapshots is None:
+            continue
+        dims = ["snapshot_sample", f"snapshot_t_N{n}", f"x_N{n}", f"y_N{n}"]
+        snap_coords = {
+            "snapshot_sample": (
+                "snapshot_sample",
+                r.snapshot_samples,
+                {"long_name": "sample index of the snapshot", "units": "1"},
+            ),
+            f"snapshot_t_N{n}": (
+                f"snapshot_t_N{n}",
+                r.snapshot_t,
+                {"long_name": f"time step of the snapshot (size {n})", "units": "1"},
+            ),
+            f"x_N{n}": (
+                f"x_N{n}",
+                np.arange(r.snapshots.shape[2]),
+                {"long_name": "column x (bond: its left site)", "units": "1"},
+            ),
+            f"y_N{n}": (
+                f"y_N{n}",
+                np.arange(r.snapshots.shape[3]),
+                {"long_name": "row y", "units": "1"},
+            ),
+        }
+        if scene.disorder == "bond":
+            dims.append("bond_step")
+            snap_coords["bond_step"] = (
+                "bond_step",
+                np.array(STEPS[scene.lattice]),
+                {"long_name": "y-increment of the bond", "units": "1"},
+            )
+        ds[f"snapshots_N{n}"] = xr.DataArray(
+            r.snapshots.astype(np.float32 if scene.arithmetic_mode.bits <= 23 else np.float64),
+            dims=dims,
+            coords=snap_coords,
+            attrs={
+                "long_name": f"density field after t refreshes (size {n}); NaN off the lattice",
+                "units": "1",
+            },
+        )
+    ds.attrs.update(provenance(scene))
+    if extra_attrs:
+        ds.attrs.update(extra_attrs)
+    return ds
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
+    """Write atomically: a temporary file in the same folder, fsync, then rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    encoding = {
+        v: {"zlib": True, "complevel": 4, "shuffle": True}
+        for v in ds.data_vars
+        if np.issubdtype(ds[v].dtype, np.floating)
+    }
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    try:  # make the rename durable
+        dir_fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+    except OSError:
+        pass
+    return path
+
+
+def open_result(path: str | Path) -> xr.Dataset:
+    """Read a jaxshear netCDF file into memory (the file is closed afterwards)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"result file {str(path)!r} does not exist")
+    with xr.open_dataset(path, engine="netcdf4") as ds:
+        ds = ds.load()
+    if "scene" not in ds.attrs:
+        raise ValueError(f"{str(path)!r} is not a jaxshear result (no 'scene' attribute)")
+    return ds
+
+
+def scene_of(ds: xr.Dataset) -> Scene:
+    """The scene that produced a Dataset (from its ``scene`` attribute)."""
+    return Scene.from_toml_string(ds.attrs["scene"])

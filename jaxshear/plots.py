@@ -1,0 +1,114 @@
+"""Figures of a result Dataset: observables against t/N (PRL 84, 3851, Figs. 2-3) and
+density snapshots (Fig. 4)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import xarray as xr
+
+# What each panel shows: (variable, transform of the mean, y label, y scale)
+PANELS = {
+    "mean_density": (lambda m, n: 1 - m, r"$1 - \langle\rho\rangle$", "log"),
+    "hamming_distance": (lambda m, n: m / n, r"$d / N$", "log"),
+    "band_density": (lambda m, n: 0.5 - m, r"$0.5 - \rho_{SB}$", "symlog"),
+}
+
+
+def plot_observables(ds: xr.Dataset, path: str | Path) -> Path:
+    """Log-log panels of the observables against t/N, one curve per size, +- 1 SEM."""
+    names = [n for n in PANELS if n in ds.data_vars]
+    if not names:
+        raise ValueError("the result holds no observable to plot")
+    fig, axes = plt.subplots(1, len(names), figsize=(4.6 * len(names), 3.8), squeeze=False)
+    for ax, name in zip(axes[0], names, strict=True):
+        transform, label, scale = PANELS[name]
+        sems = []
+        for n in ds["size"].values:
+            sel = ds.sel(size=n)
+            x = sel["t_over_N"].values
+            mean = sel[name].values
+            sem = sel[f"{name}_sem"].values
+            keep = (x > 0) & np.isfinite(mean)
+            y = transform(mean[keep], n)
+            err = np.where(np.isfinite(sem[keep]), sem[keep], 0) * (
+                1 / n if name == "hamming_distance" else 1
+            )
+            ax.errorbar(x[keep], y, yerr=err, lw=1, elinewidth=0.6, capsize=0, label=f"N = {n}")
+            sems.append(err[err > 0])
+        ax.set_xscale("log")
+        if scale == "symlog":
+            # linear within the typical statistical error, so noise around 0 shows as such
+            sem_all = np.concatenate(sems) if sems else np.array([])
+            thresh = float(np.median(sem_all)) if sem_all.size else 1e-3
+            ax.set_yscale("symlog", linthresh=max(thresh, 1e-5))
+            ax.axhline(0, color="grey", lw=0.5)
+            label += " (symlog: linear near 0)"
+        else:
+            ax.set_yscale("log")
+        ax.set_xlabel("t / N")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=7)
+    scene_name = ds.attrs.get("title", "")
+    fig.suptitle(scene_name, fontsize=9)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _image(field: np.ndarray, disorder: str) -> np.ndarray:
+    """A site image (L, W) of a snapshot: bonds averaged over their steps; on the tilted
+    lattice the cells off the lattice take the mean of their neighbours in x."""
+    img = np.nanmean(field, axis=-1) if disorder == "bond" else field.copy()
+    holes = np.isnan(img)
+    if holes.any():
+        pad = np.pad(img, ((1, 1), (0, 0)), constant_values=np.nan)
+        near = np.stack([pad[:-2], pad[2:]])
+        count = np.sum(np.isfinite(near), axis=0)
+        total = np.sum(np.where(np.isfinite(near), near, 0.0), axis=0)
+        fill = np.divide(total, count, out=np.full(img.shape, np.nan), where=count > 0)
+        img[holes] = fill[holes]
+    return img
+
+
+def plot_snapshots(ds: xr.Dataset, path: str | Path) -> Path | None:
+    """Greyscale density maps (low density dark) of the first snapshot sample."""
+    from jaxshear.io import scene_of
+
+    names = [v for v in ds.data_vars if v.startswith("snapshots_N")]
+    if not names:
+        return None
+    disorder = scene_of(ds).disorder
+    n_cols = max(ds[v].shape[1] for v in names)
+    fig, axes = plt.subplots(
+        len(names), n_cols, figsize=(2.6 * n_cols, 2.7 * len(names)), squeeze=False
+    )
+    for row, v in zip(axes, names, strict=True):
+        da = ds[v].isel(snapshot_sample=0)
+        tdim = da.dims[0]
+        n = int(v.removeprefix("snapshots_N"))
+        for ax in row:
+            ax.set_axis_off()
+        for j, t in enumerate(da[tdim].values):
+            img = _image(da.isel({tdim: j}).values, disorder)
+            ax = row[j]
+            im = ax.imshow(
+                img.T, cmap="gray", vmin=0, vmax=1, origin="lower", interpolation="nearest"
+            )
+            ax.set_title(f"N = {n}, t = {t} ({t / n:g} N)", fontsize=8)
+    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.6, label="density")
+    return _save(fig, path)
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+    return path

@@ -1,0 +1,365 @@
+"""A scene: one declarative, validated experiment, built in Python or read from TOML.
+
+Example scene file (every key is optional; these are the defaults except where noted)::
+
+    name = "demo"                 # output defaults to "<name>.nc"
+    lattice = "square"            # "square" or "tilted"
+    disorder = "site"             # "site" or "bond"
+    sizes = [32, 64]              # N: L = W = N
+    samples = [64, 16]            # one per size, or one number for all
+    seed = 0
+    t_over_N = 100.0              # run length in units of t/N, or: steps = 3200
+    observables = ["mean_density", "hamming_distance", "band_density"]
+    arithmetic = "exact"          # "exact", "float32" or "float64"
+    bits = 20                     # bit depth of the densities (mode's default if absent)
+    output = "demo.nc"
+
+    [grid]
+    linear_until = 10             # every step up to here, then
+    points_per_decade = 10
+
+    [snapshots]
+    t_over_N = [1.0, 10.0]        # or steps = [...]; none by default
+    samples = [0]                 # which samples (indices) to keep
+
+    [initial]                     # distribution of the initial densities
+    family = "uniform"            # uniform on [0, 1), the paper's
+    [refresh]                     # distribution of the fresh draws
+    family = "uniform"
+
+Rounding rule: a time given in units of t/N becomes the step round(t_over_N * N), with
+halves rounded up; a run of t_over_N lasts that many steps for each size.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from jaxshear import rng
+from jaxshear.arithmetic import Arithmetic
+from jaxshear.dynamics import Model
+from jaxshear.lattice import LATTICES, MIN_WIDTH, Lattice
+from jaxshear.observables import NAMES
+from jaxshear.recording import time_grid
+
+FAMILIES = ("uniform",)
+
+
+class SceneError(ValueError):
+    """A scene that breaks a rule; the message names the field, the value and the rule."""
+
+
+def _fail(field: str, rule: str, value) -> None:
+    raise SceneError(f"{field} {rule}, got {value!r}")
+
+
+def _int(field, value, minimum=None):
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        _fail(field, "must be an integer", value)
+    if minimum is not None and value < minimum:
+        _fail(field, f"must be >= {minimum}", value)
+    return int(value)
+
+
+def _number(field, value, minimum=0.0):
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        _fail(field, "must be a number", value)
+    if not math.isfinite(value) or value < minimum:
+        _fail(field, f"must be a finite number >= {minimum}", value)
+    return float(value)
+
+
+def _str(field, value, choices=None):
+    if not isinstance(value, str):
+        _fail(field, "must be a string", value)
+    if choices is not None and value not in choices:
+        _fail(field, f"must be one of {choices}", value)
+    return value
+
+
+def _seq(field, value):
+    if isinstance(value, str) or not isinstance(value, list | tuple):
+        _fail(field, "must be a list", value)
+    return tuple(value)
+
+
+def steps_of(t_over_n: float, n: int) -> int:
+    """The stated rounding rule: round(t_over_N * N), halves up."""
+    return math.floor(t_over_n * n + 0.5)
+
+
+@dataclasses.dataclass(frozen=True)
+class Grid:
+    """Recording grid: every step up to ``linear_until``, then ``points_per_decade``."""
+
+    linear_until: int = 10
+    points_per_decade: int = 10
+
+    def __post_init__(self):
+        _int("grid.linear_until", self.linear_until, 0)
+        _int("grid.points_per_decade", self.points_per_decade, 1)
+
+
+@dataclasses.dataclass(frozen=True)
+class Snapshots:
+    """Density snapshots: at ``steps`` or at ``t_over_N`` values, of ``samples``."""
+
+    steps: tuple[int, ...] = ()
+    t_over_N: tuple[float, ...] = ()  # (the physicist's name, as in the paper)
+    samples: tuple[int, ...] = (0,)
+
+    def __post_init__(self):
+        steps = tuple(
+            _int(f"snapshots.steps[{i}]", v, 0)
+            for i, v in enumerate(_seq("snapshots.steps", self.steps))
+        )
+        tn = tuple(
+            _number(f"snapshots.t_over_N[{i}]", v)
+            for i, v in enumerate(_seq("snapshots.t_over_N", self.t_over_N))
+        )
+        samples = tuple(
+            _int(f"snapshots.samples[{i}]", v, 0)
+            for i, v in enumerate(_seq("snapshots.samples", self.samples))
+        )
+        if steps and tn:
+            _fail(
+                "snapshots",
+                "must give steps or t_over_N, not both",
+                {"steps": steps, "t_over_N": tn},
+            )
+        if len(set(samples)) != len(samples):
+            _fail("snapshots.samples", "must not repeat", samples)
+        object.__setattr__(self, "steps", steps)
+        object.__setattr__(self, "t_over_N", tn)
+        object.__setattr__(self, "samples", samples)
+
+    def steps_for(self, n: int) -> tuple[int, ...]:
+        return self.steps if self.steps else tuple(steps_of(v, n) for v in self.t_over_N)
+
+
+@dataclasses.dataclass(frozen=True)
+class Distribution:
+    """A named distribution of densities (``uniform``: uniform on [0, 1), the paper's)."""
+
+    family: str = "uniform"
+
+    def __post_init__(self):
+        _str("family", self.family, FAMILIES)
+
+
+@dataclasses.dataclass(frozen=True)
+class Scene:
+    """One declarative experiment (see the module docstring for every field)."""
+
+    name: str = "scene"
+    lattice: str = "square"
+    disorder: str = "site"
+    sizes: tuple[int, ...] = (32,)
+    samples: int | tuple[int, ...] = 16
+    seed: int = 0
+    steps: int | tuple[int, ...] | None = None
+    t_over_N: float | None = None  # (the physicist's name, as in the paper)
+    observables: tuple[str, ...] = NAMES
+    arithmetic: str = "exact"
+    bits: int | None = None
+    grid: Grid = dataclasses.field(default_factory=Grid)
+    snapshots: Snapshots = dataclasses.field(default_factory=Snapshots)
+    initial: Distribution = dataclasses.field(default_factory=Distribution)
+    refresh: Distribution = dataclasses.field(default_factory=Distribution)
+    output: str | None = None
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        name = _str("name", self.name)
+        if not name or any(c in name for c in "/\\\0"):
+            _fail("name", "must be a non-empty string without path separators", name)
+        _str("lattice", self.lattice, LATTICES)
+        _str("disorder", self.disorder, ("site", "bond"))
+        sizes = _seq("sizes", self.sizes)
+        if not sizes:
+            _fail("sizes", "must hold at least one size", list(sizes))
+        for i, n in enumerate(sizes):
+            n = _int(f"sizes[{i}]", n)
+            lo = max(MIN_WIDTH[self.lattice], 2)
+            if n < lo:
+                _fail(f"sizes[{i}]", f"must be >= {lo} on the {self.lattice} lattice", n)
+            if self.lattice == "tilted" and n % 2:
+                _fail(f"sizes[{i}]", "must be even on the tilted lattice (W even)", n)
+        if len(set(sizes)) != len(sizes):
+            _fail("sizes", "must not repeat", list(sizes))
+        set_(self, "sizes", tuple(int(n) for n in sizes))
+        set_(self, "samples", self._per_size("samples", self.samples, 1, self.sizes))
+        set_(self, "seed", _int("seed", self.seed, 0))
+        if self.seed > rng.MAX_SEED:
+            _fail("seed", "must be < 2**63", self.seed)
+        if (self.steps is None) == (self.t_over_N is None):
+            _fail(
+                "steps / t_over_N",
+                "exactly one of them must be given",
+                {"steps": self.steps, "t_over_N": self.t_over_N},
+            )
+        if self.steps is not None:
+            set_(self, "steps", self._per_size("steps", self.steps, 0, self.sizes))
+        else:
+            set_(self, "t_over_N", _number("t_over_N", self.t_over_N))
+        for n, s in zip(self.sizes, self.steps_per_size, strict=True):
+            if s > rng.MAX_STEP:
+                _fail("steps", f"must be <= {rng.MAX_STEP} (size {n})", s)
+        obs = _seq("observables", self.observables)
+        for i, o in enumerate(obs):
+            _str(f"observables[{i}]", o, NAMES)
+        if len(set(obs)) != len(obs):
+            _fail("observables", "must not repeat", list(obs))
+        set_(self, "observables", tuple(o for o in NAMES if o in obs))
+        _str("arithmetic", self.arithmetic)
+        for field, kind in _FIELD_TYPES.items():
+            value = getattr(self, field)
+            if isinstance(value, dict):
+                set_(self, field, _table(field, value, kind))
+            elif not isinstance(value, kind):
+                _fail(field, f"must be a {kind.__name__}", getattr(self, field))
+        if self.output is not None:
+            _str("output", self.output)
+        try:
+            arith = Arithmetic(self.arithmetic, self.bits)
+        except (TypeError, ValueError) as e:
+            raise SceneError(str(e)) from None
+        for n in self.sizes:
+            try:
+                Model(Lattice(self.lattice, self.disorder, n, n), arith, self.observables)
+            except ValueError as e:
+                raise SceneError(f"sizes ({n}): {e}") from None
+        for n, s in zip(self.sizes, self.steps_per_size, strict=True):
+            for t in self.snapshots.steps_for(n):
+                if t > s:
+                    _fail("snapshots", f"must lie within the run (size {n} runs {s} steps)", t)
+        for n, s in zip(self.sizes, self.samples, strict=True):
+            for i in self.snapshots.samples:
+                if i >= s and self.snapshots.steps_for(n):
+                    _fail("snapshots.samples", f"must be < samples ({s}) for size {n}", i)
+
+    @staticmethod
+    def _per_size(field, value, minimum, sizes):
+        if isinstance(value, list | tuple):
+            if len(value) != len(sizes):
+                _fail(field, f"must be one number or one per size ({len(sizes)})", list(value))
+            return tuple(_int(f"{field}[{i}]", v, minimum) for i, v in enumerate(value))
+        v = _int(field, value, minimum)
+        return tuple(v for _ in sizes)
+
+    # --- derived ----------------------------------------------------------------
+    @property
+    def steps_per_size(self) -> tuple[int, ...]:
+        if self.steps is not None:
+            return self.steps
+        return tuple(steps_of(self.t_over_N, n) for n in self.sizes)
+
+    @property
+    def output_path(self) -> Path:
+        return Path(self.output if self.output is not None else f"{self.name}.nc")
+
+    @property
+    def arithmetic_mode(self) -> Arithmetic:
+        return Arithmetic(self.arithmetic, self.bits)
+
+    def time_grid(self, n: int) -> np.ndarray:
+        steps = self.steps_per_size[self.sizes.index(n)]
+        return time_grid(steps, self.grid.linear_until, self.grid.points_per_decade)
+
+    def replace(self, **changes) -> Scene:
+        return dataclasses.replace(self, **changes)
+
+    # --- serialisation ----------------------------------------------------------
+    def to_dict(self) -> dict:
+        """Plain dict (TOML-ready: no None values; lists for sequences)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if v is None:
+                continue
+            if dataclasses.is_dataclass(v):
+                v = {
+                    k: list(x) if isinstance(x, tuple) else x
+                    for k, x in dataclasses.asdict(v).items()
+                }
+            elif isinstance(v, tuple):
+                v = list(v)
+            out[f.name] = v
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Scene:
+        if not isinstance(data, dict):
+            _fail("scene", "must be a table", data)
+        _check_keys("scene", data, cls)
+        kw = dict(data)
+        for field, kind in _FIELD_TYPES.items():
+            if field in kw:
+                if not isinstance(kw[field], dict):
+                    _fail(field, "must be a table", kw[field])
+                kw[field] = _table(field, kw[field], kind)
+        return cls(**kw)
+
+    def to_toml(self) -> str:
+        return tomli_w.dumps(self.to_dict())
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Scene:
+        """Read a scene from a TOML file."""
+        path = Path(path)
+        if not path.is_file():
+            raise SceneError(f"scene file {str(path)!r} does not exist")
+        return cls.from_toml_string(path.read_text())
+
+    @classmethod
+    def from_toml_string(cls, text: str) -> Scene:
+        """Read a scene from TOML text."""
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise SceneError(f"scene is not valid TOML: {e}") from None
+        return cls.from_dict(data)
+
+
+_FIELD_TYPES = {
+    "grid": Grid,
+    "snapshots": Snapshots,
+    "initial": Distribution,
+    "refresh": Distribution,
+}
+
+
+def _table(field: str, table: dict, kind):
+    """A nested table (dict) as its dataclass, keys checked, errors naming the field."""
+    _check_keys(field, table, kind)
+    try:
+        return kind(**table)
+    except SceneError as e:
+        if kind is Distribution:
+            raise SceneError(f"{field}.{e}") from None
+        raise
+
+
+def _check_keys(where: str, data: dict, cls) -> None:
+    known = [f.name for f in dataclasses.fields(cls)]
+    for key in data:
+        if key not in known:
+            raise SceneError(f"{where}: unknown key {key!r} (known: {', '.join(known)})")
+
+
+def default_scene() -> Scene:
+    """The built-in scene of ``jaxshear run``: a quick look at Figs. 2 and 3 (< 1 min)."""
+    return Scene(
+        name="default",
+        sizes=(32, 64, 128),
+        samples=(64, 32, 16),
+        seed=1,
+        t_over_N=100.0,
+        snapshots=Snapshots(t_over_N=(1.0, 10.0, 100.0), samples=(0,)),
+    )

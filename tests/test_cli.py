@@ -1,0 +1,82 @@
+"""The command line end to end: run, plot, info, scene, and bad input."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import TINY_SCENE
+
+import jaxshear
+from jaxshear.cli import main
+
+
+def jaxshear_cli(*args, cwd):
+    return subprocess.run(
+        [sys.executable, "-m", "jaxshear", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_run_plot_info_end_to_end(tmp_path):
+    (tmp_path / "tiny.toml").write_text(TINY_SCENE)
+    proc = jaxshear_cli("run", "tiny.toml", "-o", "out/tiny.nc", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "wrote out/tiny.nc" in proc.stdout
+    assert proc.stderr == ""  # not a terminal: no progress bar
+    for name in ("tiny.nc", "tiny.png", "tiny-snapshots.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 0, name
+    ds = jaxshear.open_result(tmp_path / "out" / "tiny.nc")
+    assert jaxshear.scene_of(ds) == jaxshear.Scene.from_toml_string(TINY_SCENE)
+    assert np.isfinite(ds["mean_density"].sel(size=12, t=48))
+
+    (tmp_path / "out" / "tiny.png").unlink()
+    assert main(["plot", str(tmp_path / "out" / "tiny.nc")]) == 0
+    assert (tmp_path / "out" / "tiny.png").stat().st_size > 0
+
+
+def test_info_and_scene(tiny_result, tmp_path, capsys):
+    path = jaxshear.write_netcdf(tiny_result, tmp_path / "r.nc")
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "size N = 12: 2 samples, 48 steps (t/N up to 4)" in out
+    assert "mean_density_per_sample ('size', 'sample', 't')" in out
+    assert 'lattice = "tilted"' in out
+    assert main(["scene"]) == 0
+    text = capsys.readouterr().out
+    assert jaxshear.Scene.from_toml_string(text) == jaxshear.default_scene()
+
+
+def test_bad_scene_is_one_line_and_exit_2(tmp_path):
+    (tmp_path / "bad.toml").write_text("sizes = [8]\nsteps = 5\nsamples = 0\n")
+    proc = jaxshear_cli("run", "bad.toml", cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr == "jaxshear: error: samples must be >= 1, got 0\n"
+    assert list(tmp_path.iterdir()) == [tmp_path / "bad.toml"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["run", "missing.toml"], "scene file 'missing.toml' does not exist"),
+        (["info", "missing.nc"], "result file 'missing.nc' does not exist"),
+        (["plot", "missing.nc"], "result file 'missing.nc' does not exist"),
+        (["run", "--chunk", "0"], "--chunk must be >= 1, got 0"),
+    ],
+)
+def test_bad_input_in_process(argv, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err == f"jaxshear: error: {message}\n"
+
+
+@pytest.mark.parametrize("command", [[], ["run"], ["plot"], ["info"], ["scene"]])
+def test_help_on_every_command(command, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([*command, "--help"])
+    assert exc.value.code == 0
+    assert "usage: jaxshear" in capsys.readouterr().out
