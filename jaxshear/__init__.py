@@ -10,6 +10,7 @@ Public API (everything else may change):
 - :func:`simulate`: the array-level ensemble entry point (NumPy results).
 - :func:`find_band`: the band (minimal directed path) of one density field.
 - :func:`time_grid`: the recording grid.
+- :func:`use_cpu_cores`: one JAX CPU device per core (call before JAX starts).
 - constants ``LATTICES``, ``DISORDERS``, ``STEPS``, ``MIN_LENGTH``, ``MIN_WIDTH``,
   ``MODES``, ``DEFAULT_BITS``, ``OBSERVABLES``.
 """
@@ -17,6 +18,7 @@ Public API (everything else may change):
 __version__ = "0.1.0"
 
 from jaxshear.arithmetic import DEFAULT_BITS, MODES
+from jaxshear.devices import use_cpu_cores
 from jaxshear.ensemble import EnsembleResult, simulate
 from jaxshear.io import open_result, scene_of, write_netcdf
 from jaxshear.lattice import DISORDERS, LATTICES, MIN_LENGTH, MIN_WIDTH, STEPS
@@ -50,5 +52,6 @@ __all__ = [
     "scene_of",
     "simulate",
     "time_grid",
+    "use_cpu_cores",
     "write_netcdf",
 ]

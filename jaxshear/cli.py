@@ -34,6 +34,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--no-plot", action="store_true", help="do not write the PNG figures")
     r.add_argument("--batch-size", type=int, help="samples per compiled batch")
     r.add_argument("--chunk", type=int, default=256, help="steps per compiled chunk")
+    r.add_argument(
+        "--devices", type=int, help="CPU devices to split the samples over (default: one per core)"
+    )
 
     pl = sub.add_parser(
         "plot",
@@ -151,6 +154,16 @@ def cmd_scene(args) -> int:
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
+    if getattr(args, "devices", None) is not None and args.devices < 1:
+        print(f"jaxshear: error: --devices must be >= 1, got {args.devices}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.command == "run":
+        from jaxshear.devices import use_cpu_cores
+
+        try:  # every core by default: one CPU device per core, before JAX starts
+            use_cpu_cores(args.devices)
+        except RuntimeError as e:
+            print(f"jaxshear: warning: {e}", file=sys.stderr)
     handler = {"run": cmd_run, "plot": cmd_plot, "info": cmd_info, "scene": cmd_scene}
     try:
         return handler[args.command](args)

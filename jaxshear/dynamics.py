@@ -82,7 +82,9 @@ def initial_state(model: Model, seed, sample) -> State:
     return state_from_levels(model, lat.to_internal(model.arithmetic.levels(words)))
 
 
-def _band_index(lat: Lattice, band: transfer.Band):
+def band_index(lat: Lattice, band: transfer.Band) -> tuple[jax.Array, ...]:
+    """Internal-layout index of the band's cells: (x, j_x) for sites, (x, k, j_{x+1}) for
+    bond position x."""
     if lat.is_bond:
         return (jnp.arange(lat.length - 1), band.k, band.j[1:])
     return (jnp.arange(lat.length), band.j)
@@ -95,7 +97,7 @@ def measure(model: Model, state: State):
     if arith.mode == "exact":
         band_sum = band.energy.astype(jnp.int64)
     else:
-        band_sum = jnp.sum(arith.decode(state.field[_band_index(lat, band)]))
+        band_sum = jnp.sum(arith.decode(state.field[band_index(lat, band)]))
     records = {}
     if "band_sum" in model.records:
         records["band_sum"] = band_sum
@@ -109,38 +111,36 @@ def measure(model: Model, state: State):
     return band, band_sum, records
 
 
-def step(model: Model, state: State, key, t) -> tuple[State, dict]:
-    """One time step at time t: measure B_t, then refresh its cells."""
-    lat, arith = model.lattice, model.arithmetic
-    band, band_sum, records = measure(model, state)
-    index = _band_index(lat, band)
-    new_levels = arith.levels(rng.refresh_words(key, t, lat.band_cells))
-    field = state.field.at[index].set(arith.encode(new_levels, model.dtype))
+def draw(model: Model, key, t) -> jax.Array:
+    """Levels m (uint32) of the fresh draws for the band cells at step t."""
+    return model.arithmetic.levels(rng.refresh_words(key, t, model.lattice.band_cells))
+
+
+def advance(model: Model, state: State, band: transfer.Band, band_sum, new_levels) -> State:
+    """The state after the band's refresh, except the field (see :func:`refresh_field`)."""
     total = None
     if model.carries_total:
         total = state.total + jnp.sum(new_levels.astype(jnp.int64)) - band_sum
     prev_j = band.j if model.carries_band else None
-    prev_k = band.k if (model.carries_band and lat.is_bond) else None
-    return State(field=field, total=total, prev_j=prev_j, prev_k=prev_k), records
+    prev_k = band.k if (model.carries_band and model.lattice.is_bond) else None
+    return State(field=state.field, total=total, prev_j=prev_j, prev_k=prev_k)
 
 
-def run_chunk(model: Model, chunk: int, state: State, seed, sample, t0, n):
-    """Advance one sample by n <= chunk steps from time t0 (n may be traced).
+def refresh_field(model: Model, field: jax.Array, index, new_levels) -> jax.Array:
+    """Give the band's cells (``index`` from :func:`band_index`) their fresh levels."""
+    return field.at[index].set(
+        model.arithmetic.encode(new_levels, model.dtype), unique_indices=True
+    )
 
-    Returns (state, records) with records[name] of shape (chunk,): entry i is the record
-    at time t0 + i for i < n (the rest is zero).
+
+def step(model: Model, state: State, key, t) -> tuple[State, dict]:
+    """One time step of one sample at time t: measure B_t, then refresh its cells.
+
+    This is the definition; the ensemble runs the same pieces on a batch (with the
+    field scatter written at batch level, see :mod:`jaxshear.ensemble`).
     """
-    key = rng.sample_key(seed, sample)
-    buffers = {name: jnp.zeros(chunk, jnp.int64) for name in model.records}
-
-    def body(i, carry):
-        st, buf = carry
-        st, rec = step(model, st, key, t0 + i)
-        return st, {name: buf[name].at[i].set(rec[name]) for name in buf}
-
-    return jax.lax.fori_loop(0, n, body, (state, buffers))
-
-
-def measure_records(model: Model, state: State) -> dict:
-    """Records of the current field without refreshing (the last recorded time)."""
-    return measure(model, state)[2]
+    band, band_sum, records = measure(model, state)
+    new_levels = draw(model, key, t)
+    new = advance(model, state, band, band_sum, new_levels)
+    field = refresh_field(model, state.field, band_index(model.lattice, band), new_levels)
+    return new._replace(field=field), records

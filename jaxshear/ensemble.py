@@ -17,6 +17,8 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh
+from jax.sharding import PartitionSpec as P
 
 from jaxshear import dynamics, rng
 from jaxshear.arithmetic import Arithmetic, levels_of_values, values_of_levels
@@ -25,29 +27,112 @@ from jaxshear.lattice import Lattice
 from jaxshear.observables import NAMES, OBSERVABLES, to_value
 from jaxshear.recording import Recorder, time_grid
 
-
 # --- compiled, vmapped kernels (model and chunk length are static) ------------------
-@functools.partial(jax.jit, static_argnums=0)
-def _initial(model: Model, seed, samples):
-    return jax.vmap(lambda s: dynamics.initial_state(model, seed, s))(samples)
+# Batched layout: the sample axis of the field is axis 1, (L, B, Wc) for sites and
+# (L - 1, B, S, Wc) for bonds, so that the column scan of the vmapped per-sample sweep
+# slices its input without a transpose; every other state leaf has the sample axis first.
+# The refresh scatter is written here at batch level with explicit sample indices: vmap of
+# the per-sample scatter moves the sample axis first and transposes the whole field every
+# step (measured: about 2x slower per step at N = 256, 64 samples).
+FIELD_AXIS = 1
+SAMPLES = "samples"  # mesh axis name: samples are split over devices
 
 
-@functools.partial(jax.jit, static_argnums=0)
-def _from_levels(model: Model, levels):
-    return jax.vmap(lambda lv: dynamics.state_from_levels(model, lv))(levels)
+def _axes(state: dynamics.State) -> dynamics.State:
+    """vmap axes of a batched state (None for the leaves the model does not carry)."""
+    return dynamics.State(
+        *(
+            None if leaf is None else (FIELD_AXIS if name == "field" else 0)
+            for name, leaf in zip(dynamics.State._fields, state, strict=True)
+        )
+    )
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1))
-def _chunk(model: Model, chunk: int, state, seed, samples, t0, n):
-    def one(st, s):
-        return dynamics.run_chunk(model, chunk, st, seed, s, t0, n)
+def _batched_step(model: Model, state: dynamics.State, keys, t):
+    """One step of every sample of a batch (per-sample semantics: dynamics.step)."""
+    lat = model.lattice
+    axes = _axes(state)
+    band, band_sum, records = jax.vmap(lambda st: dynamics.measure(model, st), in_axes=(axes,))(
+        state
+    )
+    new_levels = jax.vmap(lambda k: dynamics.draw(model, k, t))(keys)
+    new = jax.vmap(
+        lambda st, b, s, lv: dynamics.advance(model, st, b, s, lv),
+        in_axes=(axes, 0, 0, 0),
+        out_axes=axes,
+    )(state, band, band_sum, new_levels)
+    index = jax.vmap(lambda b: dynamics.band_index(lat, b))(band)  # each (B, cells)
+    rows = jnp.broadcast_to(jnp.arange(new_levels.shape[0])[:, None], new_levels.shape)
+    index = (*index[:FIELD_AXIS], rows, *index[FIELD_AXIS:])
+    field = dynamics.refresh_field(model, state.field, index, new_levels)
+    return new._replace(field=field), records
 
-    return jax.vmap(one)(state, samples)
+
+def _chunk_local(model: Model, chunk: int, state, seed, samples, t0, n):
+    """Advance a batch by n <= chunk steps from t0 (n is data). Records: (B, chunk)."""
+    keys = jax.vmap(lambda s: rng.sample_key(seed, s))(samples)
+    buffers = {name: jnp.zeros((samples.shape[0], chunk), jnp.int64) for name in model.records}
+
+    def body(i, carry):
+        st, buf = carry
+        st, rec = _batched_step(model, st, keys, t0 + i)
+        buf = {k: jax.lax.dynamic_update_index_in_dim(buf[k], rec[k], i, 1) for k in buf}
+        return st, buf
+
+    return jax.lax.fori_loop(0, n, body, (state, buffers))
 
 
-@functools.partial(jax.jit, static_argnums=0)
-def _measure(model: Model, state):
-    return jax.vmap(lambda st: dynamics.measure_records(model, st))(state)
+def _initial_local(model: Model, seed, samples):
+    state = jax.vmap(lambda s: dynamics.initial_state(model, seed, s))(samples)
+    return _relayout(state)
+
+
+def _from_levels_local(model: Model, levels):
+    return _relayout(jax.vmap(lambda lv: dynamics.state_from_levels(model, lv))(levels))
+
+
+def _relayout(state):
+    return state._replace(field=jnp.moveaxis(state.field, 0, FIELD_AXIS))
+
+
+def _measure_local(model: Model, state):
+    return jax.vmap(lambda st: dynamics.measure(model, st)[2], in_axes=(_axes(state),))(state)
+
+
+def _state_specs(model: Model):
+    spec = P(SAMPLES)
+    field = P(*([None] * FIELD_AXIS), SAMPLES)
+    return dynamics.State(
+        field=field,
+        total=spec if model.carries_total else None,
+        prev_j=spec if model.carries_band else None,
+        prev_k=spec if (model.carries_band and model.lattice.is_bond) else None,
+    )
+
+
+@functools.cache
+def _kernels(model: Model, chunk: int, devices: tuple):
+    """The jitted kernels of a model on a set of devices, samples split over them."""
+    mesh = Mesh(np.array(devices), (SAMPLES,))
+    st, s, rep = _state_specs(model), P(SAMPLES), P()
+
+    def sharded(fn, in_specs, out_specs, donate=()):
+        return jax.jit(
+            jax.shard_map(fn, mesh=mesh, in_specs=in_specs, out_specs=out_specs, check_vma=False),
+            donate_argnums=donate,
+        )
+
+    return {
+        "initial": sharded(functools.partial(_initial_local, model), (rep, s), st),
+        "from_levels": sharded(functools.partial(_from_levels_local, model), (s,), st),
+        "chunk": sharded(
+            functools.partial(_chunk_local, model, chunk),
+            (st, rep, s, rep, rep),
+            (st, s),
+            donate=(0,),
+        ),
+        "measure": sharded(functools.partial(_measure_local, model), (st,), s),
+    }
 
 
 # --- results ------------------------------------------------------------------------
@@ -141,6 +226,7 @@ def simulate(
     first_sample: int = 0,
     return_final: bool = False,
     progress=None,
+    devices=None,
 ) -> EnsembleResult:
     """Run an ensemble of the shear-band dynamics and return its observables.
 
@@ -163,6 +249,10 @@ def simulate(
     chunk : steps per compiled chunk of the time loop.
     return_final : also return the final field's levels and level sums.
     progress : optional callable, called with the number of steps each chunk advanced.
+    devices : JAX devices to split the samples over (default: all of ``jax.devices()``).
+        On CPU, JAX shows one device unless asked for more before it starts, e.g.
+        ``jax.config.update("jax_num_cpu_devices", os.cpu_count())`` (the CLI does this).
+        Results do not depend on the devices.
     """
     if size is not None:
         if length is not None or width is not None:
@@ -184,7 +274,12 @@ def simulate(
         raise ValueError(f"sample indices must be < 2**32, got up to {first_sample + samples}")
     chunk = _check_int("chunk", chunk, 1)
     batch = samples if batch_size is None else _check_int("batch_size", batch_size, 1)
+    devices = tuple(jax.devices() if devices is None else devices)
+    if not devices:
+        raise ValueError("devices must hold at least one device")
+    # a batch holds a whole number of samples per device (padding repeats a sample)
     batch = min(batch, samples)
+    padded_batch = -(-batch // len(devices)) * len(devices)
     grid = time_grid(steps, linear_until, points_per_decade)
     snaps = np.unique(np.asarray(snapshot_steps, dtype=np.int64).reshape(-1))
     if snaps.size and (snaps.min() < 0 or snaps.max() > steps):
@@ -210,30 +305,33 @@ def simulate(
         seed_arr = jnp.asarray(seed, jnp.int64)
         for start in range(0, samples, batch):
             stop = min(start + batch, samples)
-            pad = batch - (stop - start)
+            pad = padded_batch - (stop - start)
             ids = np.concatenate([ids_all[start:stop], np.repeat(ids_all[stop - 1], pad)])
+            kernels = _kernels(model, chunk, devices)
             if levels0 is None:
-                state = _initial(model, seed_arr, jnp.asarray(ids))
+                state = kernels["initial"](seed_arr, jnp.asarray(ids))
             else:
                 lv = np.concatenate([levels0[start:stop], np.repeat(levels0[stop - 1 :], pad, 0)])
-                state = _from_levels(model, jnp.asarray(lv))
-            run = _BatchRun(model, chunk, seed_arr, ids, stop - start, state, grid)
+                state = kernels["from_levels"](jnp.asarray(lv))
+            run = _BatchRun(model, kernels, chunk, seed_arr, ids, stop - start, state, grid)
             snap_rows = np.flatnonzero(np.isin(ids[: stop - start], snap_ids))
             for t_stop in [*snaps.tolist(), steps]:
                 run.advance(t_stop, progress)
                 if t_stop in snaps and t_stop not in run.snapshots:
-                    run.snapshots[t_stop] = np.asarray(run.state.field)[snap_rows]
+                    run.snapshots[t_stop] = run.fields()[snap_rows]
             run.finish()
             runs.append(run)
     snap_ids = np.intersect1d(ids_all, snap_ids) if snaps.size else ids_all[:0]
-    return _assemble(model, grid, snaps, runs, ids_all, snap_ids, seed, steps, return_final)
+    return _assemble(
+        model, grid, snaps, runs, ids_all, snap_ids, seed, steps, return_final, devices
+    )
 
 
 class _BatchRun:
     """Host time loop of one padded batch of samples (the first ``keep`` are real)."""
 
-    def __init__(self, model, chunk, seed_arr, ids, keep, state, grid):
-        self.model, self.chunk, self.seed_arr = model, chunk, seed_arr
+    def __init__(self, model, kernels, chunk, seed_arr, ids, keep, state, grid):
+        self.model, self.kernels, self.chunk, self.seed_arr = model, kernels, chunk, seed_arr
         self.ids, self.keep, self.state = jnp.asarray(ids), keep, state
         max_record = model.lattice.n_cells * model.arithmetic.max_level
         self.recorder = Recorder(grid, len(ids), model.records, max_record)
@@ -244,9 +342,7 @@ class _BatchRun:
         """Run chunks until t == stop."""
         while self.t < stop:
             n = min(self.chunk, stop - self.t)
-            self.state, out = _chunk(
-                self.model,
-                self.chunk,
+            self.state, out = self.kernels["chunk"](
                 self.state,
                 self.seed_arr,
                 self.ids,
@@ -260,14 +356,18 @@ class _BatchRun:
 
     def finish(self) -> None:
         """Record the final field (t = steps) without refreshing it."""
-        out = _measure(self.model, self.state)
+        out = self.kernels["measure"](self.state)
         self.recorder.add(self.t, 1, {k: np.asarray(v)[:, None] for k, v in out.items()})
 
     def per_sample(self, table: dict, record: str) -> np.ndarray:
         return table[record][: self.keep]
 
+    def fields(self) -> np.ndarray:
+        """The stored fields of the batch, sample axis first (B, *internal_shape)."""
+        return np.moveaxis(np.asarray(self.state.field), FIELD_AXIS, 0)
 
-def _assemble(model, grid, snaps, runs, ids_all, snap_ids, seed, steps, return_final):
+
+def _assemble(model, grid, snaps, runs, ids_all, snap_ids, seed, steps, return_final, devices):
     lat, arith = model.lattice, model.arithmetic
     kw = {
         "bits": arith.bits,
@@ -298,10 +398,7 @@ def _assemble(model, grid, snaps, runs, ids_all, snap_ids, seed, steps, return_f
     final_levels = final_total = None
     if return_final:
         final_levels = np.concatenate(
-            [
-                lat.to_public(arith.decode(np.asarray(r.state.field)[: r.keep]), fill=-1)
-                for r in runs
-            ]
+            [lat.to_public(arith.decode(r.fields()[: r.keep]), fill=-1) for r in runs]
         ).astype(np.int64)
         if model.carries_total:
             final_total = np.concatenate([np.asarray(r.state.total)[: r.keep] for r in runs])
@@ -318,6 +415,7 @@ def _assemble(model, grid, snaps, runs, ids_all, snap_ids, seed, steps, return_f
         "jax_version": jax.__version__,
         "prng_impl": rng.PRNG_IMPL,
         "backend": jax.default_backend(),
+        "devices": len(devices),
     }
     return EnsembleResult(
         t=grid,

@@ -45,20 +45,29 @@ class Band(NamedTuple):
     energy: jax.Array
 
 
-def _relax(front: jax.Array, bond: jax.Array | None, offsets: tuple[int, ...]):
-    """min_k over predecessors, smallest k on ties. Returns (best, choice)."""
+def _relax(ext: jax.Array, bond: jax.Array | None, offsets: tuple[int, ...]):
+    """min_k over predecessors, smallest k on ties. Returns (best, choice).
+
+    ext: the front with one ghost cell on each side, ext[i + 1] = front[i % Wc], so that
+    the candidates of every site through step k are the contiguous slice
+    ext[1 + o_k : 1 + o_k + Wc] (no concatenate per candidate: see the speed notes).
+    """
+    wc = ext.shape[0] - 2
     best = choice = None
     for k, o in enumerate(offsets):
-        cand = front if o == 0 else jnp.roll(front, -o)  # cand[j] = front[(j + o) % Wc]
+        cand = ext[1 + o : 1 + o + wc]  # cand[j] = front[(j + o) % Wc]
         if bond is not None:
             cand = cand + bond[k]
         if best is None:
-            best, choice = cand, jnp.zeros(front.shape, CHOICE_DTYPE)
+            best, choice = cand, jnp.zeros(cand.shape, CHOICE_DTYPE)
         else:
-            better = cand < best
-            best = jnp.where(better, cand, best)
-            choice = jnp.where(better, jnp.asarray(k, CHOICE_DTYPE), choice)
+            choice = jnp.where(cand < best, jnp.asarray(k, CHOICE_DTYPE), choice)
+            best = jnp.minimum(best, cand)  # a min, not a select: faster code on CPU
     return best, choice
+
+
+def _ghost(front: jax.Array) -> jax.Array:
+    return jnp.concatenate([front[-1:], front, front[:1]])
 
 
 def forward(lat: Lattice, cost: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -67,21 +76,23 @@ def forward(lat: Lattice, cost: jax.Array) -> tuple[jax.Array, jax.Array]:
     cost: internal-layout field, (L, Wc) for sites or (L - 1, S, Wc) for bonds.
     Returns (front, choices): the cost front of the last column, shape (Wc,), and the
     predecessor choices, shape (L, Wc) for sites (row 0 unused) or (L - 1, Wc) for bonds
-    (row x: choices of column x + 1).
+    (row x: choices of column x + 1). The carry is the front with ghost cells.
     """
     offsets = lat.offsets
-    front0 = jnp.zeros(cost.shape[-1], cost.dtype)
+    ext0 = jnp.zeros(cost.shape[-1] + 2, cost.dtype)
     if lat.is_bond:
 
-        def body(front, bond):
-            return _relax(front, bond, offsets)
+        def body(ext, bond):
+            best, choice = _relax(ext, bond, offsets)
+            return _ghost(best), choice
     else:
 
-        def body(front, site):
-            best, choice = _relax(front, None, offsets)
-            return best + site, choice
+        def body(ext, site):
+            best, choice = _relax(ext, None, offsets)
+            return _ghost(best + site), choice
 
-    return jax.lax.scan(body, front0, cost)
+    ext, choices = jax.lax.scan(body, ext0, cost)
+    return ext[1:-1], choices
 
 
 def backtrack(lat: Lattice, front: jax.Array, choices: jax.Array) -> Band:
