@@ -1,11 +1,19 @@
-"""Throughput of jaxshear against a plain NumPy implementation, timed side by side.
+"""Throughput of jaxshear against NumPy and numba, timed side by side in one run.
 
-Prints a table and writes JSON. Throughput is in cell-updates per second: cells of the
-lattice x samples x steps / seconds (compile time excluded and reported apart). Each
-figure is the median of ``--repeats`` runs. This is a benchmark, not a test.
+Prints tables and writes JSON. Throughput is in cell-updates per second: cells of the
+lattice x samples x steps / seconds of a whole ``jaxshear.simulate`` call (random
+initial field and final measurement included; compile time excluded and reported apart).
+Every figure is the median of ``--repeats`` runs; the baselines run right after the
+jaxshear run of the same configuration. This is a benchmark, not a test.
 
-    python experiments/benchmark.py                  # N = 64, 128, 256; 1..256 samples
-    python experiments/benchmark.py --sizes 64 --samples 1 16 --repeats 3
+    python experiments/benchmark.py                     # the full CPU table (~10 min)
+    python experiments/benchmark.py --quick             # a short subset
+    python experiments/benchmark.py --preset gpu        # many samples per device, no I/O
+
+Baselines (square lattice, site disorder, integer levels): a plain NumPy implementation
+(loop over columns, vectorized over rows and samples) and a numba loop (per sample, loop
+over columns and rows, ghost cells, branch-free, int8 choices), serial and with
+``prange`` over samples; both are checked against ``jaxshear.find_band`` first.
 """
 
 from __future__ import annotations
@@ -17,141 +25,238 @@ import statistics
 import time
 from pathlib import Path
 
-import jax
-import numpy as np
-from baselines import numpy_band, numpy_step  # experiments/ is on sys.path when run
-
 import jaxshear
 
+jaxshear.use_cpu_cores()  # one JAX device per core, before JAX starts
 
-def check_numpy_baseline() -> None:
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+from baselines import make_numba_kernels, numpy_band, numpy_step  # noqa: E402
+
+from jaxshear import ensemble  # noqa: E402
+from jaxshear.arithmetic import Arithmetic  # noqa: E402
+from jaxshear.dynamics import Model  # noqa: E402
+from jaxshear.lattice import Lattice  # noqa: E402
+
+BITS = 20
+
+
+def check_baselines(numba_band) -> None:
     rng = np.random.default_rng(0)
-    field = rng.integers(0, 2**20, size=(33, 17, 5)).astype(np.int32)
-    field[:, :, 0] = rng.integers(0, 2, size=(33, 17))  # tie-heavy sample
+    field = rng.integers(0, 2**BITS, size=(33, 17, 5)).astype(np.int32)
+    field[:, :, 0] = rng.integers(0, 2, size=(33, 17))  # a tie-heavy sample
     rows, energy = numpy_band(field)
     for s in range(field.shape[2]):
         band = jaxshear.find_band(field[:, :, s], "square", "site")
         assert np.array_equal(rows[:, s], band.rows), "NumPy baseline disagrees with find_band"
         assert energy[s] == band.energy
+        if numba_band is not None:
+            f = np.ascontiguousarray(field[:, :, s])
+            front, nxt = np.empty(19, np.int32), np.empty(19, np.int32)
+            choice, r = np.empty((33, 17), np.int8), np.empty(33, np.int64)
+            e = numba_band(f, front, nxt, choice, r)
+            assert np.array_equal(r, band.rows), "numba baseline disagrees with find_band"
+            assert e == band.energy
 
 
-def time_jaxshear(lattice, n, samples, steps, repeats, observables=tuple(jaxshear.OBSERVABLES)):
+def median_time(fn, repeats):
+    times = []
+    for r in range(repeats):
+        t0 = time.perf_counter()
+        fn(r)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def time_jaxshear(lattice, n, samples, steps, mode, repeats, observables=None):
     kw = {
         "lattice": lattice,
         "disorder": "site",
         "size": n,
         "samples": samples,
         "steps": steps,
-        "chunk": steps,
-        "observables": observables,
+        "arithmetic": mode,
+        "chunk": min(steps, 256),
     }
+    if mode == "exact":
+        kw["bits"] = BITS
+    if observables is not None:
+        kw["observables"] = observables
     t0 = time.perf_counter()
-    jaxshear.simulate(**kw)
+    jaxshear.simulate(seed=0, **kw)
     first = time.perf_counter() - t0
-    times = []
-    for r in range(repeats):
-        t0 = time.perf_counter()
-        jaxshear.simulate(seed=r + 1, **kw)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), first - statistics.median(times)
+    wall = median_time(lambda r: jaxshear.simulate(seed=r + 1, **kw), repeats)
+    return wall, max(first - wall, 0.0)
+
+
+def memory_per_sample(lattice, n, samples, mode, chunk):
+    """XLA's own account of one compiled chunk (arguments + temporaries), per sample."""
+    model = Model(
+        Lattice(lattice, "site", n, n), Arithmetic(mode, BITS if mode == "exact" else None)
+    )
+    devices = tuple(jax.devices())
+    batch = -(-samples // len(devices)) * len(devices)
+    kernels = ensemble._kernels(model, chunk, devices)
+    with jax.enable_x64(True):
+        ids = jax.numpy.arange(batch)
+        state = kernels["initial"](jax.numpy.int64(0), ids)
+        stats = (
+            kernels["chunk"]
+            .lower(state, jax.numpy.int64(0), ids, jax.numpy.int64(0), jax.numpy.int64(chunk))
+            .compile()
+            .memory_analysis()
+        )
+    per_device = stats.argument_size_in_bytes + stats.temp_size_in_bytes
+    return per_device * len(devices) / batch
 
 
 def time_numpy(n, samples, steps, repeats):
     rng = np.random.default_rng(1)
-    times = []
-    for _ in range(repeats):
-        field = rng.integers(0, 2**20, size=(n, n, samples)).astype(np.int32)
-        new = rng.integers(0, 2**20, size=(steps, n, samples)).astype(np.int32)
-        t0 = time.perf_counter()
+    field = rng.integers(0, 2**BITS, size=(n, n, samples)).astype(np.int32)
+    new = rng.integers(0, 2**BITS, size=(steps, n, samples)).astype(np.int32)
+
+    def run(_):
         for t in range(steps):
             numpy_step(field, new[t])
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+
+    return median_time(run, repeats)
+
+
+def time_numba(fn, n, samples, steps, repeats):
+    fields = np.random.default_rng(2).integers(0, 2**BITS, size=(samples, n, n)).astype(np.int32)
+    fn(fields.copy(), 1, BITS, 0)  # compile / warm up
+    return median_time(lambda r: fn(fields, steps, BITS, r), repeats)
 
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--sizes", type=int, nargs="+", default=[64, 128, 256])
-    p.add_argument("--samples", type=int, nargs="+", default=[1, 16, 64, 256])
-    p.add_argument("--lattices", nargs="+", default=["square"])
+    p.add_argument("--preset", choices=["cpu", "gpu"], default="cpu")
+    p.add_argument("--quick", action="store_true", help="N = 64, 256; samples 1, 64")
+    p.add_argument("--sizes", type=int, nargs="+")
+    p.add_argument("--samples", type=int, nargs="+")
+    p.add_argument("--lattices", nargs="+", default=["square", "tilted"])
+    p.add_argument("--modes", nargs="+", default=["exact", "float32"])
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument(
         "--work",
         type=float,
-        default=2e8,
+        default=3e8,
         help="cell-updates per timed jaxshear run (sets the number of steps)",
     )
-    p.add_argument("--numpy-work", type=float, default=1e7)
+    p.add_argument("--numpy-work", type=float, default=2e7)
+    p.add_argument("--no-baselines", action="store_true")
     p.add_argument("--json", default="benchmark.json")
     args = p.parse_args(argv)
+    if args.preset == "gpu":
+        sizes, samples = [256, 512], [1024, 4096, 16384]
+        args.no_baselines, args.work = True, max(args.work, 2e10)
+    elif args.quick:
+        sizes, samples = [64, 256], [1, 64]
+    else:
+        sizes, samples = [64, 128, 256, 512], [1, 16, 64, 256]
+    sizes, samples = args.sizes or sizes, args.samples or samples
 
-    check_numpy_baseline()
-    rows = []
-    print(
-        f"jaxshear {jaxshear.__version__}, JAX {jax.__version__}, {jax.default_backend()}, "
-        f"{platform.processor() or platform.machine()}, devices {jax.device_count()}"
-    )
-    header = (
-        f"{'lattice':8} {'N':>5} {'samples':>7} {'steps':>6} {'jaxshear/s':>11} "
-        f"{'compile s':>9} {'numpy/s':>10} {'ratio':>7}"
-    )
-    print(header)
-    for lattice in args.lattices:
-        for n in args.sizes:
-            for s in args.samples:
-                cells = n * n // (2 if lattice == "tilted" else 1)
-                steps = max(8, int(args.work / (cells * s)))
-                wall, compile_s = time_jaxshear(lattice, n, s, steps, args.repeats)
-                rate = cells * s * steps / wall
-                np_rate = None
-                if lattice == "square":
-                    np_steps = max(1, int(args.numpy_work / (cells * s)))
-                    np_rate = cells * s * np_steps / time_numpy(n, s, np_steps, args.repeats)
-                row = {
-                    "lattice": lattice,
-                    "N": n,
-                    "samples": s,
-                    "steps": steps,
-                    "cell_updates_per_s": rate,
-                    "compile_s": compile_s,
-                    "numpy_cell_updates_per_s": np_rate,
-                    "ratio_vs_numpy": None if np_rate is None else rate / np_rate,
-                }
-                rows.append(row)
-                np_txt = "" if np_rate is None else f"{np_rate:10.3g} {rate / np_rate:7.1f}"
-                print(
-                    f"{lattice:8} {n:5d} {s:7d} {steps:6d} {rate:11.3g} {compile_s:9.2f} {np_txt}",
-                    flush=True,
-                )
-    print("\nOnly what a scene asks for: one observable against all three, same run")
-    print(f"{'N':>5} {'samples':>7} {'observables':>40} {'cell-updates/s':>14} {'ratio':>6}")
-    minimal = ("mean_density",)
-    for n, samp in [(64, 16), (128, 16)]:
-        steps = max(8, int(args.work / (n * n * samp)))
-        rates = {}
-        for obs in (tuple(jaxshear.OBSERVABLES), minimal):
-            wall, _ = time_jaxshear("square", n, samp, steps, args.repeats, obs)
-            rates[obs] = n * n * samp * steps / wall
-        full = rates[tuple(jaxshear.OBSERVABLES)]
-        for obs, rate in rates.items():
-            print(f"{n:5d} {samp:7d} {','.join(obs):>40} {rate:14.3g} {rate / full:6.2f}")
-            rows.append(
-                {
-                    "comparison": "scene observables",
-                    "N": n,
-                    "samples": samp,
-                    "observables": list(obs),
-                    "cell_updates_per_s": rate,
-                }
-            )
+    numba_kernels = None
+    if not args.no_baselines:
+        try:
+            numba_kernels = make_numba_kernels()
+        except ImportError:
+            print("numba is not installed (pip install -e '.[bench]'): no numba baseline")
+    check_baselines(None if numba_kernels is None else numba_kernels[0])
+
+    dev = jax.devices()
     meta = {
         "jaxshear": jaxshear.__version__,
         "jax": jax.__version__,
         "backend": jax.default_backend(),
-        "devices": jax.device_count(),
+        "devices": len(dev),
+        "device_kind": dev[0].device_kind,
         "machine": platform.machine(),
+        "processor": platform.processor(),
         "python": platform.python_version(),
+        "cores": jaxshear.devices.cores(),
+        "bits": BITS,
     }
+    print(
+        f"jaxshear {meta['jaxshear']}, JAX {meta['jax']}, {meta['backend']} "
+        f"({meta['device_kind']}) x {meta['devices']} devices, {meta['cores']} cores"
+    )
+    print("cell-updates/s; ratios are jaxshear / baseline, same configuration, same run")
+    head = (
+        f"{'lattice':7} {'mode':7} {'N':>4} {'S':>5} {'steps':>6} {'jaxshear':>9} "
+        f"{'compile':>7} {'MB/smp':>7} {'numpy':>9} {'x np':>6} {'numba1':>9} {'x nb1':>6} "
+        f"{'numbaP':>9} {'x nbP':>6}"
+    )
+    print(head)
+    rows = []
+    for lattice in args.lattices:
+        for mode in args.modes:
+            for n in sizes:
+                for s in samples:
+                    cells = n * n // (2 if lattice == "tilted" else 1)
+                    steps = int(min(max(8, args.work / (cells * s)), 200_000))
+                    wall, compile_s = time_jaxshear(lattice, n, s, steps, mode, args.repeats)
+                    rate = cells * s * steps / wall
+                    mem = memory_per_sample(lattice, n, s, mode, min(steps, 256))
+                    row = {
+                        "lattice": lattice,
+                        "mode": mode,
+                        "N": n,
+                        "samples": s,
+                        "steps": steps,
+                        "cell_updates_per_s": rate,
+                        "compile_s": compile_s,
+                        "bytes_per_sample": mem,
+                    }
+                    base = lattice == "square" and mode == "exact" and not args.no_baselines
+                    if base:
+                        np_steps = max(1, int(args.numpy_work / (cells * s)))
+                        row["numpy"] = (
+                            cells * s * np_steps / time_numpy(n, s, np_steps, args.repeats)
+                        )
+                        if numba_kernels is not None:
+                            _, serial, parallel = numba_kernels
+                            row["numba_serial"] = (
+                                cells * s * steps / time_numba(serial, n, s, steps, args.repeats)
+                            )
+                            row["numba_prange"] = (
+                                cells * s * steps / time_numba(parallel, n, s, steps, args.repeats)
+                            )
+                    rows.append(row)
+
+                    def fmt(key, row=row, rate=rate):
+                        if key not in row:
+                            return f"{'':>9} {'':>6}"
+                        return f"{row[key]:9.3g} {rate / row[key]:6.2f}"
+
+                    print(
+                        f"{lattice:7} {mode:7} {n:4d} {s:5d} {steps:6d} {rate:9.3g} "
+                        f"{compile_s:7.2f} {mem / 2**20:7.2f} {fmt('numpy')} "
+                        f"{fmt('numba_serial')} {fmt('numba_prange')}",
+                        flush=True,
+                    )
+
+    if args.preset == "cpu" and not args.quick:
+        print("\nOnly what a scene asks for: one observable against all three, same run")
+        for n, s in [(64, 16), (256, 16)]:
+            steps = max(8, int(args.work / (n * n * s)))
+            full, _ = time_jaxshear("square", n, s, steps, "exact", args.repeats)
+            one, _ = time_jaxshear(
+                "square", n, s, steps, "exact", args.repeats, observables=("mean_density",)
+            )
+            rows.append(
+                {
+                    "comparison": "scene observables",
+                    "N": n,
+                    "samples": s,
+                    "all_three_s": full,
+                    "mean_density_only_s": one,
+                }
+            )
+            print(
+                f"N={n} S={s}: all three {n * n * s * steps / full:.3g}/s, mean_density "
+                f"only {n * n * s * steps / one:.3g}/s (ratio {full / one:.2f})"
+            )
     Path(args.json).write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
     print(f"wrote {args.json}")
 

@@ -20,13 +20,25 @@ __version__ = "0.1.0"
 from jaxshear.arithmetic import DEFAULT_BITS, MODES
 from jaxshear.devices import use_cpu_cores
 from jaxshear.ensemble import EnsembleResult, simulate
-from jaxshear.io import open_result, scene_of, write_netcdf
 from jaxshear.lattice import DISORDERS, LATTICES, MIN_LENGTH, MIN_WIDTH, STEPS
 from jaxshear.observables import OBSERVABLES
 from jaxshear.recording import time_grid
-from jaxshear.runner import run
 from jaxshear.scene import Distribution, Grid, Scene, SceneError, Snapshots, default_scene
 from jaxshear.transfer import PublicBand, find_band
+
+# The xarray/netCDF layer loads on first use, so that the numerical core (and a GPU
+# benchmark) works without xarray or netCDF4 installed.
+_LAZY = {"open_result": "jaxshear.io", "scene_of": "jaxshear.io",
+         "write_netcdf": "jaxshear.io", "run": "jaxshear.runner"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'jaxshear' has no attribute {name!r}")
+
 
 __all__ = [
     "DEFAULT_BITS",

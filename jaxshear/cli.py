@@ -162,8 +162,9 @@ def main(argv=None) -> int:
 
         try:  # every core by default: one CPU device per core, before JAX starts
             use_cpu_cores(args.devices)
-        except RuntimeError as e:
-            print(f"jaxshear: warning: {e}", file=sys.stderr)
+        except RuntimeError as e:  # JAX already running (e.g. main() called in-process)
+            if args.devices is not None:
+                print(f"jaxshear: warning: {e}", file=sys.stderr)
     handler = {"run": cmd_run, "plot": cmd_plot, "info": cmd_info, "scene": cmd_scene}
     try:
         return handler[args.command](args)

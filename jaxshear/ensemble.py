@@ -110,6 +110,17 @@ def _state_specs(model: Model):
     )
 
 
+def chunk_jaxpr(model: Model, samples: int = 2, chunk: int = 16):
+    """The jaxpr of one compiled chunk of ``chunk`` steps for a batch of ``samples`` (on
+    one device): a diagnostic that shows what the compiled time step computes and carries
+    for a model (only the state and records its observables need)."""
+    with jax.enable_x64(True):
+        ids = jnp.arange(samples)
+        state = jax.eval_shape(functools.partial(_initial_local, model), jnp.int64(0), ids)
+        fn = functools.partial(_chunk_local, model, chunk)
+        return jax.make_jaxpr(fn)(state, jnp.int64(0), ids, jnp.int64(0), jnp.int64(chunk))
+
+
 @functools.cache
 def _kernels(model: Model, chunk: int, devices: tuple):
     """The jitted kernels of a model on a set of devices, samples split over them."""
@@ -277,8 +288,10 @@ def simulate(
     devices = tuple(jax.devices() if devices is None else devices)
     if not devices:
         raise ValueError("devices must hold at least one device")
-    # a batch holds a whole number of samples per device (padding repeats a sample)
+    # a batch holds a whole number of samples per device (padding repeats a sample);
+    # a batch smaller than the device count uses as many devices as it has samples
     batch = min(batch, samples)
+    devices = devices[:batch]
     padded_batch = -(-batch // len(devices)) * len(devices)
     grid = time_grid(steps, linear_until, points_per_decade)
     snaps = np.unique(np.asarray(snapshot_steps, dtype=np.int64).reshape(-1))
@@ -336,6 +349,7 @@ class _BatchRun:
         max_record = model.lattice.n_cells * model.arithmetic.max_level
         self.recorder = Recorder(grid, len(ids), model.records, max_record)
         self.t = 0
+        self.chunk_calls = 0  # compiled chunks run (none for a zero-step run)
         self.snapshots: dict[int, np.ndarray] = {}
 
     def advance(self, stop: int, progress=None) -> None:
@@ -351,6 +365,7 @@ class _BatchRun:
             )
             self.recorder.add(self.t, n, {k: np.asarray(v) for k, v in out.items()})
             self.t += n
+            self.chunk_calls += 1
             if progress is not None:
                 progress(n)
 
@@ -416,6 +431,7 @@ def _assemble(model, grid, snaps, runs, ids_all, snap_ids, seed, steps, return_f
         "prng_impl": rng.PRNG_IMPL,
         "backend": jax.default_backend(),
         "devices": len(devices),
+        "chunk_calls": sum(r.chunk_calls for r in runs),
     }
     return EnsembleResult(
         t=grid,

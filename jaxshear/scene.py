@@ -39,7 +39,6 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
-import tomli_w
 
 from jaxshear import rng
 from jaxshear.arithmetic import Arithmetic
@@ -307,6 +306,8 @@ class Scene:
         return cls(**kw)
 
     def to_toml(self) -> str:
+        import tomli_w
+
         return tomli_w.dumps(self.to_dict())
 
     @classmethod

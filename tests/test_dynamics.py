@@ -280,3 +280,43 @@ def test_path_sums_switch_to_int64_without_wrapping(length):
     assert res.info["path_dtype"] == ("int32" if length == 8 else "int64")
     assert res.values["band_density"][0, 0] == 1 - 2.0 ** -(bits + 1)
     assert res.values["mean_density"][0, 0] == 1 - 2.0 ** -(bits + 1)
+
+
+@pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
+def test_batched_ensemble_equals_the_per_sample_step(lattice, disorder):
+    """dynamics.step is the per-sample definition; the ensemble batches it (with the
+    refresh scatter written at batch level): both must give the same trajectory."""
+    from jaxshear import dynamics
+    from jaxshear.dynamics import Model
+
+    steps, seed = 40, 6
+    lat = Lattice(lattice, disorder, 9, 8)
+    model = Model(lat, Arithmetic("exact", 20))
+    res = jaxshear.simulate(
+        lattice,
+        disorder,
+        length=9,
+        width=8,
+        samples=3,
+        steps=steps,
+        seed=seed,
+        linear_until=steps,
+        return_final=True,
+    )
+    with jax.enable_x64(True):
+        for s in range(3):
+            key = rng.sample_key(jnp.int64(seed), s)
+            state = dynamics.initial_state(model, jnp.int64(seed), s)
+
+            def body(t, carry, key=key):
+                st, acc = carry
+                st, rec = dynamics.step(model, st, key, jnp.int64(t))
+                return st, acc.at[t].set(rec["band_sum"])
+
+            state, band_sums = jax.jit(
+                lambda st: jax.lax.fori_loop(0, steps, body, (st, jnp.zeros(steps, jnp.int64)))
+            )(state)
+            levels = lat.to_public(np.asarray(state.field), fill=-1)
+            np.testing.assert_array_equal(levels, res.final_levels[s])
+            expect = (2 * np.asarray(band_sums) + lat.band_cells) / (2.0**21 * lat.band_cells)
+            np.testing.assert_array_equal(expect, res.values["band_density"][s, :steps])

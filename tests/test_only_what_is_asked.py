@@ -1,15 +1,12 @@
 """A scene computes only what it asks for: contracts on the carry and the traced step."""
 
-import functools
-
 import jax
 import jax.extend
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import jaxshear
-from jaxshear import dynamics
+from jaxshear import dynamics, ensemble
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.dynamics import Model
 from jaxshear.lattice import Lattice
@@ -20,10 +17,8 @@ LAT = Lattice("square", "bond", 13, 7)
 def chunk_jaxpr(observables):
     model = Model(LAT, Arithmetic(), tuple(observables))
     with jax.enable_x64(True):
-        state = jax.eval_shape(lambda: dynamics.initial_state(model, jnp.int64(0), 0))
-        fn = functools.partial(dynamics.run_chunk, model, 16)
-        jaxpr = jax.make_jaxpr(fn)(state, jnp.int64(0), 0, jnp.int64(0), jnp.int64(16))
-    return state, jaxpr
+        state = jax.eval_shape(lambda: dynamics.initial_state(model, 0, 0))
+    return state, ensemble.chunk_jaxpr(model, samples=2, chunk=16)
 
 
 def loop_carry(jaxpr):
@@ -51,12 +46,17 @@ def test_carry_holds_only_what_the_observables_need():
         (LAT.length - 1,),
     ]
     assert [leaf.shape for leaf in jax.tree.leaves(band_state)] == [LAT.internal_shape]
-    carry_full, carry_band = loop_carry(full), loop_carry(band)
-    assert ((LAT.length,), "int32") in carry_full  # the previous band
-    assert ((LAT.length,), "int32") not in carry_band
-    assert ((), "int64") in carry_full  # running total (besides the loop counters)
-    assert len(carry_band) == len(carry_full) - 3 - 2  # 3 leaves and 2 record buffers less
-    assert len(full.out_avals) - len(band.out_avals) == 3 + 2
+    carry_full, carry_band = loop_carry(full), loop_carry(band)  # a batch of 2 samples
+    assert ((2, LAT.length), "int32") in carry_full  # the previous band's rows
+    assert ((2, LAT.length - 1), "int8") in carry_full  # and its steps
+    assert ((2,), "int64") in carry_full  # the running total
+    assert ((2, LAT.length), "int32") not in carry_band
+    assert ((2, LAT.length - 1), "int8") not in carry_band
+    assert ((2,), "int64") not in carry_band
+    buffers = [c for c in carry_full if c == ((2, 16), "int64")]
+    assert len(buffers) == 3  # one record buffer per observable
+    assert [c for c in carry_band if c == ((2, 16), "int64")] == [((2, 16), "int64")]
+    assert len(carry_band) == len(carry_full) - 3 - 2  # 3 state leaves and 2 buffers less
     assert count_eqns(band.jaxpr) < count_eqns(full.jaxpr)
 
 
@@ -70,18 +70,19 @@ def test_unrequested_observables_are_absent_from_the_output(tiny_scene):
 
 @pytest.mark.parametrize("steps", [0, 5])
 def test_zero_steps_runs_one_sweep_and_no_dynamics(steps):
-    traced = []
+    compiles = []
 
-    def listener(name, *_, **kwargs):
-        if name == "/jax/core/compile/jaxpr_trace_duration":
-            traced.append(kwargs.get("fun_name"))
+    def listener(name, *_, **__):
+        if name == "/jax/core/compile/backend_compile_duration":
+            compiles.append(name)
 
     jax.monitoring.register_event_duration_secs_listener(listener)
     try:
-        # a size no other test uses, so that every kernel is traced afresh
+        # a size no other test uses, so that every kernel compiles afresh
         res = jaxshear.simulate("square", "site", 23 + 2 * steps, samples=2, steps=steps)
     finally:
         jax.monitoring.unregister_event_duration_listener(listener)
-    assert "_chunk" in traced if steps else "_chunk" not in traced
-    assert "_measure" in traced
+    # the initial state and the measurement; the chunk of dynamics only if there are steps
+    assert len(compiles) == (3 if steps else 2)
+    assert res.info["chunk_calls"] == (1 if steps else 0)
     np.testing.assert_array_equal(res.t, np.arange(steps + 1))
