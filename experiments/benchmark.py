@@ -1,10 +1,12 @@
 """Throughput of jaxshear against NumPy and numba, timed side by side in one run.
 
 Prints tables and writes JSON. Throughput is in cell-updates per second: cells of the
-lattice x samples x steps / seconds of a whole ``jaxshear.simulate`` call (random
-initial field and final measurement included; compile time excluded and reported apart).
-Every figure is the median of ``--repeats`` runs; the baselines run right after the
-jaxshear run of the same configuration. This is a benchmark, not a test.
+lattice x samples x steps / seconds per step. For jaxshear the time per step is measured
+differentially, (wall(2T) - wall(T)) / T over whole ``jaxshear.simulate`` calls, so that
+the fixed setup (random initial field, final measurement, result assembly) is reported
+apart ("setup s"), like the compile time; the baselines are timed on their step loops
+alone. Every wall time is the median of ``--repeats`` runs; the baselines run right
+after the jaxshear runs of the same configuration. This is a benchmark, not a test.
 
     python experiments/benchmark.py                     # the full CPU table (~10 min)
     python experiments/benchmark.py --quick             # a short subset
@@ -86,7 +88,14 @@ def time_jaxshear(lattice, n, samples, steps, mode, repeats, observables=None):
     jaxshear.simulate(seed=0, **kw)
     first = time.perf_counter() - t0
     wall = median_time(lambda r: jaxshear.simulate(seed=r + 1, **kw), repeats)
-    return wall, max(first - wall, 0.0)
+    kw2 = {**kw, "steps": 2 * steps}
+    jaxshear.simulate(seed=0, **kw2)  # same kernels; warms the host path
+    wall2 = median_time(lambda r: jaxshear.simulate(seed=r + 1, **kw2), repeats)
+    per_step = (wall2 - wall) / steps
+    if per_step <= 0:  # noise larger than the work: fall back to the whole call
+        per_step = wall2 / (2 * steps)
+    setup = max(wall - per_step * steps, 0.0)
+    return per_step * steps, max(first - wall, 0.0), setup
 
 
 def memory_per_sample(lattice, n, samples, mode, chunk):
@@ -184,7 +193,8 @@ def main(argv=None) -> None:
     print("cell-updates/s; ratios are jaxshear / baseline, same configuration, same run")
     head = (
         f"{'lattice':7} {'mode':7} {'N':>4} {'S':>5} {'steps':>6} {'jaxshear':>9} "
-        f"{'compile':>7} {'MB/smp':>7} {'numpy':>9} {'x np':>6} {'numba1':>9} {'x nb1':>6} "
+        f"{'compile':>7} {'setup':>6} {'MB/smp':>7} {'numpy':>9} {'x np':>6} {'numba1':>9} "
+        f"{'x nb1':>6} "
         f"{'numbaP':>9} {'x nbP':>6}"
     )
     print(head)
@@ -195,7 +205,7 @@ def main(argv=None) -> None:
                 for s in samples:
                     cells = n * n // (2 if lattice == "tilted" else 1)
                     steps = int(min(max(8, args.work / (cells * s)), 200_000))
-                    wall, compile_s = time_jaxshear(lattice, n, s, steps, mode, args.repeats)
+                    wall, compile_s, setup = time_jaxshear(lattice, n, s, steps, mode, args.repeats)
                     rate = cells * s * steps / wall
                     mem = memory_per_sample(lattice, n, s, mode, min(steps, 256))
                     row = {
@@ -206,6 +216,7 @@ def main(argv=None) -> None:
                         "steps": steps,
                         "cell_updates_per_s": rate,
                         "compile_s": compile_s,
+                        "setup_s": setup,
                         "bytes_per_sample": mem,
                     }
                     base = lattice == "square" and mode == "exact" and not args.no_baselines
@@ -231,7 +242,7 @@ def main(argv=None) -> None:
 
                     print(
                         f"{lattice:7} {mode:7} {n:4d} {s:5d} {steps:6d} {rate:9.3g} "
-                        f"{compile_s:7.2f} {mem / 2**20:7.2f} {fmt('numpy')} "
+                        f"{compile_s:7.2f} {setup:6.2f} {mem / 2**20:7.2f} {fmt('numpy')} "
                         f"{fmt('numba_serial')} {fmt('numba_prange')}",
                         flush=True,
                     )
@@ -240,10 +251,10 @@ def main(argv=None) -> None:
         print("\nOnly what a scene asks for: one observable against all three, same run")
         for n, s in [(64, 16), (256, 16)]:
             steps = max(8, int(args.work / (n * n * s)))
-            full, _ = time_jaxshear("square", n, s, steps, "exact", args.repeats)
-            one, _ = time_jaxshear(
+            full = time_jaxshear("square", n, s, steps, "exact", args.repeats)[0]
+            one = time_jaxshear(
                 "square", n, s, steps, "exact", args.repeats, observables=("mean_density",)
-            )
+            )[0]
             rows.append(
                 {
                     "comparison": "scene observables",

@@ -28,8 +28,12 @@ from jaxshear.transfer import PublicBand, find_band
 
 # The xarray/netCDF layer loads on first use, so that the numerical core (and a GPU
 # benchmark) works without xarray or netCDF4 installed.
-_LAZY = {"open_result": "jaxshear.io", "scene_of": "jaxshear.io",
-         "write_netcdf": "jaxshear.io", "run": "jaxshear.runner"}
+_LAZY = {
+    "open_result": "jaxshear.io",
+    "scene_of": "jaxshear.io",
+    "write_netcdf": "jaxshear.io",
+    "run": "jaxshear.runner",
+}
 
 
 def __getattr__(name):

@@ -90,14 +90,21 @@ def band_index(lat: Lattice, band: transfer.Band) -> tuple[jax.Array, ...]:
     return (jnp.arange(lat.length), band.j)
 
 
-def measure(model: Model, state: State):
-    """Find the band of the state's field. Returns (band, its level sum, records)."""
-    lat, arith = model.lattice, model.arithmetic
-    band = transfer.solve(lat, state.field)
-    if arith.mode == "exact":
-        band_sum = band.energy.astype(jnp.int64)
-    else:
-        band_sum = jnp.sum(arith.decode(state.field[band_index(lat, band)]))
+def band_levels(model: Model, field: jax.Array, index) -> jax.Array:
+    """Integer levels (int64) of the cells at ``index`` (exact in every mode)."""
+    return model.arithmetic.decode(field[index])
+
+
+def band_sum_of(model: Model, band: transfer.Band, levels) -> jax.Array:
+    """Level sum of the band: its energy in exact mode, else the sum of its ``levels``."""
+    if model.arithmetic.mode == "exact":
+        return band.energy.astype(jnp.int64)
+    return jnp.sum(levels)
+
+
+def records_of(model: Model, state: State, band: transfer.Band, band_sum) -> dict:
+    """The per-step records of the requested observables for band B_t of ``state``."""
+    lat = model.lattice
     records = {}
     if "band_sum" in model.records:
         records["band_sum"] = band_sum
@@ -108,7 +115,18 @@ def measure(model: Model, state: State):
         if lat.is_bond:
             differs = differs[1:] | (band.k != state.prev_k)
         records["hamming"] = jnp.sum(differs, dtype=jnp.int64)
-    return band, band_sum, records
+    return records
+
+
+def measure(model: Model, state: State):
+    """Find the band of the state's field. Returns (band, its level sum, records)."""
+    lat = model.lattice
+    band = transfer.solve(lat, state.field)
+    levels = None
+    if model.arithmetic.mode != "exact":
+        levels = band_levels(model, state.field, band_index(lat, band))
+    band_sum = band_sum_of(model, band, levels)
+    return band, band_sum, records_of(model, state, band, band_sum)
 
 
 def draw(model: Model, key, t) -> jax.Array:

@@ -20,7 +20,7 @@ import numpy as np
 from jax.sharding import Mesh
 from jax.sharding import PartitionSpec as P
 
-from jaxshear import dynamics, rng
+from jaxshear import dynamics, rng, transfer
 from jaxshear.arithmetic import Arithmetic, levels_of_values, values_of_levels
 from jaxshear.dynamics import Model
 from jaxshear.lattice import Lattice
@@ -52,8 +52,14 @@ def _batched_step(model: Model, state: dynamics.State, keys, t):
     """One step of every sample of a batch (per-sample semantics: dynamics.step)."""
     lat = model.lattice
     axes = _axes(state)
-    band, band_sum, records = jax.vmap(lambda st: dynamics.measure(model, st), in_axes=(axes,))(
-        state
+    band = jax.vmap(lambda f: transfer.solve(lat, f), in_axes=FIELD_AXIS)(state.field)
+    index = _batch_index(jax.vmap(lambda b: dynamics.band_index(lat, b))(band))
+    levels = None
+    if model.arithmetic.mode != "exact":
+        levels = dynamics.band_levels(model, state.field, index)  # (B, cells)
+    band_sum = jax.vmap(lambda b, lv: dynamics.band_sum_of(model, b, lv))(band, levels)
+    records = jax.vmap(lambda st, b, s: dynamics.records_of(model, st, b, s), in_axes=(axes, 0, 0))(
+        state, band, band_sum
     )
     new_levels = jax.vmap(lambda k: dynamics.draw(model, k, t))(keys)
     new = jax.vmap(
@@ -61,11 +67,14 @@ def _batched_step(model: Model, state: dynamics.State, keys, t):
         in_axes=(axes, 0, 0, 0),
         out_axes=axes,
     )(state, band, band_sum, new_levels)
-    index = jax.vmap(lambda b: dynamics.band_index(lat, b))(band)  # each (B, cells)
-    rows = jnp.broadcast_to(jnp.arange(new_levels.shape[0])[:, None], new_levels.shape)
-    index = (*index[:FIELD_AXIS], rows, *index[FIELD_AXIS:])
     field = dynamics.refresh_field(model, state.field, index, new_levels)
     return new._replace(field=field), records
+
+
+def _batch_index(index):
+    """Per-sample band indices, each (B, cells), as an index into the batched field."""
+    rows = jnp.broadcast_to(jnp.arange(index[0].shape[0])[:, None], index[0].shape)
+    return (*index[:FIELD_AXIS], rows, *index[FIELD_AXIS:])
 
 
 def _chunk_local(model: Model, chunk: int, state, seed, samples, t0, n):

@@ -61,8 +61,12 @@ def _relax(ext: jax.Array, bond: jax.Array | None, offsets: tuple[int, ...]):
         if best is None:
             best, choice = cand, jnp.zeros(cand.shape, CHOICE_DTYPE)
         else:
-            choice = jnp.where(cand < best, jnp.asarray(k, CHOICE_DTYPE), choice)
-            best = jnp.minimum(best, cand)  # a min, not a select: faster code on CPU
+            better = cand < best
+            choice = jnp.where(better, jnp.asarray(k, CHOICE_DTYPE), choice)
+            if jnp.issubdtype(cand.dtype, jnp.integer):
+                best = jnp.minimum(best, cand)  # one instruction on CPU
+            else:  # costs are finite: skip the NaN handling of a float minimum
+                best = jnp.where(better, cand, best)
     return best, choice
 
 

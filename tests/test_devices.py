@@ -57,9 +57,12 @@ def test_two_devices_are_bit_identical_to_one_with_uneven_samples():
 
 
 def test_the_numerical_core_imports_without_xarray_netcdf_or_plotting():
-    code = ("import sys, jaxshear; jaxshear.simulate('square', 'site', 8, steps=3); "
-            "print(sorted(m for m in ('xarray', 'netCDF4', 'matplotlib', 'tomli_w') "
-            "if m in sys.modules))")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=300, check=True)
+    code = (
+        "import sys, jaxshear; jaxshear.simulate('square', 'site', 8, steps=3); "
+        "print(sorted(m for m in ('xarray', 'netCDF4', 'matplotlib', 'tomli_w') "
+        "if m in sys.modules))"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True
+    )
     assert proc.stdout.strip() == "[]"
