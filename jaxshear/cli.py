@@ -1,18 +1,41 @@
-"""Command line: ``jaxshear run | plot | info | scene`` (thin callers of the library)."""
+"""Command line: ``jaxshear run | plot | info | merge | scene`` (thin callers of the library)."""
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import tomllib
 from pathlib import Path
 
 EXIT_BAD_INPUT = 2
+EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
 class BadInput(Exception):
     """An error in what the user gave; printed as one line, exit status 2."""
+
+
+def _sample_range(text: str) -> tuple[int, int]:
+    start, sep, stop = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        return int(start), int(stop)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be START:STOP, got {text!r}") from None
+
+
+def _memory(text: str) -> float:
+    units = {"k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}
+    t = text.strip().lower().removesuffix("b").removesuffix("i")
+    try:
+        if t and t[-1] in units:
+            return float(t[:-1]) * units[t[-1]]
+        return float(t)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a size like 512M or 8G, got {text!r}") from None
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -25,11 +48,39 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser(
         "run",
         help="run a scene (default: the built-in scene)",
-        description="Run a scene file (or the built-in default scene) and "
-        "write its netCDF result and a PNG figure.",
+        description="Run a scene file (or the built-in default scene) and write its netCDF "
+        "result and PNG figures. The run checkpoints beside the output (OUT.ckpt/) every "
+        "few minutes and on SIGINT/SIGTERM, and rewrites OUT with the results so far; "
+        "--resume continues it, also to a longer scene.",
     )
     r.add_argument("scene", nargs="?", help="scene TOML file (default: built-in scene)")
     r.add_argument("-o", "--output", help="netCDF output path (default: the scene's)")
+    r.add_argument(
+        "--resume", action="store_true", help="continue from the checkpoint beside the output"
+    )
+    r.add_argument(
+        "--samples",
+        type=_sample_range,
+        metavar="START:STOP",
+        help="run only these samples of every size (join parts with merge)",
+    )
+    r.add_argument(
+        "--checkpoint-minutes",
+        type=float,
+        default=10.0,
+        metavar="M",
+        help="checkpoint every M minutes (default 10)",
+    )
+    r.add_argument(
+        "--checkpoint-chunks", type=int, metavar="K", help="also checkpoint every K chunks"
+    )
+    r.add_argument("--no-checkpoint", action="store_true", help="do not checkpoint")
+    r.add_argument(
+        "--memory-budget",
+        type=_memory,
+        metavar="SIZE",
+        help="memory a batch of samples may use, e.g. 2G (default: no limit)",
+    )
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--no-plot", action="store_true", help="do not write the PNG figures")
     r.add_argument("--batch-size", type=int, help="samples per compiled batch")
@@ -53,21 +104,27 @@ def _parser() -> argparse.ArgumentParser:
     )
     i.add_argument("result", help="netCDF file written by jaxshear run")
 
-    s = sub.add_parser(
+    m = sub.add_parser(
+        "merge",
+        help="join the parts of a run split with --samples",
+        description="Join part files (jaxshear run --samples START:STOP) into one result, "
+        "identical to a single run of all samples.",
+    )
+    m.add_argument("parts", nargs="+", help="part files")
+    m.add_argument("-o", "--output", required=True, help="merged netCDF path")
+
+    sub.add_parser(
         "scene",
         help="print the built-in default scene as TOML",
         description="Print the built-in default scene as TOML, a starting point for scene files.",
     )
-    del s
     return p
 
 
 def _load_scene(path: str | None):
-    from jaxshear.scene import SceneError, default_scene
+    from jaxshear.scene import Scene, SceneError, default_scene
 
     try:
-        from jaxshear.scene import Scene
-
         return default_scene() if path is None else Scene.from_toml(path)
     except (SceneError, OSError, tomllib.TOMLDecodeError) as e:
         raise BadInput(str(e)) from None
@@ -82,23 +139,78 @@ def _open(path: str):
         raise BadInput(str(e)) from None
 
 
+class _StopOnSignal:
+    """SIGINT/SIGTERM ask the run to checkpoint and stop at the next chunk boundary."""
+
+    def __init__(self):
+        self.signum = None
+
+    def __enter__(self):
+        self.old = {s: signal.signal(s, self._handle) for s in EXIT_SIGNAL}
+        return self
+
+    def _handle(self, signum, frame):
+        if self.signum is not None:  # a second signal: stop now
+            raise KeyboardInterrupt
+        self.signum = signum
+        print(
+            f"jaxshear: {signal.Signals(signum).name}: checkpointing and stopping...",
+            file=sys.stderr,
+        )
+
+    def __call__(self) -> bool:
+        return self.signum is not None
+
+    def __exit__(self, *exc):
+        for s, h in self.old.items():
+            signal.signal(s, h)
+
+
 def cmd_run(args) -> int:
     scene = _load_scene(args.scene)
-    for name in ("batch_size", "chunk"):
+    for name in ("batch_size", "chunk", "checkpoint_chunks"):
         value = getattr(args, name)
         if value is not None and value < 1:
             raise BadInput(f"--{name.replace('_', '-')} must be >= 1, got {value}")
+    if args.checkpoint_minutes <= 0:
+        raise BadInput(f"--checkpoint-minutes must be > 0, got {args.checkpoint_minutes}")
+    from jaxshear.checkpoint import CheckpointError
     from jaxshear.plots import plot_observables, plot_snapshots
-    from jaxshear.runner import run
+    from jaxshear.runner import Checkpointing, RunError, run
 
     out = Path(args.output) if args.output else scene.output_path
-    ds = run(
-        scene,
-        output=out,
-        batch_size=args.batch_size,
-        chunk=args.chunk,
-        progress=False if args.quiet else None,
+    checkpoint = (
+        None
+        if args.no_checkpoint
+        else Checkpointing(
+            every_chunks=args.checkpoint_chunks, every_minutes=args.checkpoint_minutes
+        )
     )
+    with _StopOnSignal() as stop:
+        try:
+            ds = run(
+                scene,
+                output=out,
+                batch_size=args.batch_size,
+                chunk=args.chunk,
+                progress=False if args.quiet else None,
+                checkpoint=checkpoint,
+                resume=args.resume,
+                samples=args.samples,
+                memory_budget=args.memory_budget,
+                stop=stop,
+                log=None if args.quiet else lambda m: print(m, file=sys.stderr),
+            )
+        except (RunError, CheckpointError) as e:
+            raise BadInput(str(e)) from None
+    if ds.attrs.get("partial"):
+        print(
+            f"stopped at step {ds.attrs.get('step_reached')} of size "
+            f"{ds.attrs.get('size_reached')}; partial results in {out}; continue with "
+            f"--resume",
+            file=sys.stderr,
+        )
+        return EXIT_SIGNAL.get(stop.signum, 1)
     print(f"wrote {out}")
     if not args.no_plot:
         print(f"wrote {plot_observables(ds, out.with_suffix('.png'))}")
@@ -129,7 +241,9 @@ def cmd_info(args) -> int:
         f"backend {a.get('backend')}, PRNG {a.get('prng_impl')}, seed {a.get('seed')}"
     )
     if a.get("partial"):
-        print(f"  PARTIAL result, up to step {a.get('step_reached')}")
+        print(f"  PARTIAL result: size {a.get('size_reached')} at step {a.get('step_reached')}")
+    if "sample_range" in a:
+        print(f"  part of a split run: samples {a['sample_range']}")
     for n, s, st in zip(ds["size"].values, ds["n_samples"].values, ds["steps"].values, strict=True):
         print(f"  size N = {n}: {s} samples, {st} steps (t/N up to {st / n:g})")
     print("  variables:")
@@ -142,6 +256,19 @@ def cmd_info(args) -> int:
     print("  scene:")
     for line in a["scene"].splitlines():
         print(f"    {line}")
+    return 0
+
+
+def cmd_merge(args) -> int:
+    from jaxshear.runner import RunError, merge
+
+    for p in args.parts:
+        _open(p)  # one-line errors for missing or foreign files
+    try:
+        merge(args.parts, output=args.output)
+    except RunError as e:
+        raise BadInput(str(e)) from None
+    print(f"wrote {args.output}")
     return 0
 
 
@@ -165,7 +292,13 @@ def main(argv=None) -> int:
         except RuntimeError as e:  # JAX already running (e.g. main() called in-process)
             if args.devices is not None:
                 print(f"jaxshear: warning: {e}", file=sys.stderr)
-    handler = {"run": cmd_run, "plot": cmd_plot, "info": cmd_info, "scene": cmd_scene}
+    handler = {
+        "run": cmd_run,
+        "plot": cmd_plot,
+        "info": cmd_info,
+        "merge": cmd_merge,
+        "scene": cmd_scene,
+    }
     try:
         return handler[args.command](args)
     except BadInput as e:
@@ -177,6 +310,12 @@ def main(argv=None) -> int:
     except BrokenPipeError:  # e.g. `jaxshear info x.nc | head`
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as e:  # a full disk, a read-only folder: say so in one line
+        print(
+            f"jaxshear: error: {e.strerror or e} ({e.filename or ''})".rstrip(" ()"),
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 
 import jax
 import jax.numpy as jnp
@@ -181,16 +180,29 @@ class EnsembleResult:
     final_levels: np.ndarray | None = None
     final_total: np.ndarray | None = None
 
+    def concatenate(self, others) -> EnsembleResult:
+        """This result and ``others`` (later samples of the same ensemble) as one."""
+        parts = [self, *others]
+        snaps = None
+        if self.snapshots is not None:
+            snaps = np.concatenate([p.snapshots for p in parts])
+        return dataclasses.replace(
+            self,
+            values={k: np.concatenate([p.values[k] for p in parts]) for k in self.values},
+            window={k: np.concatenate([p.window[k] for p in parts]) for k in self.window},
+            samples=np.concatenate([p.samples for p in parts]),
+            snapshot_samples=np.concatenate([p.snapshot_samples for p in parts]),
+            snapshots=snaps,
+        )
+
     def mean(self, name: str, window: bool = False) -> np.ndarray:
-        """Ensemble mean on the grid (summed over samples in sample order)."""
-        return (self.window if window else self.values)[name].mean(axis=0)
+        """Ensemble mean on the grid (summed over samples in sample order; entries not
+        recorded, NaN, are left out)."""
+        return _nan_stats((self.window if window else self.values)[name])[0]
 
     def sem(self, name: str, window: bool = False) -> np.ndarray:
-        """Standard error of the ensemble mean (NaN for one sample)."""
-        data = (self.window if window else self.values)[name]
-        if data.shape[0] < 2:
-            return np.full(data.shape[1], np.nan)
-        return data.std(axis=0, ddof=1) / math.sqrt(data.shape[0])
+        """Standard error of the ensemble mean (NaN with fewer than two samples)."""
+        return _nan_stats((self.window if window else self.values)[name])[1]
 
 
 def _check_int(name, value, minimum):
@@ -265,112 +277,301 @@ def simulate(
     snapshot_steps : steps t at which the field (after t refreshes) is saved.
     snapshot_samples : sample indices whose snapshots are kept (default: all).
     linear_until, points_per_decade : the time grid (:func:`jaxshear.time_grid`).
-    batch_size : samples per compiled batch (default: all).
+    batch_size : samples per compiled batch (default: :func:`auto_batch`, a working set
+        of about 16 MiB per device).
     chunk : steps per compiled chunk of the time loop.
     return_final : also return the final field's levels and level sums.
     progress : optional callable, called with the number of steps each chunk advanced.
     devices : JAX devices to split the samples over (default: all of ``jax.devices()``).
-        On CPU, JAX shows one device unless asked for more before it starts, e.g.
-        ``jax.config.update("jax_num_cpu_devices", os.cpu_count())`` (the CLI does this).
-        Results do not depend on the devices.
+        On CPU, JAX shows one device unless asked for more before it starts:
+        :func:`jaxshear.use_cpu_cores` (the CLI calls it). Results do not depend on the
+        devices.
     """
-    if size is not None:
-        if length is not None or width is not None:
-            raise ValueError("give either size or length and width, not both")
-        length = width = size
-    if length is None or width is None:
-        raise ValueError("give size, or both length and width")
-    lat = Lattice(lattice, disorder, length, width)
-    model = Model(lat, Arithmetic(arithmetic, bits), tuple(observables))
-    samples = _check_int("samples", samples, 1)
-    steps = _check_int("steps", steps, 0)
-    if steps > rng.MAX_STEP:
-        raise ValueError(f"steps must be <= {rng.MAX_STEP}, got {steps}")
-    seed = _check_int("seed", seed, 0)
-    if seed > rng.MAX_SEED:
-        raise ValueError(f"seed must be < 2**63, got {seed}")
-    first_sample = _check_int("first_sample", first_sample, 0)
-    if first_sample + samples > 2**32:
-        raise ValueError(f"sample indices must be < 2**32, got up to {first_sample + samples}")
-    chunk = _check_int("chunk", chunk, 1)
-    batch = samples if batch_size is None else _check_int("batch_size", batch_size, 1)
-    devices = tuple(jax.devices() if devices is None else devices)
-    if not devices:
-        raise ValueError("devices must hold at least one device")
-    # a batch holds a whole number of samples per device (padding repeats a sample);
-    # a batch smaller than the device count uses as many devices as it has samples
-    batch = min(batch, samples)
-    devices = devices[:batch]
-    padded_batch = -(-batch // len(devices)) * len(devices)
-    grid = time_grid(steps, linear_until, points_per_decade)
-    snaps = np.unique(np.asarray(snapshot_steps, dtype=np.int64).reshape(-1))
-    if snaps.size and (snaps.min() < 0 or snaps.max() > steps):
-        raise ValueError(f"snapshot_steps must lie in [0, steps={steps}], got {snaps.tolist()}")
-    ids_all = first_sample + np.arange(samples, dtype=np.int64)
-    if snapshot_samples is None:
-        snap_ids = ids_all
-    else:
-        snap_ids = np.asarray(snapshot_samples, dtype=np.int64).reshape(-1)
-        missing = np.setdiff1d(snap_ids, ids_all)
-        if missing.size:
-            raise ValueError(
-                f"snapshot_samples must be among the samples {first_sample}.."
-                f"{first_sample + samples - 1}, got {missing.tolist()}"
-            )
-    arith = model.arithmetic
-    levels0 = None
-    if initial_field is not None:
-        levels0 = _initial_levels(lat, initial_field, samples, arith.bits)
-
-    runs = []
-    with jax.enable_x64(True):
-        seed_arr = jnp.asarray(seed, jnp.int64)
-        for start in range(0, samples, batch):
-            stop = min(start + batch, samples)
-            pad = padded_batch - (stop - start)
-            ids = np.concatenate([ids_all[start:stop], np.repeat(ids_all[stop - 1], pad)])
-            kernels = _kernels(model, chunk, devices)
-            if levels0 is None:
-                state = kernels["initial"](seed_arr, jnp.asarray(ids))
-            else:
-                lv = np.concatenate([levels0[start:stop], np.repeat(levels0[stop - 1 :], pad, 0)])
-                state = kernels["from_levels"](jnp.asarray(lv))
-            run = _BatchRun(model, kernels, chunk, seed_arr, ids, stop - start, state, grid)
-            snap_rows = np.flatnonzero(np.isin(ids[: stop - start], snap_ids))
-            for t_stop in [*snaps.tolist(), steps]:
-                run.advance(t_stop, progress)
-                if t_stop in snaps and t_stop not in run.snapshots:
-                    run.snapshots[t_stop] = run.fields()[snap_rows]
-            run.finish()
-            runs.append(run)
-    snap_ids = np.intersect1d(ids_all, snap_ids) if snaps.size else ids_all[:0]
-    return _assemble(
-        model, grid, snaps, runs, ids_all, snap_ids, seed, steps, return_final, devices
+    ens = Ensemble(
+        lattice,
+        disorder,
+        size,
+        length=length,
+        width=width,
+        samples=samples,
+        steps=steps,
+        seed=seed,
+        arithmetic=arithmetic,
+        bits=bits,
+        observables=observables,
+        initial_field=initial_field,
+        snapshot_steps=snapshot_steps,
+        snapshot_samples=snapshot_samples,
+        linear_until=linear_until,
+        points_per_decade=points_per_decade,
+        batch_size=batch_size,
+        chunk=chunk,
+        first_sample=first_sample,
+        devices=devices,
     )
+    ens.run(progress=progress)
+    return ens.result(return_final=return_final)
+
+
+CACHE_TARGET = 16 * 2**20  # bytes of working set per device for the default batch size
+
+
+def bytes_per_sample(model: Model, chunk: int = 256) -> int:
+    """Device memory one sample of a batch needs while a chunk runs (an upper estimate):
+    the field (stored densities), the int8 choices of one sweep, the front with its ghost
+    cells, and the per-step record buffers of a chunk."""
+    lat = model.lattice
+    item = np.dtype(model.dtype).itemsize
+    field = lat.n_cells * item
+    choices = lat.length * lat.compact_width
+    small = 4 * (lat.compact_width + 2) * item + 16 * lat.length + 8 * chunk * 3
+    return field + choices + small
+
+
+def auto_batch(model: Model, samples: int, n_devices: int, chunk: int = 256) -> int:
+    """Default samples per batch: as many as keep each device's working set within
+    ``CACHE_TARGET`` (measured: very large batches stream from memory and run slower)."""
+    per_device = max(1, CACHE_TARGET // bytes_per_sample(model, chunk))
+    return min(samples, per_device * n_devices)
+
+
+class Ensemble:
+    """A validated ensemble of one lattice size, run batch after batch on the devices.
+
+    :func:`simulate` is ``Ensemble(...).run()`` then ``.result()``. The I/O layer uses the
+    hooks of :meth:`run` to checkpoint: :meth:`export_batch` gives a batch's full state as
+    plain NumPy arrays and :meth:`import_batch` restores it, possibly for a longer run.
+    Arguments as for :func:`simulate`.
+    """
+
+    def __init__(
+        self,
+        lattice="square",
+        disorder="site",
+        size=None,
+        *,
+        length=None,
+        width=None,
+        samples=1,
+        steps=0,
+        seed=0,
+        arithmetic="exact",
+        bits=None,
+        observables=NAMES,
+        initial_field=None,
+        snapshot_steps=(),
+        snapshot_samples=None,
+        linear_until=10,
+        points_per_decade=10,
+        batch_size=None,
+        chunk=256,
+        first_sample=0,
+        devices=None,
+    ):
+        if size is not None:
+            if length is not None or width is not None:
+                raise ValueError("give either size or length and width, not both")
+            length = width = size
+        if length is None or width is None:
+            raise ValueError("give size, or both length and width")
+        lat = Lattice(lattice, disorder, length, width)
+        self.model = model = Model(lat, Arithmetic(arithmetic, bits), tuple(observables))
+        samples = _check_int("samples", samples, 1)
+        self.steps = steps = _check_int("steps", steps, 0)
+        if steps > rng.MAX_STEP:
+            raise ValueError(f"steps must be <= {rng.MAX_STEP}, got {steps}")
+        self.seed = seed = _check_int("seed", seed, 0)
+        if seed > rng.MAX_SEED:
+            raise ValueError(f"seed must be < 2**63, got {seed}")
+        first_sample = _check_int("first_sample", first_sample, 0)
+        if first_sample + samples > 2**32:
+            raise ValueError(f"sample indices must be < 2**32, got up to {first_sample + samples}")
+        self.chunk = _check_int("chunk", chunk, 1)
+        devices = tuple(jax.devices() if devices is None else devices)
+        if not devices:
+            raise ValueError("devices must hold at least one device")
+        if batch_size is None:
+            batch = auto_batch(model, samples, len(devices), self.chunk)
+        else:
+            batch = _check_int("batch_size", batch_size, 1)
+        # a batch holds a whole number of samples per device (padding repeats a sample);
+        # a batch smaller than the device count uses as many devices as it has samples
+        self.batch = batch = min(batch, samples)
+        self.devices = devices[:batch]
+        self.grid = time_grid(steps, linear_until, points_per_decade)
+        snaps = np.unique(np.asarray(snapshot_steps, dtype=np.int64).reshape(-1))
+        if snaps.size and (snaps.min() < 0 or snaps.max() > steps):
+            raise ValueError(f"snapshot_steps must lie in [0, steps={steps}], got {snaps.tolist()}")
+        self.snaps = snaps
+        self.ids = first_sample + np.arange(samples, dtype=np.int64)
+        if snapshot_samples is None:
+            snap_ids = self.ids
+        else:
+            snap_ids = np.asarray(snapshot_samples, dtype=np.int64).reshape(-1)
+            missing = np.setdiff1d(snap_ids, self.ids)
+            if missing.size:
+                raise ValueError(
+                    f"snapshot_samples must be among the samples {first_sample}.."
+                    f"{first_sample + samples - 1}, got {missing.tolist()}"
+                )
+        self.snap_ids = np.intersect1d(self.ids, snap_ids) if snaps.size else self.ids[:0]
+        self.levels0 = None
+        if initial_field is not None:
+            self.levels0 = _initial_levels(lat, initial_field, samples, model.arithmetic.bits)
+        self.ranges = [(a, min(a + batch, samples)) for a in range(0, samples, batch)]
+        self.runs: dict[int, _BatchRun] = {}
+
+    # --- running ----------------------------------------------------------------------
+    def run(self, progress=None, after_chunk=None, after_batch=None, stop=None) -> bool:
+        """Run every batch to the end; returns False if ``stop()`` asked to stop early.
+
+        progress(n): steps each chunk advanced. after_chunk(i): after each chunk of batch
+        i (a checkpoint hook). after_batch(i): when batch i is finished. stop(): polled
+        after each chunk; True ends the run at a chunk boundary.
+        """
+        with jax.enable_x64(True):
+            for i in range(len(self.ranges)):
+                run = self.runs.get(i) or self._fresh(i)
+                self.runs[i] = run
+                if run.finished:
+                    continue
+                for t_stop in [*self.snaps.tolist(), self.steps]:
+                    while run.t < t_stop:
+                        run.advance(min(run.t + self.chunk, t_stop), progress)
+                        if t_stop in self.snaps and run.t == t_stop:
+                            run.take_snapshot()
+                        if after_chunk is not None:
+                            after_chunk(i)
+                        if stop is not None and stop():
+                            return False
+                    if t_stop in self.snaps and t_stop not in run.snapshots:
+                        run.take_snapshot()  # a snapshot at t = 0, or at a restored t
+                run.finish()
+                if after_batch is not None:
+                    after_batch(i)
+        return True
+
+    def _kernels(self):
+        return _kernels(self.model, self.chunk, self.devices)
+
+    def _padded(self, i):
+        start, stop = self.ranges[i]
+        n_dev = len(self.devices)
+        pad = -(-(stop - start) // n_dev) * n_dev - (stop - start)
+        return start, stop, pad
+
+    def _fresh(self, i) -> _BatchRun:
+        start, stop, pad = self._padded(i)
+        ids = np.concatenate([self.ids[start:stop], np.repeat(self.ids[stop - 1], pad)])
+        kernels = self._kernels()
+        seed = jnp.asarray(self.seed, jnp.int64)
+        if self.levels0 is None:
+            state = kernels["initial"](seed, jnp.asarray(ids))
+        else:
+            lv = self.levels0[start:stop]
+            lv = np.concatenate([lv, np.repeat(lv[-1:], pad, 0)])
+            state = kernels["from_levels"](jnp.asarray(lv))
+        return _BatchRun(self, i, ids, stop - start, state)
+
+    # --- checkpoints --------------------------------------------------------------------
+    def export_batch(self, i: int) -> dict:
+        """The full state of batch i as NumPy arrays (real samples only, sample axis
+        first), with its records and snapshots: what :meth:`import_batch` needs."""
+        run = self.runs[i]
+        out = {"t": np.int64(run.t), "ids": run.ids_np[: run.keep]}
+        for name, leaf in zip(dynamics.State._fields, run.state, strict=True):
+            if leaf is not None:
+                arr = np.asarray(leaf)
+                if name == "field":
+                    arr = np.moveaxis(arr, FIELD_AXIS, 0)
+                out[f"state.{name}"] = arr[: run.keep]
+        for k, v in run.recorder.rows(run.keep).to_arrays().items():
+            out[f"rec.{k}"] = v
+        for t, f in run.snapshots.items():
+            out[f"snap.{t}"] = f
+        return out
+
+    def import_batch(self, i: int, arrays: dict) -> None:
+        """Restore batch i from :meth:`export_batch` arrays, possibly saved by a run of the
+        same ensemble with fewer steps (then it continues to this ensemble's length)."""
+        start, stop, pad = self._padded(i)
+        ids = np.asarray(arrays["ids"])
+        if not np.array_equal(ids, self.ids[start:stop]):
+            raise ValueError(
+                f"batch {i} holds samples {ids.tolist()}, expected {self.ids[start:stop].tolist()}"
+            )
+        t = int(arrays["t"])
+        if t > self.steps:
+            raise ValueError(f"batch {i} has run {t} steps, more than this run's {self.steps}")
+        leaves = {}
+        for name in dynamics.State._fields:
+            arr = arrays.get(f"state.{name}")
+            if arr is None:
+                continue
+            arr = np.concatenate([arr, np.repeat(arr[-1:], pad, 0)])
+            if name == "field":
+                arr = np.moveaxis(arr, 0, FIELD_AXIS)
+            leaves[name] = arr
+        spec = jax.eval_shape(
+            lambda: self._kernels()["initial"](
+                jnp.int64(0), jnp.zeros(stop - start + pad, jnp.int64)
+            )
+        )
+        state = dynamics.State(
+            **{
+                name: None if ref is None else jax.device_put(leaves[name], ref.sharding)
+                for name, ref in zip(dynamics.State._fields, spec, strict=True)
+            }
+        )
+        rec = Recorder.from_arrays(
+            {k[4:]: v for k, v in arrays.items() if k.startswith("rec.")}, self.model.records
+        )
+        if not np.array_equal(rec.grid, self.grid):
+            rec = rec.regrid(self.grid)
+        rec = rec.padded(stop - start + pad)
+        full_ids = np.concatenate([ids, np.repeat(ids[-1], pad)])
+        run = _BatchRun(self, i, full_ids, stop - start, state, recorder=rec, t=t)
+        for key, f in arrays.items():
+            if key.startswith("snap."):
+                run.snapshots[int(key[5:])] = f
+        self.runs[i] = run
+
+    # --- results ------------------------------------------------------------------------
+    def result(self, return_final: bool = False, partial: bool = False) -> EnsembleResult:
+        """The observables so far. ``partial``: allow unfinished or missing batches (their
+        unrecorded entries are NaN and the ensemble statistics use the samples recorded)."""
+        runs = [self.runs.get(i) for i in range(len(self.ranges))]
+        if not partial and not all(r is not None and r.finished for r in runs):
+            raise RuntimeError("the ensemble has not finished; use partial=True")
+        return _assemble(self, runs, return_final)
 
 
 class _BatchRun:
     """Host time loop of one padded batch of samples (the first ``keep`` are real)."""
 
-    def __init__(self, model, kernels, chunk, seed_arr, ids, keep, state, grid):
-        self.model, self.kernels, self.chunk, self.seed_arr = model, kernels, chunk, seed_arr
+    def __init__(self, ens: Ensemble, index, ids, keep, state, recorder=None, t=0):
+        self.ens, self.index = ens, index
+        self.ids_np = np.asarray(ids)
         self.ids, self.keep, self.state = jnp.asarray(ids), keep, state
-        max_record = model.lattice.n_cells * model.arithmetic.max_level
-        self.recorder = Recorder(grid, len(ids), model.records, max_record)
-        self.t = 0
+        max_record = ens.model.lattice.n_cells * ens.model.arithmetic.max_level
+        self.recorder = recorder or Recorder(ens.grid, len(ids), ens.model.records, max_record)
+        self.t = t
         self.chunk_calls = 0  # compiled chunks run (none for a zero-step run)
         self.snapshots: dict[int, np.ndarray] = {}
+        self.final: dict | None = None
+
+    @property
+    def finished(self) -> bool:
+        return self.final is not None
 
     def advance(self, stop: int, progress=None) -> None:
         """Run chunks until t == stop."""
+        kernels = self.ens._kernels()
+        seed = jnp.asarray(self.ens.seed, jnp.int64)
         while self.t < stop:
-            n = min(self.chunk, stop - self.t)
-            self.state, out = self.kernels["chunk"](
-                self.state,
-                self.seed_arr,
-                self.ids,
-                jnp.int64(self.t),
-                jnp.int64(n),
+            n = min(self.ens.chunk, stop - self.t)
+            self.state, out = kernels["chunk"](
+                self.state, seed, self.ids, jnp.int64(self.t), jnp.int64(n)
             )
             self.recorder.add(self.t, n, {k: np.asarray(v) for k, v in out.items()})
             self.t += n
@@ -378,20 +579,45 @@ class _BatchRun:
             if progress is not None:
                 progress(n)
 
-    def finish(self) -> None:
-        """Record the final field (t = steps) without refreshing it."""
-        out = self.kernels["measure"](self.state)
-        self.recorder.add(self.t, 1, {k: np.asarray(v)[:, None] for k, v in out.items()})
+    def take_snapshot(self) -> None:
+        rows = np.flatnonzero(np.isin(self.ids_np[: self.keep], self.ens.snap_ids))
+        self.snapshots[self.t] = self.fields()[rows]
 
-    def per_sample(self, table: dict, record: str) -> np.ndarray:
-        return table[record][: self.keep]
+    def finish(self) -> None:
+        """Measure the final field (t = steps) without refreshing it."""
+        out = self.ens._kernels()["measure"](self.state)
+        self.final = {k: np.asarray(v) for k, v in out.items()}
+
+    def tables(self) -> Recorder:
+        """The records including the final measurement (a copy when finished)."""
+        if self.final is None:
+            return self.recorder
+        rec = Recorder.from_arrays(self.recorder.to_arrays(), self.ens.model.records)
+        rec.add(self.t, 1, {k: v[:, None] for k, v in self.final.items()})
+        return rec
 
     def fields(self) -> np.ndarray:
         """The stored fields of the batch, sample axis first (B, *internal_shape)."""
         return np.moveaxis(np.asarray(self.state.field), FIELD_AXIS, 0)
 
 
-def _assemble(model, grid, snaps, runs, ids_all, snap_ids, seed, steps, return_final, devices):
+def _nan_stats(data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and standard error over samples (axis 0) of the recorded (non-NaN) entries;
+    with no NaN this is the plain mean and std(ddof=1) / sqrt(n), summed in sample order."""
+    count = np.sum(~np.isnan(data), axis=0)
+    total = np.sum(np.where(np.isnan(data), 0.0, data), axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = total / count
+        dev = np.where(np.isnan(data), 0.0, data - mean)
+        var = np.sum(dev * dev, axis=0) / (count - 1)
+        sem = np.sqrt(var) / np.sqrt(count)
+    mean = np.where(count > 0, mean, np.nan)
+    sem = np.where(count > 1, sem, np.nan)
+    return mean, sem
+
+
+def _assemble(ens: Ensemble, runs, return_final) -> EnsembleResult:
+    model, grid, ids = ens.model, ens.grid, ens.ids
     lat, arith = model.lattice, model.arithmetic
     kw = {
         "bits": arith.bits,
@@ -399,26 +625,39 @@ def _assemble(model, grid, snaps, runs, ids_all, snap_ids, seed, steps, return_f
         "off_cells": lat.n_cells - lat.band_cells,
     }
     lengths = np.diff(grid, prepend=-1)
-    values, window = {}, {}
+    n = ids.size
+    values = {name: np.full((n, grid.size), np.nan) for name in model.observables}
+    window = {name: np.full((n, grid.size), np.nan) for name in model.observables}
+    for i, run in enumerate(runs):
+        if run is None:
+            continue
+        start, stop = ens.ranges[i]
+        rec = run.tables()
+        done = rec.reached
+        for name in model.observables:
+            record = OBSERVABLES[name].record
+            v = to_value(name, rec.value[record][: run.keep][:, done], 1, **kw)
+            w = to_value(name, rec.window_sums(record)[: run.keep][:, done], lengths[done], **kw)
+            values[name][start:stop, done] = v
+            window[name][start:stop, done] = w
     for name in model.observables:
-        record = OBSERVABLES[name].record
-        raw_v = np.concatenate([r.per_sample(r.recorder.value, record) for r in runs])
-        raw_w = np.concatenate([r.per_sample(r.recorder.window, record) for r in runs])
-        v = to_value(name, raw_v, 1, **kw)
-        w = to_value(name, raw_w, lengths, **kw)
-        if record == "hamming":
-            v[:, grid == 0] = np.nan
-            w[:, grid == 0] = np.nan
-        values[name], window[name] = v, w
+        if OBSERVABLES[name].record == "hamming":
+            values[name][:, grid == 0] = np.nan
+            window[name][:, grid == 0] = np.nan
 
     def density(stored):
         return lat.to_public(values_of_levels(arith.decode(np.asarray(stored)), arith.bits))
 
     snapshots = None
-    if snaps.size:
-        snapshots = np.concatenate(
-            [np.stack([density(r.snapshots[int(t)]) for t in snaps], axis=1) for r in runs]
-        )
+    if ens.snaps.size:
+        snapshots = np.full((ens.snap_ids.size, ens.snaps.size, *lat.public_shape), np.nan)
+        for run in runs:
+            if run is None:
+                continue
+            mine = np.isin(ens.snap_ids, run.ids_np[: run.keep])
+            for j, t in enumerate(ens.snaps.tolist()):
+                if t in run.snapshots:
+                    snapshots[mine, j] = density(run.snapshots[t])
     final_levels = final_total = None
     if return_final:
         final_levels = np.concatenate(
@@ -434,21 +673,24 @@ def _assemble(model, grid, snaps, runs, ids_all, snap_ids, seed, steps, return_f
         "arithmetic": arith.mode,
         "bits": arith.bits,
         "path_dtype": np.dtype(model.dtype).name,
-        "seed": seed,
-        "steps": steps,
+        "seed": ens.seed,
+        "steps": ens.steps,
         "jax_version": jax.__version__,
         "prng_impl": rng.PRNG_IMPL,
         "backend": jax.default_backend(),
-        "devices": len(devices),
-        "chunk_calls": sum(r.chunk_calls for r in runs),
+        "devices": len(ens.devices),
+        "chunk_calls": sum(r.chunk_calls for r in runs if r is not None),
+        "step_reached": min((r.t for r in runs if r is not None), default=0)
+        if any(r is None or not r.finished for r in runs)
+        else ens.steps,
     }
     return EnsembleResult(
         t=grid,
         values=values,
         window=window,
-        samples=ids_all,
-        snapshot_t=snaps,
-        snapshot_samples=snap_ids,
+        samples=ids,
+        snapshot_t=ens.snaps,
+        snapshot_samples=ens.snap_ids,
         snapshots=snapshots,
         info=info,
         final_levels=final_levels,

@@ -11,11 +11,14 @@ and ``t`` (the union of the sizes' recording steps). For every observable NAME:
   average over the steps since the previous grid point.
 
 Entries that a size did not record (t beyond its run, samples beyond its count, the
-Hamming distance at t = 0) are NaN. Coordinates: ``size``, ``t`` (steps), ``sample``,
-``t_over_N`` (size, t); variables ``n_samples`` (size) and ``steps`` (size). Snapshots
-of size N are ``snapshots_N{N}`` with dimensions (``snapshot_sample``,
-``snapshot_t_N{N}``, ``x_N{N}``, ``y_N{N}``), plus ``bond_step`` for bond fields (the
-public layouts of :mod:`jaxshear.lattice`; NaN off the tilted lattice).
+Hamming distance at t = 0) are NaN. Coordinates: ``size``, ``t`` (steps), ``sample`` (global sample
+indices), ``t_over_N`` (size, t); variables ``n_samples``, ``first_sample`` and ``steps``
+(size). Snapshots of size N are ``snapshots_N{N}`` with dimensions
+(``snapshot_sample_N{N}``, ``snapshot_t_N{N}``, ``x_N{N}``, ``y_N{N}``), plus
+``bond_step`` for bond fields (the public layouts of :mod:`jaxshear.lattice`; NaN off
+the tilted lattice). A partial result (a run in progress or stopped) has the attribute
+``partial = 1`` and ``step_reached``; entries not yet recorded are NaN and the ensemble
+statistics at each t use the samples recorded there.
 """
 
 from __future__ import annotations
@@ -108,22 +111,24 @@ def _attrs(name: str, kind: str) -> dict:
 
 
 def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> xr.Dataset:
-    """Gather the per-size :class:`EnsembleResult` objects of a scene into one Dataset."""
-    sizes = list(scene.sizes)
+    """Gather the per-size :class:`EnsembleResult` objects of a scene into one Dataset
+    (the sizes present in ``results``, in the scene's order)."""
+    sizes = [n for n in scene.sizes if n in results]
     t = np.unique(np.concatenate([results[n].t for n in sizes]))
-    n_sample = max(results[n].samples.size for n in sizes)
+    sample_ids = np.unique(np.concatenate([results[n].samples for n in sizes]))
     data = {}
     for name in scene.observables:
         for kind, window in (("", False), ("_window", True)):
             mean = np.full((len(sizes), t.size), np.nan)
             sem = np.full((len(sizes), t.size), np.nan)
-            per = np.full((len(sizes), n_sample, t.size), np.nan)
+            per = np.full((len(sizes), sample_ids.size, t.size), np.nan)
             for i, n in enumerate(sizes):
                 r = results[n]
                 where = np.searchsorted(t, r.t)
+                rows = np.searchsorted(sample_ids, r.samples)
                 mean[i, where] = r.mean(name, window)
                 sem[i, where] = r.sem(name, window)
-                per[i, : r.samples.size][:, where] = (r.window if window else r.values)[name]
+                per[i, rows[:, None], where[None, :]] = (r.window if window else r.values)[name]
             data[f"{name}{kind}"] = (("size", "t"), mean, _attrs(name, kind))
             data[f"{name}{kind}_sem"] = (("size", "t"), sem, _attrs(name, f"{kind}_sem"))
             data[f"{name}{kind}_per_sample"] = (
@@ -136,6 +141,11 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
         np.array([results[n].samples.size for n in sizes]),
         {"long_name": "number of samples", "units": "1"},
     )
+    data["first_sample"] = (
+        "size",
+        np.array([int(results[n].samples[0]) for n in sizes]),
+        {"long_name": "index of the first sample", "units": "1"},
+    )
     data["steps"] = (
         "size",
         np.array([int(results[n].info["steps"]) for n in sizes]),
@@ -144,7 +154,7 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
     coords = {
         "size": ("size", np.array(sizes), {"long_name": "linear size N (L = W = N)", "units": "1"}),
         "t": ("t", t, {"long_name": "time step: band refreshes so far", "units": "1"}),
-        "sample": ("sample", np.arange(n_sample), {"long_name": "sample index", "units": "1"}),
+        "sample": ("sample", sample_ids, {"long_name": "sample index", "units": "1"}),
         "t_over_N": (
             ("size", "t"),
             t[None, :] / np.array(sizes)[:, None],
@@ -156,25 +166,25 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
         r = results[n]
         if r.snapshots is None:
             continue
-        dims = ["snapshot_sample", f"snapshot_t_N{n}", f"x_N{n}", f"y_N{n}"]
+        dims = [f"snapshot_sample_N{n}", f"snapshot_t_N{n}", f"x_N{n}", f"y_N{n}"]
         snap_coords = {
-            "snapshot_sample": (
-                "snapshot_sample",
+            dims[0]: (
+                dims[0],
                 r.snapshot_samples,
-                {"long_name": "sample index of the snapshot", "units": "1"},
+                {"long_name": f"sample index of the snapshot (size {n})", "units": "1"},
             ),
-            f"snapshot_t_N{n}": (
-                f"snapshot_t_N{n}",
+            dims[1]: (
+                dims[1],
                 r.snapshot_t,
                 {"long_name": f"time step of the snapshot (size {n})", "units": "1"},
             ),
-            f"x_N{n}": (
-                f"x_N{n}",
+            dims[2]: (
+                dims[2],
                 np.arange(r.snapshots.shape[2]),
                 {"long_name": "column x (bond: its left site)", "units": "1"},
             ),
-            f"y_N{n}": (
-                f"y_N{n}",
+            dims[3]: (
+                dims[3],
                 np.arange(r.snapshots.shape[3]),
                 {"long_name": "row y", "units": "1"},
             ),
@@ -199,6 +209,37 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
     if extra_attrs:
         ds.attrs.update(extra_attrs)
     return ds
+
+
+def from_dataset(ds: xr.Dataset, scene: Scene, n: int):
+    """The :class:`EnsembleResult` of size n held in a Dataset (None if it holds none)."""
+    from jaxshear.ensemble import EnsembleResult
+
+    if n not in ds["size"].values:
+        return None
+    sel = ds.sel(size=n)
+    first, count = int(sel["first_sample"]), int(sel["n_samples"])
+    ids = np.arange(first, first + count)
+    grid = scene.time_grid(n)
+    values, window = {}, {}
+    for name in scene.observables:
+        values[name] = sel[f"{name}_per_sample"].sel(sample=ids, t=grid).values
+        window[name] = sel[f"{name}_window_per_sample"].sel(sample=ids, t=grid).values
+    snaps = ds.get(f"snapshots_N{n}")
+    return EnsembleResult(
+        t=grid,
+        values=values,
+        window=window,
+        samples=ids,
+        snapshot_t=np.asarray(snaps[f"snapshot_t_N{n}"])
+        if snaps is not None
+        else np.zeros(0, np.int64),
+        snapshot_samples=np.asarray(snaps[f"snapshot_sample_N{n}"])
+        if snaps is not None
+        else ids[:0],
+        snapshots=None if snaps is None else snaps.values.astype(np.float64),
+        info={"steps": int(sel["steps"])},
+    )
 
 
 def _umask() -> int:

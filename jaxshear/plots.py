@@ -88,7 +88,7 @@ def plot_snapshots(ds: xr.Dataset, path: str | Path) -> Path | None:
         len(names), n_cols, figsize=(2.6 * n_cols, 2.7 * len(names)), squeeze=False
     )
     for row, v in zip(axes, names, strict=True):
-        da = ds[v].isel(snapshot_sample=0)
+        da = ds[v].isel({ds[v].dims[0]: 0})
         tdim = da.dims[0]
         n = int(v.removeprefix("snapshots_N"))
         for ax in row:

@@ -2,9 +2,13 @@
 
 The grid holds every step t = 0..``linear_until``, then ``points_per_decade`` points per
 decade, t = round(10**(i / points_per_decade)), and always the last step. For every grid
-point t_g the recorder keeps, per sample, the record at t_g and its sum over the window
-(t_{g-1}, t_g] (t_{-1} = -1), in exact integers (Python ints where int64 could
-overflow), so that values and window averages do not depend on how time was chunked.
+point t_g the recorder keeps, per sample, the record r(t_g) and the cumulative sum
+C(t_g) = sum of r(s) over s <= t_g, in exact integers (Python ints where int64 could
+overflow). The sum over the window (t_{g-1}, t_g] is C(t_g) - C(t_{g-1}) with
+C(t_{-1}) = 0, so values and window averages do not depend on how time was chunked,
+interrupted or resumed, and a finished run can be extended on a longer grid: the grid
+of a longer run contains every point of a shorter one up to its end (except possibly
+the shorter run's last step).
 """
 
 from __future__ import annotations
@@ -29,22 +33,37 @@ def time_grid(steps: int, linear_until: int = 10, points_per_decade: int = 10) -
     return np.unique(np.concatenate([lin, log, np.array([steps], dtype=np.int64)]))
 
 
+def _to_words(a: np.ndarray) -> np.ndarray:
+    """Non-negative Python ints (object array) -> int64 array (..., 2) of 62-bit words."""
+    flat = [int(v) for v in a.reshape(-1)]
+    out = np.array([[v >> 62, v & (INT64_SAFE - 1)] for v in flat], dtype=np.int64)
+    return out.reshape((*a.shape, 2))
+
+
+def _from_words(w: np.ndarray) -> np.ndarray:
+    hi, lo = w[..., 0].reshape(-1), w[..., 1].reshape(-1)
+    out = np.array([(int(h) << 62) | int(v) for h, v in zip(hi, lo, strict=True)], dtype=object)
+    return out.reshape(w.shape[:-1])
+
+
 class Recorder:
-    """Per-sample values and window sums of raw records on a time grid.
+    """Per-sample values and cumulative sums of raw records on a time grid.
 
     ``max_record``: an upper bound of any single record (to pick int64 or Python ints).
-    Records named in ``missing_at_zero`` have no value at t = 0 (the Hamming distance).
+    Records named in ``missing_at_zero`` have no value at t = 0 (the Hamming distance);
+    they count as 0 in the sums. ``next_t``: the first step not yet recorded.
     """
 
     def __init__(self, grid, n_samples: int, names, max_record: int, missing_at_zero=("hamming",)):
         self.grid = np.asarray(grid, dtype=np.int64)
         self.names = tuple(names)
+        self.n_samples = n_samples
         self.max_record = int(max_record)
         self.missing = set(missing_at_zero) & set(self.names)
         g = len(self.grid)
         self.value = {n: np.zeros((n_samples, g), dtype=object) for n in self.names}
-        self.window = {n: np.zeros((n_samples, g), dtype=object) for n in self.names}
-        self.carry = {n: np.zeros(n_samples, dtype=object) for n in self.names}
+        self.cumulative = {n: np.zeros((n_samples, g), dtype=object) for n in self.names}
+        self.running = {n: np.zeros(n_samples, dtype=object) for n in self.names}
         self.next_t = 0
 
     def add(self, t0: int, n: int, records: dict) -> None:
@@ -59,22 +78,88 @@ class Recorder:
         dtype = np.int64 if self.max_record * max(n, 1) < INT64_SAFE else object
         for name in self.names:
             arr = np.asarray(records[name])[:, :n].astype(dtype)
-            if name in self.missing and t0 == 0 and n:
+            if name in self.missing and t0 == 0:
                 arr = arr.copy()
                 arr[:, 0] = 0
             cs = np.cumsum(arr, axis=1, dtype=dtype)
-            prev = None
-            for gi, li in zip(range(lo, hi), points, strict=True):
-                seg = cs[:, li] if prev is None else cs[:, li] - cs[:, prev]
-                if prev is None:
-                    seg = self.carry[name] + seg.astype(object)
-                    self.carry[name] = np.zeros_like(self.carry[name])
-                self.value[name][:, gi] = arr[:, li].astype(object)
-                self.window[name][:, gi] = seg.astype(object)
-                prev = li
-            tail = cs[:, -1] if prev is None else cs[:, -1] - cs[:, prev]
-            self.carry[name] = self.carry[name] + tail.astype(object)
+            base = self.running[name]
+            if points.size:
+                self.value[name][:, lo:hi] = arr[:, points].astype(object)
+                self.cumulative[name][:, lo:hi] = base[:, None] + cs[:, points].astype(object)
+            self.running[name] = base + cs[:, -1].astype(object)
+
+    @property
+    def reached(self) -> np.ndarray:
+        """Boolean (G,): grid points already recorded."""
+        return self.grid < self.next_t
+
+    def window_sums(self, name: str) -> np.ndarray:
+        """Sums of the record over each window (t_{g-1}, t_g] (object array (S, G))."""
+        c = self.cumulative[name]
+        prev = np.concatenate([np.zeros((c.shape[0], 1), dtype=object), c[:, :-1]], axis=1)
+        return c - prev
 
     def window_lengths(self) -> np.ndarray:
         """Steps in each window (t_{g-1}, t_g]."""
         return np.diff(self.grid, prepend=-1)
+
+    # --- saving, restoring and changing the grid ------------------------------------
+    def to_arrays(self) -> dict:
+        """Plain NumPy arrays (no pickling) that :meth:`from_arrays` restores exactly."""
+        out = {
+            "grid": self.grid,
+            "next_t": np.int64(self.next_t),
+            "n_samples": np.int64(self.n_samples),
+            "max_record": np.array(self.max_record, dtype=object).astype(str),
+        }
+        for name in self.names:
+            out[f"value.{name}"] = _to_words(self.value[name])
+            out[f"cumulative.{name}"] = _to_words(self.cumulative[name])
+            out[f"running.{name}"] = _to_words(self.running[name])
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays: dict, names) -> Recorder:
+        grid = np.asarray(arrays["grid"], dtype=np.int64)
+        rec = cls(grid, int(arrays["n_samples"]), names, int(str(arrays["max_record"])))
+        rec.next_t = int(arrays["next_t"])
+        for name in names:
+            rec.value[name] = _from_words(arrays[f"value.{name}"])
+            rec.cumulative[name] = _from_words(arrays[f"cumulative.{name}"])
+            rec.running[name] = _from_words(arrays[f"running.{name}"])
+        return rec
+
+    def regrid(self, grid) -> Recorder:
+        """The same records on another grid (a longer run's): every point of the new grid
+        already reached must be a point of this grid."""
+        grid = np.asarray(grid, dtype=np.int64)
+        done = grid[grid < self.next_t]
+        missing = np.setdiff1d(done, self.grid)
+        if missing.size:
+            raise ValueError(f"cannot regrid: steps {missing.tolist()} were not recorded")
+        new = Recorder(grid, self.n_samples, self.names, self.max_record)
+        new.next_t = self.next_t
+        src = np.searchsorted(self.grid, done)
+        for name in self.names:
+            new.value[name][:, : done.size] = self.value[name][:, src]
+            new.cumulative[name][:, : done.size] = self.cumulative[name][:, src]
+            new.running[name] = self.running[name].copy()
+        return new
+
+    def rows(self, n: int) -> Recorder:
+        """The records of the first n samples."""
+        return self._with_rows(lambda a: a[:n], n)
+
+    def padded(self, n: int) -> Recorder:
+        """The records with the last sample repeated up to n samples."""
+        extra = n - self.n_samples
+        return self._with_rows(lambda a: np.concatenate([a, np.repeat(a[-1:], extra, 0)]), n)
+
+    def _with_rows(self, f, n: int) -> Recorder:
+        new = Recorder(self.grid, n, self.names, self.max_record)
+        new.next_t = self.next_t
+        for name in self.names:
+            new.value[name] = f(self.value[name])
+            new.cumulative[name] = f(self.cumulative[name])
+            new.running[name] = f(self.running[name])
+        return new

@@ -1,17 +1,45 @@
-"""``run(scene)``: the one entry point that scripts, the CLI and the experiments call."""
+"""``run(scene)``: the one entry point that scripts, the CLI and the experiments call.
+
+Long runs survive: with checkpoints on, the full state of every batch of samples is
+saved beside the output (:mod:`jaxshear.checkpoint`) every few chunks or minutes, when a
+batch finishes and when the run is asked to stop, and the netCDF output is rewritten
+each time with the observables so far (marked ``partial``). ``resume=True`` continues
+from the last checkpoint bit-for-bit; a scene that differs only in its length (``steps``
+or ``t_over_N``) extends a finished run. ``samples=(start, stop)`` runs one part of the
+ensemble (for a job array); :func:`merge` joins the parts.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import sys
+import time
+from pathlib import Path
 
 import xarray as xr
 
-from jaxshear.ensemble import simulate
+from jaxshear.checkpoint import CheckpointError, Store, output_lock
+from jaxshear.ensemble import Ensemble, auto_batch, bytes_per_sample
 from jaxshear.io import to_dataset, write_netcdf
 from jaxshear.scene import Scene
 
+LENGTH_FIELDS = ("steps", "t_over_N")
 
-def _progress_bar(total: int, enabled: bool | None):
+
+def human_bytes(n: float) -> str:
+    """1536 -> '1.5 KiB'."""
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n:.1f} GiB"
+
+
+class RunError(Exception):
+    """A run that cannot start or resume as asked (the message says why)."""
+
+
+def _progress_bar(total: int, enabled: bool | None, initial: int = 0):
     """A tqdm bar on stderr (steps per second and ETA); quiet unless stderr is a terminal."""
     if enabled is None:
         enabled = sys.stderr.isatty()
@@ -19,7 +47,96 @@ def _progress_bar(total: int, enabled: bool | None):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="step", file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
+    return tqdm(
+        total=total,
+        initial=initial,
+        unit="step",
+        file=sys.stderr,
+        dynamic_ncols=True,
+        smoothing=0.1,
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class Checkpointing:
+    """When to checkpoint: every ``every_chunks`` chunks or ``every_minutes`` minutes of a
+    batch (whichever comes first), and always when a batch finishes or a stop is asked."""
+
+    every_chunks: int | None = None
+    every_minutes: float | None = 10.0
+
+
+def _scene_key(scene: Scene) -> dict:
+    d = scene.to_dict()
+    for f in LENGTH_FIELDS:
+        d.pop(f, None)
+    return d
+
+
+def _part_samples(scene: Scene, samples) -> list[tuple[int, int]]:
+    """Per size, the sample range [start, stop) this run covers."""
+    if samples is None:
+        return [(0, s) for s in scene.samples]
+    start, stop = samples
+    if not (isinstance(start, int) and isinstance(stop, int)) or start < 0 or stop <= start:
+        raise RunError(
+            f"samples must be a range START:STOP with 0 <= START < STOP, got {start}:{stop}"
+        )
+    return [(min(start, s), min(stop, s)) for s in scene.samples]
+
+
+def plan(
+    scene: Scene, *, batch_size=None, chunk=256, samples=None, memory_budget=None, devices=None
+) -> list[dict]:
+    """Per size: samples, batch size and memory estimate, checked against the budget
+    before anything runs. Raises RunError if even one sample does not fit."""
+    import jax
+
+    n_dev = len(devices if devices is not None else jax.devices())
+    out = []
+    for n, steps, (a, b) in zip(
+        scene.sizes, scene.steps_per_size, _part_samples(scene, samples), strict=True
+    ):
+        if b <= a:
+            continue
+        ens_model = Ensemble(
+            scene.lattice,
+            scene.disorder,
+            n,
+            samples=1,
+            steps=0,
+            arithmetic=scene.arithmetic,
+            bits=scene.bits,
+            observables=scene.observables,
+            chunk=chunk,
+        ).model
+        per = bytes_per_sample(ens_model, chunk)
+        batch = batch_size or auto_batch(ens_model, b - a, n_dev, chunk)
+        if memory_budget is not None:
+            if per > memory_budget:
+                raise RunError(
+                    f"size {n} needs about {human_bytes(per)} per sample, more than the "
+                    f"memory budget of {human_bytes(memory_budget)}"
+                )
+            batch = min(batch, max(1, int(memory_budget // per)))
+        batch = min(batch, b - a)
+        out.append(
+            {
+                "size": n,
+                "steps": steps,
+                "first_sample": a,
+                "samples": b - a,
+                "batch": batch,
+                "bytes_per_sample": per,
+                "bytes_per_batch": per * batch,
+            }
+        )
+    if not out:
+        raise RunError(
+            f"samples {samples[0]}:{samples[1]} holds no sample of any size "
+            f"(sizes have {list(scene.samples)} samples)"
+        )
+    return out
 
 
 def run(
@@ -30,47 +147,257 @@ def run(
     batch_size: int | None = None,
     chunk: int = 256,
     progress: bool | None = None,
+    checkpoint: Checkpointing | None = None,
+    resume: bool = False,
+    samples: tuple[int, int] | None = None,
+    memory_budget: float | None = None,
+    stop=None,
+    log=None,
 ) -> xr.Dataset:
     """Run a scene and return its observables as an xarray Dataset (see :mod:`jaxshear.io`).
 
     write: write the Dataset to netCDF (atomically) at ``output`` or ``scene.output_path``.
     batch_size, chunk: execution settings (they do not change any result).
     progress: show a progress bar on stderr (default: when stderr is a terminal).
+    checkpoint: save the run's state beside the output (:class:`Checkpointing`), and write
+        partial outputs; needs ``write``.
+    resume: continue from the checkpoint beside the output (a longer scene extends it).
+    samples: (start, stop), run only these samples of every size (a part, see merge).
+    memory_budget: bytes a batch may use; batches are sized to fit it.
+    stop: a callable polled after every chunk; True checkpoints and stops the run (the
+        returned Dataset is then partial: ``ds.attrs["partial"] == 1``).
+    log: a callable for one-line messages (the CLI prints them on stderr).
     """
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a jaxshear.Scene, got {type(scene).__name__}")
-    batches = [
-        -(-s // (batch_size or s)) * steps
-        for s, steps in zip(scene.samples, scene.steps_per_size, strict=True)
-    ]
-    bar = _progress_bar(sum(batches), progress)
-    results = {}
-    try:
-        for n, samples, steps in zip(scene.sizes, scene.samples, scene.steps_per_size, strict=True):
-            if bar is not None:
-                bar.set_description(f"N={n}")
-            results[n] = simulate(
-                scene.lattice,
-                scene.disorder,
-                n,
-                samples=samples,
-                steps=steps,
-                seed=scene.seed,
-                arithmetic=scene.arithmetic,
-                bits=scene.bits,
-                observables=scene.observables,
-                snapshot_steps=scene.snapshots.steps_for(n),
-                snapshot_samples=scene.snapshots.samples,
-                linear_until=scene.grid.linear_until,
-                points_per_decade=scene.grid.points_per_decade,
-                batch_size=batch_size,
-                chunk=chunk,
-                progress=None if bar is None else bar.update,
+    if (checkpoint is not None or resume) and not write:
+        raise RunError("checkpoints and resume need write=True (they live beside the output)")
+    out = Path(output if output is not None else scene.output_path)
+    sizes = plan(
+        scene, batch_size=batch_size, chunk=chunk, samples=samples, memory_budget=memory_budget
+    )
+    if log is not None:
+        for p in sizes:
+            log(
+                f"size {p['size']}: {p['samples']} samples in batches of {p['batch']}, about "
+                f"{human_bytes(p['bytes_per_batch'])} of memory per batch"
             )
-    finally:
-        if bar is not None:
-            bar.close()
-    ds = to_dataset(scene, results)
-    if write:
-        write_netcdf(ds, output if output is not None else scene.output_path)
+    if not write:
+        return _Run(scene, sizes, chunk, None, None, progress, stop, None, samples).go()
+    with output_lock(out):
+        store = Store(out) if (checkpoint is not None or resume) else None
+        manifest = None
+        if resume:
+            manifest = _validated_manifest(store, scene, samples)
+        elif store is not None and store.exists():
+            raise RunError(
+                f"a checkpoint of an earlier run exists at {str(store.folder)!r}: "
+                "resume it (--resume), or delete it to start afresh"
+            )
+        return _Run(
+            scene,
+            sizes,
+            chunk,
+            store,
+            manifest,
+            progress,
+            stop,
+            out,
+            samples,
+            checkpoint or Checkpointing(),
+            log,
+        ).go()
+
+
+def _validated_manifest(store: Store, scene: Scene, samples) -> dict:
+    try:
+        manifest = store.load_manifest()
+    except CheckpointError as e:
+        raise RunError(str(e)) from None
+    old = Scene.from_toml_string(manifest["scene"])
+    if _scene_key(old) != _scene_key(scene):
+        diff = sorted(
+            k
+            for k in set(_scene_key(old)) | set(_scene_key(scene))
+            if _scene_key(old).get(k) != _scene_key(scene).get(k)
+        )
+        raise RunError(
+            f"the checkpoint at {str(store.folder)!r} was made by a scene that "
+            f"differs in {', '.join(diff)}; only the length (steps or t_over_N) "
+            "may change on resume"
+        )
+    old_samples = manifest.get("samples")
+    new_samples = None if samples is None else list(samples)
+    if old_samples != new_samples:
+        raise RunError(
+            f"the checkpoint covers samples {old_samples}, this run asks for {new_samples}"
+        )
+    for n, steps in zip(scene.sizes, scene.steps_per_size, strict=True):
+        for key, entry in manifest["batches"].items():
+            if key.startswith(f"{n}/") and entry["t"] > steps:
+                raise RunError(
+                    f"the checkpoint has run size {n} to step {entry['t']}, beyond "
+                    f"this scene's {steps} steps"
+                )
+    return manifest
+
+
+class _Run:
+    def __init__(
+        self,
+        scene,
+        sizes,
+        chunk,
+        store,
+        manifest,
+        progress,
+        stop,
+        out,
+        samples,
+        checkpointing=None,
+        log=None,
+    ):
+        self.scene, self.sizes, self.chunk = scene, sizes, chunk
+        self.store, self.manifest, self.out = store, manifest, out
+        self.progress, self.stop, self.samples = progress, stop, samples
+        self.ckpt, self.log = checkpointing or Checkpointing(), log
+        self.results: dict[int, object] = {}
+        self.stopped = False
+
+    def _ensemble(self, p) -> Ensemble:
+        s = self.scene
+        batch = p["batch"]
+        if self.manifest is not None:
+            batch = self.manifest["batch_sizes"].get(str(p["size"]), batch)
+        return Ensemble(
+            s.lattice,
+            s.disorder,
+            p["size"],
+            samples=p["samples"],
+            steps=p["steps"],
+            seed=s.seed,
+            arithmetic=s.arithmetic,
+            bits=s.bits,
+            observables=s.observables,
+            snapshot_steps=s.snapshots.steps_for(p["size"]),
+            snapshot_samples=[
+                i
+                for i in s.snapshots.samples
+                if p["first_sample"] <= i < p["first_sample"] + p["samples"]
+            ],
+            linear_until=s.grid.linear_until,
+            points_per_decade=s.grid.points_per_decade,
+            batch_size=batch,
+            chunk=self.chunk,
+            first_sample=p["first_sample"],
+        )
+
+    def go(self) -> xr.Dataset:
+        ensembles = [self._ensemble(p) for p in self.sizes]
+        if self.store is not None and self.manifest is None:
+            self.manifest = self.store.new_manifest(
+                self.scene.to_toml(),
+                self.samples,
+                {p["size"]: e.batch for p, e in zip(self.sizes, ensembles, strict=True)},
+            )
+        done = 0
+        if self.manifest is not None:  # restore what the checkpoint holds
+            for p, ens in zip(self.sizes, ensembles, strict=True):
+                for i in range(len(ens.ranges)):
+                    if f"{p['size']}/{i}" in self.manifest["batches"]:
+                        try:
+                            ens.import_batch(i, self.store.load_batch(self.manifest, p["size"], i))
+                        except (CheckpointError, ValueError) as e:
+                            raise RunError(str(e)) from None
+                        done += ens.runs[i].t
+        total = sum(len(e.ranges) * p["steps"] for p, e in zip(self.sizes, ensembles, strict=True))
+        bar = _progress_bar(total, self.progress, initial=done)
+        try:
+            for p, ens in zip(self.sizes, ensembles, strict=True):
+                if bar is not None:
+                    bar.set_description(f"N={p['size']}")
+                self.current = (p, ens)
+                self._last_save, self._chunks = time.monotonic(), 0
+                finished = ens.run(
+                    progress=None if bar is None else bar.update,
+                    after_chunk=lambda i, p=p, ens=ens: self._after_chunk(p, ens, i),
+                    after_batch=lambda i, p=p, ens=ens: self._save(p, ens, i, finished=True),
+                    stop=self.stop,
+                )
+                if not finished:
+                    self.stopped = True
+                    self._save(p, ens, max(ens.runs), finished=False)
+                    self.results[p["size"]] = ens.result(partial=True)
+                    return self._write(partial=True, reached=ens)
+                self.results[p["size"]] = ens.result()
+        finally:
+            if bar is not None:
+                bar.close()
+        if self.manifest is not None:
+            self.manifest["finished"] = True
+            self.store.save_manifest(self.manifest)
+        return self._write(partial=False)
+
+    def _after_chunk(self, p, ens, i) -> None:
+        if self.store is None:
+            return
+        self._chunks += 1
+        due = self.ckpt.every_chunks is not None and self._chunks >= self.ckpt.every_chunks
+        minutes = self.ckpt.every_minutes
+        due |= minutes is not None and time.monotonic() - self._last_save >= 60 * minutes
+        if due:
+            self._save(p, ens, i, finished=False)
+
+    def _save(self, p, ens, i, finished: bool) -> None:
+        if self.store is None:
+            return
+        self.store.save_batch(self.manifest, p["size"], i, ens.export_batch(i), finished)
+        self._last_save, self._chunks = time.monotonic(), 0
+        self.results[p["size"]] = ens.result(partial=True)
+        self._write(partial=True, reached=ens)
+
+    def _write(self, partial: bool, reached=None) -> xr.Dataset:
+        results = {n: self.results[n] for n in self.scene.sizes if n in self.results}
+        extra = {"partial": int(partial)}
+        if partial and reached is not None:
+            extra["step_reached"] = int(min(r.t for r in reached.runs.values()))
+            extra["size_reached"] = int(reached.model.lattice.length)
+        if self.samples is not None:
+            extra["sample_range"] = f"{self.samples[0]}:{self.samples[1]}"
+        ds = to_dataset(self.scene, results, extra_attrs=extra)
+        if self.out is not None:  # None: the caller asked for no file
+            write_netcdf(ds, self.out)
+        return ds
+
+
+def merge(paths, output=None) -> xr.Dataset:
+    """Join the part files of a scene run with ``samples=(start, stop)`` into one Dataset,
+    identical (data and coordinates) to a single run of all samples."""
+    from jaxshear.io import from_dataset, open_result, scene_of
+
+    if not paths:
+        raise RunError("merge needs at least one part file")
+    parts = [open_result(p) for p in paths]
+    scene = scene_of(parts[0])
+    for path, ds in zip(paths, parts, strict=True):
+        if scene_of(ds) != scene:
+            raise RunError(f"{path} was made by another scene than {paths[0]}")
+        if ds.attrs.get("partial"):
+            raise RunError(f"{path} is a partial result (step {ds.attrs.get('step_reached')})")
+    results = {}
+    for n, total in zip(scene.sizes, scene.samples, strict=True):
+        pieces = sorted(
+            (r for ds in parts if (r := from_dataset(ds, scene, n)) is not None),
+            key=lambda r: r.samples[0],
+        )
+        ids = [int(i) for r in pieces for i in r.samples]
+        if ids != list(range(total)):
+            raise RunError(
+                f"the parts hold samples {ids[:3]}... of size {n}, not each of "
+                f"0..{total - 1} exactly once"
+            )
+        results[n] = pieces[0].concatenate(pieces[1:])
+    ds = to_dataset(scene, results, extra_attrs={"partial": 0, "merged_from": len(paths)})
+    if output is not None:
+        write_netcdf(ds, output)
     return ds

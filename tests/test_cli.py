@@ -1,5 +1,6 @@
 """The command line end to end: run, plot, info, scene, and bad input."""
 
+import re
 import subprocess
 import sys
 
@@ -26,7 +27,19 @@ def test_run_plot_info_end_to_end(tmp_path):
     proc = jaxshear_cli("run", "tiny.toml", "-o", "out/tiny.nc", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "wrote out/tiny.nc" in proc.stdout
-    assert proc.stderr == ""  # not a terminal: no progress bar
+    # not a terminal: no progress bar, only the memory plan
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 2
+    assert re.fullmatch(
+        r"size 8: 3 samples in batches of 3, about [0-9.]+ KiB of memory "
+        r"per batch",
+        lines[0],
+    )
+    assert re.fullmatch(
+        r"size 12: 2 samples in batches of 2, about [0-9.]+ KiB of memory "
+        r"per batch",
+        lines[1],
+    )
     for name in ("tiny.nc", "tiny.png", "tiny-snapshots.png"):
         assert (tmp_path / "out" / name).stat().st_size > 0, name
     ds = jaxshear.open_result(tmp_path / "out" / "tiny.nc")

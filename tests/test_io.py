@@ -33,9 +33,9 @@ def test_schema_holds_means_sems_per_sample_and_windows(tiny_result, tiny_scene)
         rtol=1e-12,
     )
     snap = ds["snapshots_N12"]
-    assert snap.dims == ("snapshot_sample", "snapshot_t_N12", "x_N12", "y_N12")
+    assert snap.dims == ("snapshot_sample_N12", "snapshot_t_N12", "x_N12", "y_N12")
     assert list(snap["snapshot_t_N12"].values) == [12, 48]
-    assert list(snap["snapshot_sample"].values) == [1]
+    assert list(snap["snapshot_sample_N12"].values) == [1]
     x = np.arange(12)[:, None]
     y = np.arange(12)[None, :]
     assert np.isnan(snap.values[..., (x + y) % 2 == 1]).all()  # off the tilted lattice

@@ -1,0 +1,217 @@
+"""Checkpoints: the full state of a run in a folder beside its output, written so that a
+run killed at any moment resumes bit-for-bit and no finished result is ever lost.
+
+Layout of ``OUT.nc.ckpt/``:
+
+- ``N{N}-b{i}.npz``: one batch of samples of size N (its state, records and snapshots,
+  from :meth:`jaxshear.ensemble.Ensemble.export_batch`), plain NumPy arrays, no pickle;
+- ``manifest.json``: the scene (TOML), the sample range, the state format version, the
+  package and JAX versions, and for every batch its file, SHA-256 and step reached; the
+  manifest carries a SHA-256 of its own content.
+
+Every file is written to a temporary name in the same folder, flushed, fsynced and renamed
+into place (then the folder is fsynced), batch files before the manifest that names
+them, so the previous checkpoint stays valid until the new one is complete. A file whose
+checksum does not match (corrupted or truncated) is refused.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import errno
+import fcntl
+import hashlib
+import io
+import json
+import os
+import signal
+import tempfile
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from jaxshear import __version__
+
+FORMAT = 1  # version of the state format; a checkpoint of another format is refused
+
+
+class CheckpointError(Exception):
+    """A checkpoint that cannot be used (missing, corrupted, or made by another run)."""
+
+
+def fault_point(name: str) -> None:
+    """Test hook: kill this process with SIGKILL at the named point when the environment
+    variable JAXSHEAR_TEST_KILL_AT names it ("name" or "name:k" for its k-th passage)."""
+    spec = os.environ.get("JAXSHEAR_TEST_KILL_AT")
+    if not spec:
+        return
+    target, _, count = spec.partition(":")
+    if target != name:
+        return
+    seen = _PASSAGES.get(name, 0) + 1
+    _PASSAGES[name] = seen
+    if seen >= int(count or 1):
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+_PASSAGES: dict[str, int] = {}
+
+
+def _fsync_dir(folder: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write bytes to ``path`` atomically (temporary file, fsync, rename, fsync folder)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        fault_point("before_rename")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    _fsync_dir(path.parent)
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _encode_arrays(arrays: dict) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def _decode_arrays(data: bytes) -> dict:
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+class Store:
+    """The checkpoint folder of one output file."""
+
+    def __init__(self, output: str | Path):
+        self.output = Path(output)
+        self.folder = self.output.with_name(self.output.name + ".ckpt")
+        self.manifest_path = self.folder / "manifest.json"
+
+    def exists(self) -> bool:
+        return self.manifest_path.exists()
+
+    # --- writing ----------------------------------------------------------------------
+    def new_manifest(self, scene_toml: str, sample_range, batch_sizes: dict) -> dict:
+        return {
+            "format": FORMAT,
+            "jaxshear_version": __version__,
+            "jax_version": jax.__version__,
+            "scene": scene_toml,
+            "samples": None if sample_range is None else list(sample_range),
+            "batch_sizes": {str(n): b for n, b in batch_sizes.items()},
+            "batches": {},
+            "finished": False,
+            "created": _now(),
+        }
+
+    def save_batch(
+        self, manifest: dict, size: int, index: int, arrays: dict, finished: bool
+    ) -> None:
+        """Write one batch file, then the manifest naming it (both atomically)."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        data = _encode_arrays(arrays)
+        name = f"N{size}-b{index}.npz"
+        atomic_write(self.folder / name, data)
+        fault_point("batch_written")
+        manifest["batches"][f"{size}/{index}"] = {
+            "file": name,
+            "sha256": _sha256(data),
+            "t": int(arrays["t"]),
+            "finished": bool(finished),
+        }
+        self.save_manifest(manifest)
+
+    def save_manifest(self, manifest: dict) -> None:
+        manifest["updated"] = _now()
+        body = {k: v for k, v in manifest.items() if k != "checksum"}
+        text = json.dumps(body, sort_keys=True, indent=1)
+        body["checksum"] = _sha256(text.encode())
+        atomic_write(self.manifest_path, json.dumps(body, sort_keys=True, indent=1).encode())
+        fault_point("manifest_written")
+
+    # --- reading ----------------------------------------------------------------------
+    def load_manifest(self) -> dict:
+        if not self.manifest_path.exists():
+            raise CheckpointError(f"no checkpoint to resume at {str(self.folder)!r}")
+        try:
+            manifest = json.loads(self.manifest_path.read_text())
+        except (OSError, ValueError) as e:
+            raise CheckpointError(
+                f"checkpoint manifest {str(self.manifest_path)!r} is unreadable ({e})"
+            ) from None
+        body = {k: v for k, v in manifest.items() if k != "checksum"}
+        if manifest.get("checksum") != _sha256(json.dumps(body, sort_keys=True, indent=1).encode()):
+            raise CheckpointError(
+                f"checkpoint manifest {str(self.manifest_path)!r} is corrupted (checksum mismatch)"
+            )
+        if manifest.get("format") != FORMAT:
+            raise CheckpointError(
+                f"checkpoint {str(self.folder)!r} has state format {manifest.get('format')} "
+                f"(jaxshear {manifest.get('jaxshear_version')}); this jaxshear "
+                f"({__version__}) reads format {FORMAT} only"
+            )
+        return manifest
+
+    def load_batch(self, manifest: dict, size: int, index: int) -> dict:
+        entry = manifest["batches"][f"{size}/{index}"]
+        path = self.folder / entry["file"]
+        try:
+            data = path.read_bytes()
+        except OSError as e:
+            raise CheckpointError(f"checkpoint file {str(path)!r} is missing ({e})") from None
+        if _sha256(data) != entry["sha256"]:
+            raise CheckpointError(
+                f"checkpoint file {str(path)!r} is corrupted or truncated (checksum mismatch)"
+            )
+        return _decode_arrays(data)
+
+
+@contextlib.contextmanager
+def output_lock(output: str | Path):
+    """Hold an exclusive OS lock (flock) for writing ``output``; a second run refuses.
+    The lock is released when the process ends, however it ends."""
+    output = Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    lock_path = output.with_name(f".{output.name}.lock")
+    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:
+            if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
+                raise CheckpointError(
+                    f"another jaxshear run (pid {holder}) is writing {str(output)!r}; "
+                    "wait for it to finish or stop it"
+                ) from None
+            raise
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        yield lock_path
+    finally:
+        os.close(fd)
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
