@@ -128,19 +128,33 @@ class Store:
     def save_batch(
         self, manifest: dict, size: int, index: int, arrays: dict, finished: bool
     ) -> None:
-        """Write one batch file, then the manifest naming it (both atomically)."""
+        """Write one batch file under a new name, then the manifest naming it (both
+        atomically), then remove the file it replaces: a file the current manifest names is
+        never overwritten, so a kill at any point leaves a valid checkpoint."""
         self.folder.mkdir(parents=True, exist_ok=True)
         data = _encode_arrays(arrays)
-        name = f"N{size}-b{index}.npz"
+        manifest["generation"] = manifest.get("generation", 0) + 1
+        name = f"N{size}-b{index}-g{manifest['generation']}.npz"
         atomic_write(self.folder / name, data)
         fault_point("batch_written")
-        manifest["batches"][f"{size}/{index}"] = {
+        key = f"{size}/{index}"
+        old = manifest["batches"].get(key, {}).get("file")
+        manifest["batches"][key] = {
             "file": name,
             "sha256": _sha256(data),
             "t": int(arrays["t"]),
             "finished": bool(finished),
         }
         self.save_manifest(manifest)
+        if old is not None and old != name:
+            (self.folder / old).unlink(missing_ok=True)
+
+    def remove_unreferenced(self, manifest: dict) -> None:
+        """Delete batch files the manifest does not name (left by a killed run)."""
+        named = {entry["file"] for entry in manifest["batches"].values()}
+        for p in self.folder.glob("N*-b*-g*.npz"):
+            if p.name not in named:
+                p.unlink(missing_ok=True)
 
     def save_manifest(self, manifest: dict) -> None:
         manifest["updated"] = _now()

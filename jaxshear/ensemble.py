@@ -16,7 +16,7 @@ import functools
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh
+from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from jaxshear import dynamics, rng, transfer
@@ -141,7 +141,11 @@ def _kernels(model: Model, chunk: int, devices: tuple):
             donate_argnums=donate,
         )
 
+    shardings = dynamics.State(
+        *(None if spec is None else NamedSharding(mesh, spec) for spec in st)
+    )
     return {
+        "state_sharding": shardings,
         "initial": sharded(functools.partial(_initial_local, model), (rep, s), st),
         "from_levels": sharded(functools.partial(_from_levels_local, model), (s,), st),
         "chunk": sharded(
@@ -313,7 +317,7 @@ def simulate(
     return ens.result(return_final=return_final)
 
 
-CACHE_TARGET = 16 * 2**20  # bytes of working set per device for the default batch size
+CACHE_TARGET = 4 * 2**20  # bytes of working set per device for the default batch size
 
 
 def bytes_per_sample(model: Model, chunk: int = 256) -> int:
@@ -330,7 +334,9 @@ def bytes_per_sample(model: Model, chunk: int = 256) -> int:
 
 def auto_batch(model: Model, samples: int, n_devices: int, chunk: int = 256) -> int:
     """Default samples per batch: as many as keep each device's working set within
-    ``CACHE_TARGET`` (measured: very large batches stream from memory and run slower)."""
+    ``CACHE_TARGET``, about twice a core's L2 cache (measured at N = 256 on 2 devices:
+    batches of 16 samples ran at 2.5e9 cell-updates/s, of 64 at 1.8e9, of 256 at 0.8e9,
+    as large batches stream the field from memory at every step)."""
     per_device = max(1, CACHE_TARGET // bytes_per_sample(model, chunk))
     return min(samples, per_device * n_devices)
 
@@ -396,7 +402,9 @@ class Ensemble:
             batch = _check_int("batch_size", batch_size, 1)
         # a batch holds a whole number of samples per device (padding repeats a sample);
         # a batch smaller than the device count uses as many devices as it has samples
-        self.batch = batch = min(batch, samples)
+        batch = min(batch, samples)
+        # equal batches (one compiled shape): the same count of batches, evenly filled
+        self.batch = batch = -(-samples // -(-samples // batch))
         self.devices = devices[:batch]
         self.grid = time_grid(steps, linear_until, points_per_decade)
         snaps = np.unique(np.asarray(snapshot_steps, dtype=np.int64).reshape(-1))
@@ -455,9 +463,11 @@ class Ensemble:
         return _kernels(self.model, self.chunk, self.devices)
 
     def _padded(self, i):
+        """(start, stop, pad): every batch is padded to the same multiple of the device
+        count, so that all batches share one compiled shape."""
         start, stop = self.ranges[i]
         n_dev = len(self.devices)
-        pad = -(-(stop - start) // n_dev) * n_dev - (stop - start)
+        pad = -(-self.batch // n_dev) * n_dev - (stop - start)
         return start, stop, pad
 
     def _fresh(self, i) -> _BatchRun:
@@ -512,17 +522,14 @@ class Ensemble:
             if name == "field":
                 arr = np.moveaxis(arr, 0, FIELD_AXIS)
             leaves[name] = arr
-        spec = jax.eval_shape(
-            lambda: self._kernels()["initial"](
-                jnp.int64(0), jnp.zeros(stop - start + pad, jnp.int64)
+        shardings = self._kernels()["state_sharding"]
+        with jax.enable_x64(True):
+            state = dynamics.State(
+                **{
+                    name: None if sh is None else jax.device_put(leaves[name], sh)
+                    for name, sh in zip(dynamics.State._fields, shardings, strict=True)
+                }
             )
-        )
-        state = dynamics.State(
-            **{
-                name: None if ref is None else jax.device_put(leaves[name], ref.sharding)
-                for name, ref in zip(dynamics.State._fields, spec, strict=True)
-            }
-        )
         rec = Recorder.from_arrays(
             {k[4:]: v for k, v in arrays.items() if k.startswith("rec.")}, self.model.records
         )

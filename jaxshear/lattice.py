@@ -154,7 +154,7 @@ class Lattice:
         lead = internal.shape[: internal.ndim - len(self.internal_shape)]
         dtype = np.result_type(internal.dtype, np.min_scalar_type(fill))
         out = np.full((*lead, int(np.prod(self.public_shape))), fill, dtype=dtype)
-        out[..., index.reshape(-1)] = internal.reshape((*lead, -1))
+        out[..., index.reshape(-1)] = internal.reshape((*lead, index.size))
         return out.reshape((*lead, *self.public_shape))
 
 

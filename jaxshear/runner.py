@@ -185,10 +185,12 @@ def run(
     if not write:
         return _Run(scene, sizes, chunk, None, None, progress, stop, None, samples).go()
     with output_lock(out):
+        remove_stale_temporaries(out)
         store = Store(out) if (checkpoint is not None or resume) else None
         manifest = None
         if resume:
             manifest = _validated_manifest(store, scene, samples)
+            store.remove_unreferenced(manifest)
         elif store is not None and store.exists():
             raise RunError(
                 f"a checkpoint of an earlier run exists at {str(store.folder)!r}: "
@@ -207,6 +209,18 @@ def run(
             checkpoint or Checkpointing(),
             log,
         ).go()
+
+
+def remove_stale_temporaries(out: Path) -> None:
+    """Delete the temporary files a killed run left beside ``out`` and in its checkpoint
+    folder (called with the output lock held, so no live run owns them)."""
+    for folder, pattern in (
+        (out.parent, f".{out.name}.*.tmp"),
+        (out.with_name(out.name + ".ckpt"), ".*.tmp"),
+    ):
+        if folder.is_dir():
+            for p in folder.glob(pattern):
+                p.unlink(missing_ok=True)
 
 
 def _validated_manifest(store: Store, scene: Scene, samples) -> dict:

@@ -1,0 +1,380 @@
+"""Long runs that survive: checkpoint and resume bit-for-bit, extension, refusals, locks,
+split runs and merge, memory budgets, and injected disk faults."""
+
+import errno
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import jaxshear
+from jaxshear import checkpoint
+from jaxshear.checkpoint import CheckpointError, Store, output_lock
+from jaxshear.runner import Checkpointing, RunError, merge, plan, run
+
+SCENE = """\
+name = "long"
+lattice = "square"
+disorder = "bond"
+sizes = [8, 12]
+samples = [5, 3]
+seed = 11
+steps = 300
+
+[grid]
+linear_until = 4
+points_per_decade = 6
+
+[snapshots]
+steps = [40, 250]
+samples = [1, 2]
+"""
+# attributes that describe when and where a run was made, not its results
+TIMESTAMPS = {"created", "history", "source", "git_commit", "device_count"}
+
+
+def scene(**changes):
+    return jaxshear.Scene.from_toml_string(SCENE).replace(**changes)
+
+
+def assert_same_result(a: xr.Dataset, b: xr.Dataset):
+    """Data variables and coordinates bitwise equal, attributes apart from timestamps."""
+    xr.testing.assert_equal(a, b)
+    for name in a.variables:
+        np.testing.assert_array_equal(a[name].values, b[name].values)
+    keys = set(a.attrs) | set(b.attrs)
+    for k in keys - TIMESTAMPS:
+        assert a.attrs.get(k) == b.attrs.get(k), k
+
+
+class StopAfter:
+    def __init__(self, n):
+        self.n = n
+
+    def __call__(self):
+        self.n -= 1
+        return self.n < 0
+
+
+KW = {"batch_size": 2, "chunk": 32}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    path = tmp_path_factory.mktemp("ref") / "long.nc"
+    return run(scene(), output=path, progress=False, **KW)
+
+
+@pytest.mark.parametrize("stop_after", [1, 9, 23])
+def test_stop_and_resume_is_bitwise_equal(tmp_path, reference, stop_after):
+    out = tmp_path / "long.nc"
+    ck = Checkpointing(every_chunks=3, every_minutes=None)
+    part = run(scene(), output=out, progress=False, checkpoint=ck, stop=StopAfter(stop_after), **KW)
+    assert part.attrs["partial"] == 1
+    on_disk = jaxshear.open_result(out)  # the partial result is readable
+    assert on_disk.attrs["partial"] == 1
+    assert on_disk.attrs["step_reached"] == part.attrs["step_reached"]
+    done = run(scene(), output=out, progress=False, checkpoint=ck, resume=True, **KW)
+    assert done.attrs["partial"] == 0
+    assert_same_result(done, reference)
+    assert_same_result(jaxshear.open_result(out), reference)
+
+
+def test_a_finished_run_extends_to_a_longer_scene(tmp_path):
+    out = tmp_path / "long.nc"
+    ck = Checkpointing(every_chunks=4, every_minutes=None)
+    run(scene(steps=263), output=out, progress=False, checkpoint=ck, **KW)
+    extended = run(scene(), output=out, progress=False, checkpoint=ck, resume=True, **KW)
+    whole = run(scene(), output=tmp_path / "whole.nc", progress=False, **KW)
+    assert_same_result(extended, whole)
+
+
+def test_partial_results_have_statistics_over_the_samples_recorded(tmp_path):
+    out = tmp_path / "long.nc"
+    ds = run(
+        scene(),
+        output=out,
+        progress=False,
+        stop=StopAfter(12),
+        checkpoint=Checkpointing(every_chunks=1, every_minutes=None),
+        **KW,
+    )
+    # size 8 runs in batches of samples (0, 1), (2, 3), (4,), each in 11 chunks (32 steps,
+    # split at the snapshots 40 and 250): the 13th poll stops it with the first batch done,
+    # the second at step 40, the third and size 12 not started
+    assert ds.attrs["partial"] == 1
+    assert ds.attrs["step_reached"] == 40
+    assert list(ds["size"].values) == [8]
+    per = ds["band_density_per_sample"].sel(size=8)
+    counts = per.notnull().sum("sample")
+    assert counts.max() == 4
+    assert counts.min() == 2
+    assert per.sel(sample=4).isnull().all()
+    t = int(per["t"][counts.values == 4][-1])
+    np.testing.assert_allclose(
+        ds["band_density"].sel(size=8, t=t), per.sel(t=t).mean("sample"), rtol=1e-15
+    )
+
+
+def refused(tmp_path, **kw):
+    out = tmp_path / "long.nc"
+    run(
+        scene(),
+        output=out,
+        progress=False,
+        stop=StopAfter(5),
+        checkpoint=Checkpointing(every_chunks=2, every_minutes=None),
+        **KW,
+    )
+    return out
+
+
+def test_resume_refuses_another_scene(tmp_path):
+    out = refused(tmp_path)
+    with pytest.raises(RunError, match=r"differs in seed; only the length"):
+        run(scene(seed=12), output=out, progress=False, resume=True, **KW)
+    with pytest.raises(RunError, match=r"differs in observables, snapshots"):
+        run(
+            scene(observables=("band_density",), snapshots={}),
+            output=out,
+            progress=False,
+            resume=True,
+            **KW,
+        )
+    with pytest.raises(RunError, match=r"covers samples None, this run asks for \[0, 2\]"):
+        run(scene(), output=out, progress=False, resume=True, samples=(0, 2), **KW)
+
+
+def test_resume_refuses_a_shorter_scene_than_run(tmp_path):
+    out = tmp_path / "long.nc"
+    run(
+        scene(steps=280),
+        output=out,
+        progress=False,
+        checkpoint=Checkpointing(every_minutes=None),
+        **KW,
+    )
+    with pytest.raises(RunError, match=r"to step 280, beyond this scene's 260 steps"):
+        run(scene(steps=260), output=out, progress=False, resume=True, **KW)
+
+
+def test_resume_refuses_another_state_format(tmp_path, monkeypatch):
+    out = refused(tmp_path)
+    monkeypatch.setattr(checkpoint, "FORMAT", checkpoint.FORMAT + 1)
+    with pytest.raises(RunError, match=r"has state format 1 .*reads format 2 only"):
+        run(scene(), output=out, progress=False, resume=True, **KW)
+
+
+@pytest.mark.parametrize("damage", ["flip", "truncate"])
+def test_resume_refuses_a_corrupted_or_truncated_checkpoint(tmp_path, damage):
+    out = refused(tmp_path)
+    folder = out.with_name(out.name + ".ckpt")
+    batch = sorted(folder.glob("N*.npz"))[0]
+    data = bytearray(batch.read_bytes())
+    if damage == "flip":
+        data[len(data) // 2] ^= 0xFF
+    else:
+        data = data[: len(data) // 3]
+    batch.write_bytes(bytes(data))
+    with pytest.raises(RunError, match=r"is corrupted or truncated \(checksum mismatch\)"):
+        run(scene(), output=out, progress=False, resume=True, **KW)
+
+
+def test_resume_refuses_a_corrupted_manifest_and_a_missing_checkpoint(tmp_path):
+    out = refused(tmp_path)
+    manifest = out.with_name(out.name + ".ckpt") / "manifest.json"
+    text = json.loads(manifest.read_text())
+    text["batches"]["8/0"]["t"] += 1
+    manifest.write_text(json.dumps(text))
+    with pytest.raises(RunError, match=r"manifest .* is corrupted \(checksum mismatch\)"):
+        run(scene(), output=out, progress=False, resume=True, **KW)
+    with pytest.raises(RunError, match=r"no checkpoint to resume"):
+        run(scene(), output=tmp_path / "other.nc", progress=False, resume=True, **KW)
+
+
+def test_a_fresh_run_does_not_overwrite_a_checkpoint(tmp_path):
+    out = refused(tmp_path)
+    with pytest.raises(RunError, match=r"a checkpoint of an earlier run exists .*--resume"):
+        run(scene(), output=out, progress=False, checkpoint=Checkpointing(), **KW)
+
+
+def test_a_second_writer_is_refused_and_a_killed_holder_releases(tmp_path):
+    out = tmp_path / "long.nc"
+    with output_lock(out), pytest.raises(CheckpointError, match=r"another jaxshear run"):
+        run(scene(steps=5, snapshots={}), output=out, progress=False, **KW)
+    # a process that holds the lock and is killed releases it
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys, time; from jaxshear.checkpoint import output_lock\n"
+            f"with output_lock({str(out)!r}):\n    print('held', flush=True); time.sleep(60)",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert holder.stdout.readline().strip() == "held"
+    with pytest.raises(CheckpointError, match=rf"pid {holder.pid}\) is writing"):
+        run(scene(steps=5, snapshots={}), output=out, progress=False, **KW)
+    holder.kill()
+    holder.communicate()
+    run(scene(steps=5, snapshots={}), output=out, progress=False, **KW)
+
+
+def test_split_runs_merge_into_the_whole(tmp_path, reference):
+    parts = []
+    for a, b in [(0, 2), (2, 4), (4, 9)]:
+        path = tmp_path / f"part{a}.nc"
+        run(scene(), output=path, progress=False, samples=(a, b), **KW)
+        parts.append(path)
+    merged = merge(parts[::-1], output=tmp_path / "merged.nc")
+    xr.testing.assert_equal(merged, reference)
+    for name in merged.variables:
+        np.testing.assert_array_equal(merged[name].values, reference[name].values)
+    with pytest.raises(RunError, match=r"not each of 0..4 exactly once"):
+        merge(parts[:2])
+
+
+def test_memory_budget_sizes_batches_and_refuses_what_cannot_fit():
+    s = scene()
+    p = plan(s, memory_budget=None)
+    per = p[0]["bytes_per_sample"]
+    small = plan(s, memory_budget=2.5 * per)
+    assert [q["batch"] for q in small] == [2, 2]
+    with pytest.raises(
+        RunError,
+        match=r"size 8 needs about .* per sample, more than the "
+        r"memory budget",
+    ):
+        plan(s, memory_budget=per / 2)
+
+
+@pytest.mark.parametrize(("where", "code"), [("checkpoint", errno.ENOSPC), ("netcdf", errno.EROFS)])
+def test_disk_faults_lose_nothing(tmp_path, monkeypatch, reference, where, code):
+    """A full disk or a read-only folder fails the write; the previous checkpoint and
+    output stay valid and a later resume completes the run exactly."""
+    out = tmp_path / "long.nc"
+    ck = Checkpointing(every_chunks=2, every_minutes=None)
+    run(scene(), output=out, progress=False, checkpoint=ck, stop=StopAfter(6), **KW)
+    before = {p.name: p.read_bytes() for p in out.parent.rglob("*") if p.is_file()}
+    real_replace = os.replace
+
+    def failing_replace(src, dst):
+        if (where == "checkpoint") == str(dst).endswith((".npz", ".json")):
+            raise OSError(code, os.strerror(code), str(dst))
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", failing_replace)
+    with pytest.raises(OSError, match=os.strerror(code)) as exc:
+        run(scene(), output=out, progress=False, checkpoint=ck, resume=True, **KW)
+    assert exc.value.errno == code
+    after = {p.name: p.read_bytes() for p in out.parent.rglob("*") if p.is_file()}
+    assert not [n for n in after if n.endswith(".tmp")]  # no temporary file left behind
+    assert after["long.nc"] == before["long.nc"]  # the last good output is intact
+    if where == "checkpoint":
+        assert after == before  # nor any checkpoint file changed
+    monkeypatch.setattr(os, "replace", real_replace)
+    done = run(scene(), output=out, progress=False, checkpoint=ck, resume=True, **KW)
+    assert_same_result(done, reference)
+
+
+# --- real processes, real signals ------------------------------------------------------
+def cli(tmp_path, *args, env=None):
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "jaxshear",
+            "run",
+            "long.toml",
+            "--quiet",
+            "--no-plot",
+            "--batch-size",
+            "2",
+            "--chunk",
+            "32",
+            *args,
+        ],
+        cwd=tmp_path,
+        env={**os.environ, **(env or {})},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "point", ["batch_written:3", "before_rename:4", "manifest_written:2", "random"]
+)
+def test_sigkill_at_any_moment_then_resume_is_bitwise_equal(tmp_path, reference, point):
+    (tmp_path / "long.toml").write_text(SCENE)
+    if point == "random":
+        proc = cli(tmp_path, "--checkpoint-chunks", "1")
+        time.sleep(random.Random().uniform(2.0, 8.0))
+        proc.send_signal(signal.SIGKILL)
+    else:
+        proc = cli(tmp_path, "--checkpoint-chunks", "1", env={"JAXSHEAR_TEST_KILL_AT": point})
+    proc.communicate(timeout=300)
+    if proc.returncode == 0:  # the random kill came after the end: nothing to resume
+        assert point == "random"
+    else:
+        assert proc.returncode == -signal.SIGKILL
+        # killed before its first checkpoint, a run is started again, else resumed
+        again = ["--resume"] if (tmp_path / "long.nc.ckpt" / "manifest.json").exists() else []
+        done = cli(tmp_path, "--checkpoint-chunks", "1", *again)
+        _, err = done.communicate(timeout=300)
+        assert done.returncode == 0, err
+    assert_same_result(jaxshear.open_result(tmp_path / "long.nc"), reference)
+    assert not list(tmp_path.rglob("*.tmp"))
+
+
+@pytest.mark.slow
+def test_sigterm_checkpoints_and_exits_then_resume_completes(tmp_path):
+    """SIGTERM (a cluster's time limit): the run checkpoints at the next chunk boundary,
+    writes its partial result, exits with 143; --resume completes it exactly."""
+    long_scene = SCENE.replace("steps = 300", "steps = 3000")
+    (tmp_path / "long.toml").write_text(long_scene)
+    proc = cli(tmp_path, "--checkpoint-minutes", "60")
+    manifest = tmp_path / "long.nc.ckpt" / "manifest.json"
+    deadline = time.monotonic() + 240
+    while not manifest.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)  # the first batch is done: the run is in its loop
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 143, err
+    assert "continue with --resume" in err
+    partial = jaxshear.open_result(tmp_path / "long.nc")
+    assert partial.attrs["partial"] == 1
+    done = cli(tmp_path, "--resume")
+    _, err = done.communicate(timeout=300)
+    assert done.returncode == 0, err
+    whole = run(
+        jaxshear.Scene.from_toml_string(long_scene),
+        output=tmp_path / "whole.nc",
+        progress=False,
+        **KW,
+    )
+    assert_same_result(jaxshear.open_result(tmp_path / "long.nc"), whole)
+
+
+def test_store_round_trip_and_atomic_write(tmp_path):
+    store = Store(tmp_path / "x.nc")
+    manifest = store.new_manifest("name = 'x'\n", None, {8: 2})
+    arrays = {"t": np.int64(5), "ids": np.arange(2), "state.field": np.ones((2, 3, 4))}
+    store.save_batch(manifest, 8, 0, arrays, finished=False)
+    back = store.load_batch(store.load_manifest(), 8, 0)
+    assert set(back) == set(arrays)
+    np.testing.assert_array_equal(back["state.field"], arrays["state.field"])
+    assert sorted(p.name for p in store.folder.iterdir()) == ["N8-b0-g1.npz", "manifest.json"]
+    store.save_batch(manifest, 8, 0, {**arrays, "t": np.int64(6)}, finished=True)
+    # the new file replaced the old one only once the manifest named it
+    assert sorted(p.name for p in store.folder.iterdir()) == ["N8-b0-g2.npz", "manifest.json"]
+    assert int(store.load_batch(store.load_manifest(), 8, 0)["t"]) == 6
