@@ -21,6 +21,7 @@ from jaxshear.arithmetic import DEFAULT_BITS, MODES
 from jaxshear.devices import use_cpu_cores
 from jaxshear.ensemble import EnsembleResult, simulate
 from jaxshear.lattice import DISORDERS, LATTICES, MIN_LENGTH, MIN_WIDTH, STEPS
+from jaxshear.observables import DEFAULT as DEFAULT_OBSERVABLES
 from jaxshear.observables import OBSERVABLES
 from jaxshear.recording import time_grid
 from jaxshear.scene import Distribution, Grid, Scene, SceneError, Snapshots, default_scene
@@ -46,6 +47,7 @@ def __getattr__(name):
 
 __all__ = [
     "DEFAULT_BITS",
+    "DEFAULT_OBSERVABLES",
     "DISORDERS",
     "LATTICES",
     "MIN_LENGTH",

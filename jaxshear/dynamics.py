@@ -17,7 +17,7 @@ import jax.numpy as jnp
 from jaxshear import rng, transfer
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.lattice import Lattice
-from jaxshear.observables import check_observables, records_for
+from jaxshear.observables import DEFAULT, check_observables, records_for
 
 
 @dataclasses.dataclass(frozen=True)
@@ -26,7 +26,7 @@ class Model:
 
     lattice: Lattice
     arithmetic: Arithmetic = dataclasses.field(default_factory=Arithmetic)
-    observables: tuple[str, ...] = ("mean_density", "hamming_distance", "band_density")
+    observables: tuple[str, ...] = DEFAULT
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "observables", check_observables(self.observables))
@@ -46,7 +46,7 @@ class Model:
 
     @property
     def carries_band(self) -> bool:
-        return "hamming" in self.records
+        return "hamming" in self.records or "jump" in self.records
 
 
 class State(NamedTuple):
@@ -115,6 +115,10 @@ def records_of(model: Model, state: State, band: transfer.Band, band_sum) -> dic
         if lat.is_bond:
             differs = differs[1:] | (band.k != state.prev_k)
         records["hamming"] = jnp.sum(differs, dtype=jnp.int64)
+    if "jump" in model.records:
+        x = jnp.arange(lat.length)
+        dy = (lat.rows(x, band.j) - lat.rows(x, state.prev_j)) % lat.width
+        records["jump"] = jnp.sum(jnp.minimum(dy, lat.width - dy), dtype=jnp.int64)
     return records
 
 

@@ -23,7 +23,7 @@ from jaxshear import dynamics, rng, transfer
 from jaxshear.arithmetic import Arithmetic, levels_of_values, values_of_levels
 from jaxshear.dynamics import Model
 from jaxshear.lattice import Lattice
-from jaxshear.observables import NAMES, OBSERVABLES, to_value
+from jaxshear.observables import DEFAULT, MISSING_AT_ZERO, OBSERVABLES, to_value
 from jaxshear.recording import Recorder, time_grid
 
 # --- compiled, vmapped kernels (model and chunk length are static) ------------------
@@ -251,7 +251,7 @@ def simulate(
     seed: int = 0,
     arithmetic: str = "exact",
     bits: int | None = None,
-    observables=NAMES,
+    observables=DEFAULT,
     initial_field=None,
     snapshot_steps=(),
     snapshot_samples=None,
@@ -332,13 +332,19 @@ def bytes_per_sample(model: Model, chunk: int = 256) -> int:
     return field + choices + small
 
 
+MIN_COLUMN_WORK = 4096  # sites per device in one column kernel, to amortise its launch
+
+
 def auto_batch(model: Model, samples: int, n_devices: int, chunk: int = 256) -> int:
-    """Default samples per batch: as many as keep each device's working set within
-    ``CACHE_TARGET``, about twice a core's L2 cache (measured at N = 256 on 2 devices:
-    batches of 16 samples ran at 2.5e9 cell-updates/s, of 64 at 1.8e9, of 256 at 0.8e9,
-    as large batches stream the field from memory at every step)."""
-    per_device = max(1, CACHE_TARGET // bytes_per_sample(model, chunk))
-    return min(samples, per_device * n_devices)
+    """Default samples per batch. Per device, the larger of: as many samples as keep the
+    working set within ``CACHE_TARGET`` (about twice a core's L2: large batches stream the
+    field from memory at every step), and as many as give each column kernel
+    ``MIN_COLUMN_WORK`` sites (small ones are dominated by per-kernel costs). Measured on
+    2 devices at N = 256: batches of 16 samples ran at 2.5e9 cell-updates/s, of 64 at
+    1.8e9, of 256 at 0.8e9; at N = 512, batches of 16 at 2.3-2.9e9, of 6 at 0.7e9."""
+    by_cache = CACHE_TARGET // bytes_per_sample(model, chunk)
+    by_work = -(-MIN_COLUMN_WORK // model.lattice.compact_width)
+    return min(samples, max(1, by_cache, by_work) * n_devices)
 
 
 class Ensemble:
@@ -363,7 +369,7 @@ class Ensemble:
         seed=0,
         arithmetic="exact",
         bits=None,
-        observables=NAMES,
+        observables=DEFAULT,
         initial_field=None,
         snapshot_steps=(),
         snapshot_samples=None,
@@ -630,6 +636,7 @@ def _assemble(ens: Ensemble, runs, return_final) -> EnsembleResult:
         "bits": arith.bits,
         "band_cells": lat.band_cells,
         "off_cells": lat.n_cells - lat.band_cells,
+        "length": lat.length,
     }
     lengths = np.diff(grid, prepend=-1)
     n = ids.size
@@ -648,7 +655,7 @@ def _assemble(ens: Ensemble, runs, return_final) -> EnsembleResult:
             values[name][start:stop, done] = v
             window[name][start:stop, done] = w
     for name in model.observables:
-        if OBSERVABLES[name].record == "hamming":
+        if OBSERVABLES[name].record in MISSING_AT_ZERO:
             values[name][:, grid == 0] = np.nan
             window[name][:, grid == 0] = np.nan
 

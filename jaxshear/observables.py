@@ -9,6 +9,9 @@ t >= 0, before B_t is refreshed:
 - ``band_density``: mean density of the cells on B_t (Fig. 3b plots 0.5 - rho_SB).
 - ``hamming_distance``: for t >= 1, the number of positions where B_t differs from
   B_{t-1}: columns for sites, bond positions for bonds (Fig. 3a); missing at t = 0.
+- ``band_jump`` (not in the defaults): for t >= 1, the mean over columns of the
+  shortest periodic distance between the rows of B_t and B_{t-1} (the text's "jump" of
+  the band); missing at t = 0.
 
 The kernels emit exact integer records per step (sums of density levels m, see
 :mod:`jaxshear.arithmetic`); this module turns them into values on the host.
@@ -21,7 +24,8 @@ import dataclasses
 import numpy as np
 
 # Raw per-step records emitted by the kernel (all exact integers).
-RECORDS = ("band_sum", "offband_sum", "hamming")
+RECORDS = ("band_sum", "offband_sum", "hamming", "jump")
+MISSING_AT_ZERO = ("hamming", "jump")  # records that compare with the previous band
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,9 +61,17 @@ OBSERVABLES = {
             "band_sum",
             "Fig. 3b (as 0.5 - rho_SB)",
         ),
+        Observable(
+            "band_jump",
+            "mean shortest periodic displacement between successive shear bands",
+            "rows",
+            "jump",
+            "text: jumps of the band get smaller as time grows",
+        ),
     )
 }
 NAMES = tuple(OBSERVABLES)
+DEFAULT = ("mean_density", "hamming_distance", "band_density")  # the paper's figures
 
 
 def check_observables(names) -> tuple[str, ...]:
@@ -81,7 +93,7 @@ def records_for(names: tuple[str, ...]) -> tuple[str, ...]:
 
 
 def to_value(
-    name: str, raw_sum, count, *, bits: int, band_cells: int, off_cells: int
+    name: str, raw_sum, count, *, bits: int, band_cells: int, off_cells: int, length: int = 1
 ) -> np.ndarray:
     """Mean over ``count`` steps of an observable from its summed raw record (float64).
 
@@ -95,6 +107,8 @@ def to_value(
     counts = np.broadcast_to(np.asarray(count, dtype=object), raw.shape)
     if name == "hamming_distance":
         ratio = np.frompyfunc(lambda r, c: int(r) / int(c), 2, 1)
+    elif name == "band_jump":
+        ratio = np.frompyfunc(lambda r, c: int(r) / (int(c) * length), 2, 1)
     else:
         n = off_cells if name == "mean_density" else band_cells
         scale = 2 ** (bits + 1) * n

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from jaxshear.observables import MISSING_AT_ZERO
+
 INT64_SAFE = 2**62
 
 
@@ -54,7 +56,9 @@ class Recorder:
     they count as 0 in the sums. ``next_t``: the first step not yet recorded.
     """
 
-    def __init__(self, grid, n_samples: int, names, max_record: int, missing_at_zero=("hamming",)):
+    def __init__(
+        self, grid, n_samples: int, names, max_record: int, missing_at_zero=MISSING_AT_ZERO
+    ):
         self.grid = np.asarray(grid, dtype=np.int64)
         self.names = tuple(names)
         self.n_samples = n_samples

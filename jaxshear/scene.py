@@ -44,7 +44,7 @@ from jaxshear import rng
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.dynamics import Model
 from jaxshear.lattice import LATTICES, MIN_WIDTH, Lattice
-from jaxshear.observables import NAMES
+from jaxshear.observables import DEFAULT, NAMES
 from jaxshear.recording import time_grid
 
 FAMILIES = ("uniform",)
@@ -164,7 +164,7 @@ class Scene:
     seed: int = 0
     steps: int | tuple[int, ...] | None = None
     t_over_N: float | None = None  # (the physicist's name, as in the paper)
-    observables: tuple[str, ...] = NAMES
+    observables: tuple[str, ...] = DEFAULT
     arithmetic: str = "exact"
     bits: int | None = None
     grid: Grid = dataclasses.field(default_factory=Grid)

@@ -132,10 +132,15 @@ class Dynamics:
         band_sum = int(self.m[cells].sum())
         off_sum = int(field.sum()) - band_sum
         ident = list(rows) if self.disorder == "site" else list(zip(rows[1:], ks, strict=True))
-        hamming = None
+        hamming = jump = None
         if self.prev is not None:
             hamming = sum(a != b for a, b in zip(ident, self.prev, strict=True))
-        self.prev = ident
+            width = self.m.shape[1]
+            jump = sum(
+                min((a - b) % width, (b - a) % width)
+                for a, b in zip(rows, self.prev_rows, strict=True)
+            ) / len(rows)
+        self.prev, self.prev_rows = ident, list(rows)
         if words is not None:
             self.m[cells] = np.asarray(words, dtype=np.uint64) >> np.uint64(32 - self.bits)
-        return band_sum, off_sum, hamming, (rows, ks)
+        return band_sum, off_sum, hamming, jump

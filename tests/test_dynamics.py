@@ -43,6 +43,7 @@ def test_matches_numpy_reference_step_by_step(lattice, disorder):
         linear_until=steps,
         return_final=True,
         snapshot_steps=[0, 17, steps],
+        observables=jaxshear.OBSERVABLES,
     )
     assert np.array_equal(res.t, np.arange(steps + 1))
     n_band = lat.band_cells
@@ -53,13 +54,15 @@ def test_matches_numpy_reference_step_by_step(lattice, disorder):
         dyn = ref.Dynamics(m0, lattice, disorder, bits)
         for t in range(steps + 1):
             words = None if t == steps else words_of(seed, s, step=t, n=n_band)
-            band_sum, off_sum, hamming, _ = dyn.step(words)
+            band_sum, off_sum, hamming, jump = dyn.step(words)
             assert res.values["band_density"][s, t] == (2 * band_sum + n_band) / (scale * n_band)
             assert res.values["mean_density"][s, t] == (2 * off_sum + n_off) / (scale * n_off)
             if t == 0:
                 assert np.isnan(res.values["hamming_distance"][s, t])
+                assert np.isnan(res.values["band_jump"][s, t])
             else:
                 assert res.values["hamming_distance"][s, t] == hamming
+                assert res.values["band_jump"][s, t] == jump
             if t == 16:  # the snapshot at 17 is the field after 17 refreshes
                 snap = res.snapshots[s, 1]
                 np.testing.assert_array_equal(

@@ -13,7 +13,7 @@ def test_schema_holds_means_sems_per_sample_and_windows(tiny_result, tiny_scene)
     assert list(ds["size"].values) == [8, 12]
     assert list(ds["n_samples"].values) == [3, 2]
     assert list(ds["steps"].values) == [32, 48]
-    for name in jaxshear.OBSERVABLES:
+    for name in jaxshear.DEFAULT_OBSERVABLES:
         for v in (name, f"{name}_sem", f"{name}_window", f"{name}_window_sem"):
             assert ds[v].dims == ("size", "t")
         assert ds[f"{name}_per_sample"].dims == ("size", "sample", "t")

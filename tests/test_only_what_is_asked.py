@@ -36,7 +36,7 @@ def count_eqns(jaxpr):
 
 
 def test_carry_holds_only_what_the_observables_need():
-    full_state, full = chunk_jaxpr(jaxshear.OBSERVABLES)
+    full_state, full = chunk_jaxpr(jaxshear.DEFAULT_OBSERVABLES)
     band_state, band = chunk_jaxpr(["band_density"])
     # full: field, running total, previous band (rows and steps), one buffer per record
     assert [leaf.shape for leaf in jax.tree.leaves(full_state)] == [

@@ -1,0 +1,94 @@
+"""Analysis of ensemble results: data-collapse quality, crossing times, bootstrap.
+
+NumPy only (no xarray), so it works on arrays from :func:`jaxshear.simulate` or from a
+result file alike.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def collapse_quality(curves) -> tuple[float, int]:
+    """Quality S of a data collapse (J. Houdayer and A. K. Hartmann, Phys. Rev. B 70,
+    014418, 2004): how far each curve's points lie from the master curve estimated from
+    the *other* curves, in units of their combined errors.
+
+    curves: sequence of (x, y, dy) arrays, one per system size, in already-scaled
+        variables (e.g. x = log t/N, y = log d/N); points with non-finite values or
+        dy <= 0 are dropped.
+    Returns (S, n): S = (1/n) sum over points of (y - Y)^2 / (dy^2 + dY^2), over the n
+    points that fall inside the x-range of at least one other curve; Y and dY are the
+    inverse-variance weighted mean (and its error) of the other curves' values at x,
+    each linearly interpolated between its two neighbouring points. For curves that
+    collapse within their errors S is about 1; S >> 1 means they do not. n = 0 gives
+    S = nan.
+    """
+    clean = []
+    for x, y, dy in curves:
+        x, y, dy = (np.asarray(a, dtype=float) for a in (x, y, dy))
+        keep = np.isfinite(x) & np.isfinite(y) & np.isfinite(dy) & (dy > 0)
+        order = np.argsort(x[keep])
+        clean.append((x[keep][order], y[keep][order], dy[keep][order]))
+    total, n = 0.0, 0
+    for i, (xi, yi, dyi) in enumerate(clean):
+        num = np.zeros(xi.size)
+        den = np.zeros(xi.size)
+        for j, (xj, yj, dyj) in enumerate(clean):
+            if j == i or xj.size < 2:
+                continue
+            inside = (xi >= xj[0]) & (xi <= xj[-1])
+            k = np.clip(np.searchsorted(xj, xi, side="right") - 1, 0, xj.size - 2)
+            w = (xi - xj[k]) / (xj[k + 1] - xj[k])
+            yint = (1 - w) * yj[k] + w * yj[k + 1]
+            var = ((1 - w) * dyj[k]) ** 2 + (w * dyj[k + 1]) ** 2
+            num += np.where(inside, yint / var, 0.0)
+            den += np.where(inside, 1.0 / var, 0.0)
+        covered = den > 0
+        big_y = num[covered] / den[covered]
+        big_dy2 = 1.0 / den[covered]
+        total += float(np.sum((yi[covered] - big_y) ** 2 / (dyi[covered] ** 2 + big_dy2)))
+        n += int(covered.sum())
+    return (total / n if n else float("nan")), n
+
+
+def crossing_time(t, y, level: float, log: bool = True) -> float:
+    """First t at which y falls to ``level`` or below, interpolated between the grid points
+    that bracket it (linearly in log t and log y when ``log``); nan if it never does.
+
+    y[0] must lie above ``level``; non-finite entries are skipped."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    keep = np.isfinite(t) & np.isfinite(y) & ((t > 0) & (y > 0) if log else True)
+    t, y = t[keep], y[keep]
+    below = np.flatnonzero(y <= level)
+    if below.size == 0 or below[0] == 0:
+        return float("nan")
+    k = below[0]
+    if log:
+        t0, t1, y0, y1, lv = (
+            np.log(t[k - 1]),
+            np.log(t[k]),
+            np.log(y[k - 1]),
+            np.log(y[k]),
+            np.log(level),
+        )
+        return float(np.exp(t0 + (t1 - t0) * (lv - y0) / (y1 - y0)))
+    return float(t[k - 1] + (t[k] - t[k - 1]) * (level - y[k - 1]) / (y[k] - y[k - 1]))
+
+
+def bootstrap(
+    per_sample: np.ndarray, statistic, n_boot: int = 1000, seed: int = 0, axis: int = 0
+) -> tuple[float, float, np.ndarray]:
+    """Bootstrap over samples: ``statistic`` of the per-sample array resampled with
+    replacement along ``axis`` (the sample axis). Returns (value on the data, standard
+    error of the replicates, replicates)."""
+    per_sample = np.asarray(per_sample)
+    rng = np.random.default_rng(seed)
+    n = per_sample.shape[axis]
+    reps = np.array(
+        [statistic(np.take(per_sample, rng.integers(0, n, n), axis=axis)) for _ in range(n_boot)],
+        dtype=float,
+    )
+    finite = reps[np.isfinite(reps)]
+    err = float(np.std(finite, ddof=1)) if finite.size > 1 else float("nan")
+    return float(statistic(per_sample)), err, reps

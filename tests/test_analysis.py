@@ -1,0 +1,52 @@
+"""The analysis helpers on data with known answers."""
+
+import numpy as np
+import pytest
+
+from jaxshear.analysis import bootstrap, collapse_quality, crossing_time
+
+
+def synthetic(sizes, exponent, noise, seed=0):
+    """Curves y(t) = f(t / N**exponent) + noise, f a smooth decay, on log axes."""
+    rng = np.random.default_rng(seed)
+    curves = []
+    for n in sizes:
+        t = np.geomspace(1, 1000 * n, 60)
+        x = np.log(t / n)
+        y = np.log(1 / (1 + (t / n**exponent) ** 0.7))
+        dy = np.full_like(y, noise)
+        curves.append((x, y + rng.normal(0, noise, y.size), dy))
+    return curves
+
+
+def test_collapse_quality_is_about_one_for_a_true_collapse_and_large_otherwise():
+    sizes = [32, 64, 128, 256]
+    good, n = collapse_quality(synthetic(sizes, 1.0, 0.02))
+    assert n > 100
+    # S is a mean of ~n terms of order one: within a few of its standard deviations of 1
+    assert abs(good - 1) < 4 * np.sqrt(2 / n) + 0.15
+    bad, _ = collapse_quality(synthetic(sizes, 1.3, 0.02))
+    assert bad > 10  # measured 35 for this mismatch
+
+
+def test_collapse_quality_skips_points_no_other_curve_covers():
+    x = np.linspace(0, 1, 5)
+    s, n = collapse_quality([(x, x, np.full(5, 0.1)), (x + 10, x, np.full(5, 0.1))])
+    assert n == 0
+    assert np.isnan(s)
+
+
+def test_crossing_time_interpolates_in_log_space():
+    t = np.array([1.0, 10.0, 100.0, 1000.0])
+    y = 1.0 / t  # y = 0.03 at t = 33.3...
+    assert crossing_time(t, y, 0.03) == pytest.approx(1 / 0.03, rel=1e-12)
+    assert np.isnan(crossing_time(t, y, 1e-9))
+    assert crossing_time(t, 1 - t / 2000, 0.5, log=False) == pytest.approx(1000.0)
+
+
+def test_bootstrap_standard_error_of_a_mean():
+    data = np.random.default_rng(1).normal(5.0, 2.0, size=400)
+    value, err, reps = bootstrap(data, np.mean, n_boot=2000, seed=3)
+    assert value == data.mean()
+    assert reps.shape == (2000,)
+    assert err == pytest.approx(data.std(ddof=1) / np.sqrt(400), rel=0.1)
