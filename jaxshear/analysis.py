@@ -92,3 +92,35 @@ def bootstrap(
     finite = reps[np.isfinite(reps)]
     err = float(np.std(finite, ddof=1)) if finite.size > 1 else float("nan")
     return float(statistic(per_sample)), err, reps
+
+
+def crossing_time_bootstrap(
+    t, per_sample: np.ndarray, level: float, n_boot: int = 1000, seed: int = 0, log: bool = True
+) -> tuple[float, float]:
+    """Crossing time of the ensemble mean of ``per_sample`` (samples x times) through
+    ``level`` (see :func:`crossing_time`), with its bootstrap standard error over samples.
+    Replicates that never cross are dropped from the error."""
+
+    def stat(x):
+        return crossing_time(t, np.nanmean(x, axis=0), level, log=log)
+
+    value, err, _ = bootstrap(per_sample, stat, n_boot=n_boot, seed=seed)
+    return value, err
+
+
+def band_profile(field: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean density against the signed row distance from the band (PRL 84, 3851: the band
+    "trapped in the middle" of a dense "canyon").
+
+    field: site field (L, W), NaN off the lattice (tilted); rows: the band's row in each
+    column (L,). Returns (offsets -W/2 .. W/2 - 1, mean over columns of the density at
+    row rows[x] + offset, NaN cells left out)."""
+    field = np.asarray(field, dtype=float)
+    length, width = field.shape
+    offsets = np.arange(-(width // 2), width - width // 2)
+    idx = (np.asarray(rows)[:, None] + offsets[None, :]) % width
+    vals = field[np.arange(length)[:, None], idx]
+    count = np.sum(np.isfinite(vals), axis=0)
+    total = np.sum(np.where(np.isfinite(vals), vals, 0.0), axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return offsets, np.where(count > 0, total / count, np.nan)

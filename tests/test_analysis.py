@@ -50,3 +50,33 @@ def test_bootstrap_standard_error_of_a_mean():
     assert value == data.mean()
     assert reps.shape == (2000,)
     assert err == pytest.approx(data.std(ddof=1) / np.sqrt(400), rel=0.1)
+
+
+def test_band_profile_on_a_known_canyon():
+    from jaxshear.analysis import band_profile
+
+    width = 8  # 6 columns
+    rows = np.array([1, 2, 3, 3, 2, 1])
+    y = np.arange(width)
+    dist = (y[None, :] - rows[:, None] + width // 2) % width - width // 2  # signed
+    field = np.abs(dist) / 4.0  # density = |distance| / 4: a canyon around the band
+    offsets, profile = band_profile(field, rows)
+    np.testing.assert_array_equal(offsets, np.arange(-4, 4))
+    np.testing.assert_allclose(profile, np.abs(offsets) / 4.0)
+    field[:, ::2] = np.nan  # cells off a lattice are left out
+    _, p2 = band_profile(field, rows)
+    assert np.all(np.isfinite(p2))
+
+
+def test_crossing_time_bootstrap_error_shrinks_with_samples():
+    from jaxshear.analysis import crossing_time_bootstrap
+
+    rng = np.random.default_rng(0)
+    t = np.geomspace(1, 1000, 40)
+    errs = []
+    for n in (16, 256):
+        per = 1 / (1 + t / 30)[None, :] * (1 + rng.normal(0, 0.05, (n, 1)))
+        value, err = crossing_time_bootstrap(t, per, 0.5, n_boot=300)
+        assert value == pytest.approx(30, rel=0.1)
+        errs.append(err)
+    assert errs[1] < errs[0] / 2
