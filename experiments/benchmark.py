@@ -92,7 +92,7 @@ def time_jaxshear(lattice, n, samples, steps, mode, repeats, observables=None):
     jaxshear.simulate(seed=0, **kw2)  # same kernels; warms the host path
     wall2 = median_time(lambda r: jaxshear.simulate(seed=r + 1, **kw2), repeats)
     per_step = (wall2 - wall) / steps
-    if per_step <= 0:  # noise larger than the work: fall back to the whole call
+    if wall2 - wall < 0.2 * wall2:  # noise comparable to the work: use the whole call
         per_step = wall2 / (2 * steps)
     setup = max(wall - per_step * steps, 0.0)
     return per_step * steps, max(first - wall, 0.0), setup
@@ -149,7 +149,7 @@ def main(argv=None) -> None:
     p.add_argument(
         "--work",
         type=float,
-        default=3e8,
+        default=1e9,
         help="cell-updates per timed jaxshear run (sets the number of steps)",
     )
     p.add_argument("--numpy-work", type=float, default=2e7)
@@ -204,7 +204,7 @@ def main(argv=None) -> None:
             for n in sizes:
                 for s in samples:
                     cells = n * n // (2 if lattice == "tilted" else 1)
-                    steps = int(min(max(8, args.work / (cells * s)), 200_000))
+                    steps = int(min(max(64, args.work / (cells * s)), 200_000))
                     wall, compile_s, setup = time_jaxshear(lattice, n, s, steps, mode, args.repeats)
                     rate = cells * s * steps / wall
                     mem = memory_per_sample(lattice, n, s, mode, min(steps, 256))
