@@ -115,11 +115,31 @@ def records_of(model: Model, state: State, band: transfer.Band, band_sum) -> dic
         if lat.is_bond:
             differs = differs[1:] | (band.k != state.prev_k)
         records["hamming"] = jnp.sum(differs, dtype=jnp.int64)
+    if "hash" in model.records:
+        records["hash"] = band_hash(lat, band)
     if "jump" in model.records:
         x = jnp.arange(lat.length)
         dy = (lat.rows(x, band.j) - lat.rows(x, state.prev_j)) % lat.width
         records["jump"] = jnp.sum(jnp.minimum(dy, lat.width - dy), dtype=jnp.int64)
     return records
+
+
+HASH_PRIME = 2**31 - 1
+HASH_BASE = 16807
+
+
+def band_hash(lat: Lattice, band: transfer.Band) -> jax.Array:
+    """sum over positions x of (c_x + 1) * 16807**x mod 2**31 - 1 (int64), where c_x is
+    the band's cell at x: its compact site for sites, site and step for bonds."""
+    if lat.is_bond:
+        cells = band.j[1:].astype(jnp.int64) * lat.n_steps + band.k.astype(jnp.int64)
+    else:
+        cells = band.j.astype(jnp.int64)
+    powers = [1]
+    for _ in range(cells.shape[0] - 1):
+        powers.append(powers[-1] * HASH_BASE % HASH_PRIME)
+    terms = (cells + 1) * jnp.asarray(powers, jnp.int64) % HASH_PRIME
+    return jnp.sum(terms) % HASH_PRIME
 
 
 def measure(model: Model, state: State):

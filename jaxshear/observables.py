@@ -9,6 +9,8 @@ t >= 0, before B_t is refreshed:
 - ``band_density``: mean density of the cells on B_t (Fig. 3b plots 0.5 - rho_SB).
 - ``hamming_distance``: for t >= 1, the number of positions where B_t differs from
   B_{t-1}: columns for sites, bond positions for bonds (Fig. 3a); missing at t = 0.
+- ``band_hash`` (a diagnostic, not in the defaults): a hash of B_t's cells, equal for
+  equal bands (collisions have probability about 5e-10), to compare trajectories.
 - ``band_jump`` (not in the defaults): for t >= 1, the mean over columns of the
   shortest periodic distance between the rows of B_t and B_{t-1} (the text's "jump" of
   the band); missing at t = 0.
@@ -24,7 +26,7 @@ import dataclasses
 import numpy as np
 
 # Raw per-step records emitted by the kernel (all exact integers).
-RECORDS = ("band_sum", "offband_sum", "hamming", "jump")
+RECORDS = ("band_sum", "offband_sum", "hamming", "jump", "hash")
 MISSING_AT_ZERO = ("hamming", "jump")  # records that compare with the previous band
 
 
@@ -68,6 +70,13 @@ OBSERVABLES = {
             "jump",
             "text: jumps of the band get smaller as time grows",
         ),
+        Observable(
+            "band_hash",
+            "hash of the shear band's cells (a diagnostic to compare trajectories)",
+            "1",
+            "hash",
+            "none: sum over x of (c_x + 1) * 16807**x mod 2**31 - 1, c_x the band's cell",
+        ),
     )
 }
 NAMES = tuple(OBSERVABLES)
@@ -105,7 +114,7 @@ def to_value(
     """
     raw = np.asarray(raw_sum, dtype=object)
     counts = np.broadcast_to(np.asarray(count, dtype=object), raw.shape)
-    if name == "hamming_distance":
+    if name in ("hamming_distance", "band_hash"):
         ratio = np.frompyfunc(lambda r, c: int(r) / int(c), 2, 1)
     elif name == "band_jump":
         ratio = np.frompyfunc(lambda r, c: int(r) / (int(c) * length), 2, 1)

@@ -60,9 +60,10 @@ def sweeps_per_step(lattice: str, disorder: str, n: int) -> float:
 
 
 def errorband(ax, x, y, err, label, **kw):
+    """A curve with a +- err band (points with x <= 0 or non-finite y left out)."""
     keep = np.isfinite(x) & np.isfinite(y) & (x > 0)
+    e = np.where(np.isfinite(err), err, 0.0)
     (line,) = ax.plot(x[keep], y[keep], label=label, lw=1.2, **kw)
-    e = np.where(np.isfinite(err), err, 0)[keep]
     ax.fill_between(x[keep], (y - e)[keep], (y + e)[keep], color=line.get_color(), alpha=0.25, lw=0)
 
 
@@ -208,7 +209,7 @@ def fmt(v, e, digits=3):
     return f"{v:.{digits}g} +- {e:.2g}"
 
 
-def claims(main, loaded, profiles, snaps_n, timings) -> str:
+def claims(main, loaded, profiles, snaps_n, timings, n_var) -> str:
     lines = ["# PRL 84, 3851: each claim next to what jaxshear measured", ""]
     lines.append(
         "Square lattice, site disorder (the primary variant) unless stated; errors "
@@ -284,7 +285,7 @@ def claims(main, loaded, profiles, snaps_n, timings) -> str:
     )
     lines.append("")
     lines.append(
-        "Variants (site/bond, square/tilted) at N = 128, against sweeps (t x cells "
+        f"Variants (site/bond, square/tilted) at N = {n_var}, against sweeps (t x cells "
         "refreshed per step / cells):"
     )
     lines.append("")
@@ -294,15 +295,15 @@ def claims(main, loaded, profiles, snaps_n, timings) -> str:
     )
     lines.append("|---|---|---|---|---|")
     for _name, (ds, scene) in loaded.items():
-        if 128 not in ds["size"].values:
+        if n_var not in ds["size"].values:
             continue
-        r = from_dataset(ds, scene, 128)
-        f = sweeps_per_step(scene.lattice, scene.disorder, 128)
+        r = from_dataset(ds, scene, n_var)
+        f = sweeps_per_step(scene.lattice, scene.disorder, n_var)
         row = [f"{scene.lattice} {scene.disorder}"]
         for obs, sw in (("mean_density", 10), ("hamming_distance", 10), ("mean_density", 100)):
             k = int(np.argmin(np.abs(r.t * f - sw)))
             m, s = r.mean(obs)[k], r.sem(obs)[k]
-            row.append(fmt(1 - m, s) if obs == "mean_density" else fmt(m / 128, s / 128))
+            row.append(fmt(1 - m, s) if obs == "mean_density" else fmt(m / n_var, s / n_var))
         row.append(str(r.samples.size))
         lines.append("| " + " | ".join(row) + " |")
     if profiles:
@@ -376,13 +377,14 @@ def main(argv=None) -> int:
         fig_snapshots(snaps[0], args.docs / "fig4.png")
     loaded = {name: v for name, *_ in VARIANTS if (v := load(args.results, name)) is not None}
     sizes = sorted(set.intersection(*[set(map(int, d["size"].values)) for d, _ in loaded.values()]))
-    if sizes:
-        fig_variants(loaded, 128 if 128 in sizes else sizes[-1], args.docs / "variants.png")
+    n_var = (128 if 128 in sizes else sizes[-1]) if sizes else None
+    if n_var is not None:
+        fig_variants(loaded, n_var, args.docs / "variants.png")
     profiles = mechanisms(results, snaps, args.docs / "mechanisms.png")
     timings_path = args.results / "timings.json"
     timings = json.loads(timings_path.read_text()) if timings_path.exists() else []
     snaps_n = int(snaps[0]["size"].values[0]) if snaps is not None else None
-    (args.docs / "claims.md").write_text(claims(results, loaded, profiles, snaps_n, timings))
+    (args.docs / "claims.md").write_text(claims(results, loaded, profiles, snaps_n, timings, n_var))
     print(f"wrote figures and claims.md in {args.docs}")
     return 0
 
