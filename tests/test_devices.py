@@ -13,12 +13,15 @@ SCRIPT = textwrap.dedent("""
     jaxshear.use_cpu_cores(int(sys.argv[1]))
     import jax, numpy as np
     out = {"devices": jax.device_count()}
-    for lattice, disorder, mode in [("square", "site", "exact"), ("tilted", "bond", "exact"),
-                                    ("square", "bond", "float32")]:
+    two_level = np.random.default_rng(0).integers(0, 2, size=(5, 11, 8)) / 2 + 0.1
+    for lattice, disorder, mode, field in [("square", "site", "exact", None),
+                                           ("tilted", "bond", "exact", None),
+                                           ("square", "bond", "float32", None),
+                                           ("square", "site", "exact", two_level)]:
         res = jaxshear.simulate(lattice, disorder, length=11, width=8, samples=5, steps=70,
                                 seed=3, arithmetic=mode, batch_size=3, snapshot_steps=[9],
-                                return_final=True)
-        out[f"{lattice}-{disorder}-{mode}"] = {
+                                return_final=True, initial_field=field)
+        out[f"{lattice}-{disorder}-{mode}-{field is None}"] = {
             "values": {k: np.nan_to_num(v, nan=-1).tolist() for k, v in res.values.items()},
             "window": {k: np.nan_to_num(v, nan=-1).tolist() for k, v in res.window.items()},
             "final": res.final_levels.tolist(),
