@@ -63,7 +63,7 @@ def scene(extra="", base=BASE):
         (
             BASE + 'observables = ["mean_density", "density"]\n',
             r"observables\[1\] must be one of \('mean_density', 'hamming_distance', "
-            r"'band_density', 'band_jump'\), got 'density'",
+            r"'band_density', .*\), got 'density'",
         ),
         (BASE + 'arithmetic = "float16"\n', r"arithmetic must be one of"),
         (
