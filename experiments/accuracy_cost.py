@@ -70,7 +70,10 @@ def arithmetic(n, samples, steps, seed=1):
         ("float32", 23),
         ("float64", 32),
     ]:
-        res, wall = timed(arithmetic=mode, bits=bits, **kw)
+        res, _ = timed(arithmetic=mode, bits=bits, **kw)
+        # throughput apart: the default grid, the three observables, no per-step records
+        fast = {**kw, "observables": OBS, "linear_until": 10}
+        _, wall = timed(arithmetic=mode, bits=bits, **fast)
         h, h0 = res.values["band_hash"][:, :-1], ref.values["band_hash"][:, :-1]
         differs = h != h0
         first = [int(np.argmax(d)) if d.any() else steps for d in differs]
@@ -165,6 +168,8 @@ def sizes_cost(sizes, samples, t_over_n, seed=3):
             row[f"diff_sem_at_{tn}N"] = float(np.hypot(e[k], e0[k0]))
     logn = np.log([r["N"] for r in rows])
     logt = np.log([r["seconds_per_sample"] for r in rows])
+    for i in range(1, len(rows)):  # local exponent between successive sizes
+        rows[i]["local_exponent"] = float((logt[i] - logt[i - 1]) / (logn[i] - logn[i - 1]))
     slope = float(np.polyfit(logn[-3:], logt[-3:], 1)[0]) if len(rows) >= 3 else float("nan")
     return rows, slope
 
@@ -222,7 +227,7 @@ def main(argv=None) -> int:
     else:
         arith = arithmetic(64, 32, 6400)
         stats = statistics([32, 64, 128], [4, 16, 64, 256])
-        size_rows, slope = sizes_cost([16, 32, 64, 128], 16, 1000)
+        size_rows, slope = sizes_cost([16, 32, 64, 128, 256], 16, 1000)
     result = {
         "arithmetic": arith,
         "statistics": stats,

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxshear import rng, transfer
+from jaxshear import hierarchical, rng, transfer
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.lattice import Lattice
 from jaxshear.observables import DEFAULT, check_observables, records_for
@@ -30,6 +30,11 @@ class Model:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "observables", check_observables(self.observables))
+        if self.lattice.is_hierarchical and "band_jump" in self.observables:
+            raise ValueError(
+                "observables: band_jump is not defined on the hierarchical lattice "
+                "(its rows are not periodic)"
+            )
         self.arithmetic.check_size(self.lattice.n_cells)
 
     @property
@@ -55,12 +60,27 @@ class State(NamedTuple):
     field: internal-layout densities in ``model.dtype`` (levels m in exact mode).
     total: int64 sum of the levels m over every cell (for ``mean_density``).
     prev_j: (L,) int32 and prev_k: (L - 1,) int8, the previous band (for ``hamming``).
+    pyramid: the hierarchical lattice's block costs and choices (derived from the field,
+    kept up to date incrementally; see :mod:`jaxshear.hierarchical`).
     """
 
     field: jax.Array
     total: jax.Array | None = None
     prev_j: jax.Array | None = None
     prev_k: jax.Array | None = None
+    pyramid: hierarchical.Pyramid | None = None
+
+
+def _geometry(lat: Lattice):
+    return lat.generations, lat.segments, lat.branches
+
+
+def with_pyramid(model: Model, state: State) -> State:
+    """The state with its hierarchical pyramid computed from the field (no-op otherwise)."""
+    lat = model.lattice
+    if not lat.is_hierarchical:
+        return state
+    return state._replace(pyramid=hierarchical.full_recursion(state.field, *_geometry(lat)))
 
 
 def state_from_levels(model: Model, levels: jax.Array) -> State:
@@ -71,8 +91,10 @@ def state_from_levels(model: Model, levels: jax.Array) -> State:
     prev_j = prev_k = None
     if model.carries_band:
         prev_j = jnp.zeros(lat.length, jnp.int32)
-        prev_k = jnp.zeros(lat.length - 1, transfer.CHOICE_DTYPE) if lat.is_bond else None
-    return State(field=field, total=total, prev_j=prev_j, prev_k=prev_k)
+        if lat.is_bond and not lat.is_hierarchical:
+            prev_k = jnp.zeros(lat.length - 1, transfer.CHOICE_DTYPE)
+    state = State(field=field, total=total, prev_j=prev_j, prev_k=prev_k)
+    return with_pyramid(model, state)
 
 
 def initial_state(model: Model, seed, sample) -> State:
@@ -83,11 +105,20 @@ def initial_state(model: Model, seed, sample) -> State:
 
 
 def band_index(lat: Lattice, band: transfer.Band) -> tuple[jax.Array, ...]:
-    """Internal-layout index of the band's cells: (x, j_x) for sites, (x, k, j_{x+1}) for
-    bond position x."""
-    if lat.is_bond:
+    """Internal-layout index of the band's cells: (x, j_x) for sites and for the bonds of
+    the hierarchical lattice, (x, k, j_{x+1}) for bond position x."""
+    if lat.is_bond and not lat.is_hierarchical:
         return (jnp.arange(lat.length - 1), band.k, band.j[1:])
     return (jnp.arange(lat.length), band.j)
+
+
+def find(model: Model, state: State):
+    """The band B_t of the state: (band, its block rows on the hierarchical lattice)."""
+    lat = model.lattice
+    if lat.is_hierarchical:
+        rows = hierarchical.band_rows(state.pyramid, *_geometry(lat))
+        return transfer.Band(j=rows[-1], k=None, energy=hierarchical.energy(state.pyramid)), rows
+    return transfer.solve(lat, state.field), None
 
 
 def band_levels(model: Model, field: jax.Array, index) -> jax.Array:
@@ -112,7 +143,7 @@ def records_of(model: Model, state: State, band: transfer.Band, band_sum) -> dic
         records["offband_sum"] = state.total - band_sum
     if "hamming" in model.records:
         differs = band.j != state.prev_j
-        if lat.is_bond:
+        if lat.is_bond and not lat.is_hierarchical:
             differs = differs[1:] | (band.k != state.prev_k)
         records["hamming"] = jnp.sum(differs, dtype=jnp.int64)
     if "hash" in model.records:
@@ -145,7 +176,7 @@ def band_hash(lat: Lattice, band: transfer.Band) -> jax.Array:
 def measure(model: Model, state: State):
     """Find the band of the state's field. Returns (band, its level sum, records)."""
     lat = model.lattice
-    band = transfer.solve(lat, state.field)
+    band, _ = find(model, state)
     levels = None
     if model.arithmetic.mode != "exact":
         levels = band_levels(model, state.field, band_index(lat, band))
@@ -164,8 +195,8 @@ def advance(model: Model, state: State, band: transfer.Band, band_sum, new_level
     if model.carries_total:
         total = state.total + jnp.sum(new_levels.astype(jnp.int64)) - band_sum
     prev_j = band.j if model.carries_band else None
-    prev_k = band.k if (model.carries_band and model.lattice.is_bond) else None
-    return State(field=state.field, total=total, prev_j=prev_j, prev_k=prev_k)
+    prev_k = band.k if (model.carries_band and state.prev_k is not None) else None
+    return state._replace(total=total, prev_j=prev_j, prev_k=prev_k)
 
 
 def refresh_field(model: Model, field: jax.Array, index, new_levels) -> jax.Array:
@@ -178,11 +209,20 @@ def refresh_field(model: Model, field: jax.Array, index, new_levels) -> jax.Arra
 def step(model: Model, state: State, key, t) -> tuple[State, dict]:
     """One time step of one sample at time t: measure B_t, then refresh its cells.
 
-    This is the definition; the ensemble runs the same pieces on a batch (with the
-    field scatter written at batch level, see :mod:`jaxshear.ensemble`).
+    This is the definition; on the square and tilted lattices the ensemble runs the same
+    pieces on a batch (with the field scatter written at batch level, see
+    :mod:`jaxshear.ensemble`); on the hierarchical lattice it vmaps this function.
     """
-    band, band_sum, records = measure(model, state)
+    lat = model.lattice
+    band, block_rows = find(model, state)
+    index = band_index(lat, band)
+    levels = None if model.arithmetic.mode == "exact" else band_levels(model, state.field, index)
+    band_sum = band_sum_of(model, band, levels)
+    records = records_of(model, state, band, band_sum)
     new_levels = draw(model, key, t)
     new = advance(model, state, band, band_sum, new_levels)
-    field = refresh_field(model, state.field, band_index(model.lattice, band), new_levels)
-    return new._replace(field=field), records
+    field = refresh_field(model, state.field, index, new_levels)
+    pyramid = None
+    if lat.is_hierarchical:
+        pyramid = hierarchical.update(state.pyramid, field, block_rows, *_geometry(lat))
+    return new._replace(field=field, pyramid=pyramid), records

@@ -22,7 +22,7 @@ from jax.sharding import PartitionSpec as P
 from jaxshear import dynamics, rng, transfer
 from jaxshear.arithmetic import Arithmetic, levels_of_values, values_of_levels
 from jaxshear.dynamics import Model
-from jaxshear.lattice import Lattice
+from jaxshear.lattice import Lattice, lattice_of
 from jaxshear.observables import DEFAULT, MISSING_AT_ZERO, OBSERVABLES, to_value
 from jaxshear.recording import Recorder, time_grid
 
@@ -37,11 +37,17 @@ FIELD_AXIS = 1
 SAMPLES = "samples"  # mesh axis name: samples are split over devices
 
 
-def _axes(state: dynamics.State) -> dynamics.State:
+def field_axis(model: Model) -> int:
+    """Sample axis of the batched field: 1 on the square and tilted lattices (see above),
+    0 on the hierarchical lattice (whose step is a plain vmap of the per-sample step)."""
+    return 0 if model.lattice.is_hierarchical else FIELD_AXIS
+
+
+def _axes(model: Model, state: dynamics.State) -> dynamics.State:
     """vmap axes of a batched state (None for the leaves the model does not carry)."""
     return dynamics.State(
         *(
-            None if leaf is None else (FIELD_AXIS if name == "field" else 0)
+            None if leaf is None else (field_axis(model) if name == "field" else 0)
             for name, leaf in zip(dynamics.State._fields, state, strict=True)
         )
     )
@@ -50,7 +56,9 @@ def _axes(state: dynamics.State) -> dynamics.State:
 def _batched_step(model: Model, state: dynamics.State, keys, t):
     """One step of every sample of a batch (per-sample semantics: dynamics.step)."""
     lat = model.lattice
-    axes = _axes(state)
+    if lat.is_hierarchical:
+        return jax.vmap(lambda st, k: dynamics.step(model, st, k, t))(state, keys)
+    axes = _axes(model, state)
     band = jax.vmap(lambda f: transfer.solve(lat, f), in_axes=FIELD_AXIS)(state.field)
     index = _batch_index(jax.vmap(lambda b: dynamics.band_index(lat, b))(band))
     levels = None
@@ -92,29 +100,43 @@ def _chunk_local(model: Model, chunk: int, state, seed, samples, t0, n):
 
 def _initial_local(model: Model, seed, samples):
     state = jax.vmap(lambda s: dynamics.initial_state(model, seed, s))(samples)
-    return _relayout(state)
+    return _relayout(model, state)
 
 
 def _from_levels_local(model: Model, levels):
-    return _relayout(jax.vmap(lambda lv: dynamics.state_from_levels(model, lv))(levels))
+    return _relayout(model, jax.vmap(lambda lv: dynamics.state_from_levels(model, lv))(levels))
 
 
-def _relayout(state):
-    return state._replace(field=jnp.moveaxis(state.field, 0, FIELD_AXIS))
+def _derive_local(model: Model, state):
+    """Recompute the derived state (the hierarchical pyramid) of restored states."""
+    axes = _axes(model, state)
+    return jax.vmap(
+        lambda st: dynamics.with_pyramid(model, st),
+        in_axes=(axes,),
+        out_axes=_axes(model, state._replace(pyramid=0)),
+    )(state)
+
+
+def _relayout(model: Model, state):
+    return state._replace(field=jnp.moveaxis(state.field, 0, field_axis(model)))
 
 
 def _measure_local(model: Model, state):
-    return jax.vmap(lambda st: dynamics.measure(model, st)[2], in_axes=(_axes(state),))(state)
+    return jax.vmap(lambda st: dynamics.measure(model, st)[2], in_axes=(_axes(model, state),))(
+        state
+    )
 
 
 def _state_specs(model: Model):
     spec = P(SAMPLES)
-    field = P(*([None] * FIELD_AXIS), SAMPLES)
+    field = P(*([None] * field_axis(model)), SAMPLES)
+    lat = model.lattice
     return dynamics.State(
         field=field,
         total=spec if model.carries_total else None,
         prev_j=spec if model.carries_band else None,
-        prev_k=spec if (model.carries_band and model.lattice.is_bond) else None,
+        prev_k=spec if (model.carries_band and lat.is_bond and not lat.is_hierarchical) else None,
+        pyramid=spec if lat.is_hierarchical else None,
     )
 
 
@@ -155,6 +177,9 @@ def _kernels(model: Model, chunk: int, devices: tuple):
             donate=(0,),
         ),
         "measure": sharded(functools.partial(_measure_local, model), (st,), s),
+        "derive": sharded(
+            functools.partial(_derive_local, model), (st._replace(pyramid=None),), st
+        ),
     }
 
 
@@ -263,6 +288,8 @@ def simulate(
     return_final: bool = False,
     progress=None,
     devices=None,
+    branches: int = 2,
+    segments: int = 2,
 ) -> EnsembleResult:
     """Run an ensemble of the shear-band dynamics and return its observables.
 
@@ -290,6 +317,8 @@ def simulate(
         On CPU, JAX shows one device unless asked for more before it starts:
         :func:`jaxshear.use_cpu_cores` (the CLI calls it). Results do not depend on the
         devices.
+    branches, segments : b and s of the hierarchical lattice (size N = s**n, width b**n;
+        give ``size`` N, the width follows).
     """
     ens = Ensemble(
         lattice,
@@ -312,6 +341,8 @@ def simulate(
         chunk=chunk,
         first_sample=first_sample,
         devices=devices,
+        branches=branches,
+        segments=segments,
     )
     ens.run(progress=progress)
     return ens.result(return_final=return_final)
@@ -328,6 +359,9 @@ def bytes_per_sample(model: Model, chunk: int = 256) -> int:
     item = np.dtype(model.dtype).itemsize
     field = lat.n_cells * item
     choices = lat.length * lat.compact_width
+    if lat.is_hierarchical:  # the block pyramid: costs and int8 choices, levels 0..n-1
+        blocks = sum((lat.segments * lat.branches) ** k for k in range(lat.generations))
+        choices = blocks * (item + 1)
     small = 4 * (lat.compact_width + 2) * item + 16 * lat.length + 8 * chunk * 3
     return field + choices + small
 
@@ -379,14 +413,10 @@ class Ensemble:
         chunk=256,
         first_sample=0,
         devices=None,
+        branches=2,
+        segments=2,
     ):
-        if size is not None:
-            if length is not None or width is not None:
-                raise ValueError("give either size or length and width, not both")
-            length = width = size
-        if length is None or width is None:
-            raise ValueError("give size, or both length and width")
-        lat = Lattice(lattice, disorder, length, width)
+        lat = lattice_of(lattice, disorder, size, length, width, branches, segments)
         self.model = model = Model(lat, Arithmetic(arithmetic, bits), tuple(observables))
         samples = _check_int("samples", samples, 1)
         self.steps = steps = _check_int("steps", steps, 0)
@@ -496,10 +526,10 @@ class Ensemble:
         run = self.runs[i]
         out = {"t": np.int64(run.t), "ids": run.ids_np[: run.keep]}
         for name, leaf in zip(dynamics.State._fields, run.state, strict=True):
-            if leaf is not None:
+            if leaf is not None and name != "pyramid":  # the pyramid is derived
                 arr = np.asarray(leaf)
                 if name == "field":
-                    arr = np.moveaxis(arr, FIELD_AXIS, 0)
+                    arr = np.moveaxis(arr, field_axis(self.model), 0)
                 out[f"state.{name}"] = arr[: run.keep]
         for k, v in run.recorder.rows(run.keep).to_arrays().items():
             out[f"rec.{k}"] = v
@@ -526,16 +556,20 @@ class Ensemble:
                 continue
             arr = np.concatenate([arr, np.repeat(arr[-1:], pad, 0)])
             if name == "field":
-                arr = np.moveaxis(arr, 0, FIELD_AXIS)
+                arr = np.moveaxis(arr, 0, field_axis(self.model))
             leaves[name] = arr
-        shardings = self._kernels()["state_sharding"]
+        kernels = self._kernels()
         with jax.enable_x64(True):
             state = dynamics.State(
                 **{
-                    name: None if sh is None else jax.device_put(leaves[name], sh)
-                    for name, sh in zip(dynamics.State._fields, shardings, strict=True)
+                    name: None if name not in leaves else jax.device_put(leaves[name], sh)
+                    for name, sh in zip(
+                        dynamics.State._fields, kernels["state_sharding"], strict=True
+                    )
                 }
             )
+            if self.model.lattice.is_hierarchical:
+                state = kernels["derive"](state)
         rec = Recorder.from_arrays(
             {k[4:]: v for k, v in arrays.items() if k.startswith("rec.")}, self.model.records
         )
@@ -611,7 +645,7 @@ class _BatchRun:
 
     def fields(self) -> np.ndarray:
         """The stored fields of the batch, sample axis first (B, *internal_shape)."""
-        return np.moveaxis(np.asarray(self.state.field), FIELD_AXIS, 0)
+        return np.moveaxis(np.asarray(self.state.field), field_axis(self.ens.model), 0)
 
 
 def _nan_stats(data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -189,7 +189,7 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
                 {"long_name": "row y", "units": "1"},
             ),
         }
-        if scene.disorder == "bond":
+        if scene.disorder == "bond" and scene.lattice != "hierarchical":
             dims.append("bond_step")
             snap_coords["bond_step"] = (
                 "bond_step",

@@ -39,7 +39,7 @@ import functools
 
 import numpy as np
 
-LATTICES = ("square", "tilted")
+LATTICES = ("square", "tilted", "hierarchical")
 DISORDERS = ("site", "bond")
 
 STEPS = {"square": (-1, 0, 1), "tilted": (-1, 1)}
@@ -48,18 +48,55 @@ OFFSETS = {"square": (1, 0, -1), "tilted": (0, -1)}
 # Smallest lattices: L >= 2 so that a band has at least one step, and W large enough
 # that the steps of a site lead to distinct sites (so that a band's rows name its steps).
 MIN_LENGTH = 2
-MIN_WIDTH = {"square": 3, "tilted": 4}
+MIN_WIDTH = {"square": 3, "tilted": 4, "hierarchical": 2}
 
 
-def check_geometry(lattice: str, disorder: str, length: int, width: int) -> None:
+def generations(size: int, base: int) -> int | None:
+    """n with base**n == size (n >= 1), or None."""
+    n, v = 0, 1
+    while v < size:
+        v, n = v * base, n + 1
+    return n if v == size and n >= 1 else None
+
+
+def check_geometry(
+    lattice: str, disorder: str, length: int, width: int, branches: int = 2, segments: int = 2
+) -> None:
     """Raise ValueError naming the field, the value and the rule if the geometry is bad."""
     if lattice not in LATTICES:
         raise ValueError(f"lattice must be one of {LATTICES}, got {lattice!r}")
     if disorder not in DISORDERS:
         raise ValueError(f"disorder must be one of {DISORDERS}, got {disorder!r}")
-    for name, value in (("length", length), ("width", width)):
+    for name, value in (
+        ("length", length),
+        ("width", width),
+        ("branches", branches),
+        ("segments", segments),
+    ):
         if isinstance(value, bool) or not isinstance(value, int | np.integer):
             raise TypeError(f"{name} must be an integer, got {value!r}")
+    if lattice == "hierarchical":
+        if disorder != "bond":
+            raise ValueError(
+                f"disorder must be 'bond' on the hierarchical lattice, got {disorder!r}"
+            )
+        if branches < 2 or segments < 2:
+            raise ValueError(
+                f"branches (b) and segments (s) must be >= 2 on the hierarchical "
+                f"lattice, got b={branches}, s={segments}"
+            )
+        n = generations(length, segments)
+        if n is None:
+            raise ValueError(
+                f"length (N) must be a power s**n (n >= 1) of segments s={segments} "
+                f"on the hierarchical lattice, got {length}"
+            )
+        if width != branches**n:
+            raise ValueError(
+                f"width must be b**n = {branches**n} on the hierarchical lattice "
+                f"with N = {length}, got {width}"
+            )
+        return
     if length < MIN_LENGTH:
         raise ValueError(f"length (L) must be >= {MIN_LENGTH}, got {length}")
     if width < MIN_WIDTH[lattice]:
@@ -78,11 +115,24 @@ class Lattice:
     disorder: str
     length: int
     width: int
+    branches: int = 2  # hierarchical lattice: b parallel branches
+    segments: int = 2  # hierarchical lattice: s bonds in series
 
     def __post_init__(self) -> None:
-        check_geometry(self.kind, self.disorder, self.length, self.width)
+        check_geometry(
+            self.kind, self.disorder, self.length, self.width, self.branches, self.segments
+        )
         object.__setattr__(self, "length", int(self.length))
         object.__setattr__(self, "width", int(self.width))
+
+    @property
+    def is_hierarchical(self) -> bool:
+        return self.kind == "hierarchical"
+
+    @property
+    def generations(self) -> int:
+        """n of the hierarchical lattice (N = s**n)."""
+        return generations(self.length, self.segments)
 
     @property
     def steps(self) -> tuple[int, ...]:
@@ -99,7 +149,7 @@ class Lattice:
     @property
     def compact_width(self) -> int:
         """Wc: lattice sites per column."""
-        return self.width if self.kind == "square" else self.width // 2
+        return self.width // 2 if self.kind == "tilted" else self.width
 
     @property
     def is_bond(self) -> bool:
@@ -108,33 +158,37 @@ class Lattice:
     @property
     def band_cells(self) -> int:
         """Cells (sites or bonds) on one band: L or L - 1."""
+        if self.is_hierarchical:
+            return self.length  # s**n bonds, one per column
         return self.length - 1 if self.is_bond else self.length
 
     @property
     def n_cells(self) -> int:
         """Cells (sites or bonds) of the lattice."""
         sites = self.length * self.compact_width
+        if self.is_hierarchical:
+            return self.length * self.width  # (b s)**n bonds
         if self.is_bond:
             return (self.length - 1) * self.compact_width * self.n_steps
         return sites
 
     @property
     def public_shape(self) -> tuple[int, ...]:
-        if self.is_bond:
+        if self.is_bond and not self.is_hierarchical:
             return (self.length - 1, self.width, self.n_steps)
         return (self.length, self.width)
 
     @property
     def internal_shape(self) -> tuple[int, ...]:
-        if self.is_bond:
+        if self.is_bond and not self.is_hierarchical:
             return (self.length - 1, self.n_steps, self.compact_width)
         return (self.length, self.compact_width)
 
     def rows(self, x: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Public row y of compact site j in column x (works on NumPy and JAX arrays)."""
-        if self.kind == "square":
-            return j
-        return (2 * j - x) % self.width
+        if self.kind == "tilted":
+            return (2 * j - x) % self.width
+        return j
 
     def valid_mask(self) -> np.ndarray:
         """Boolean array of the public shape: True where a cell is part of the lattice."""
@@ -158,6 +212,23 @@ class Lattice:
         return out.reshape((*lead, *self.public_shape))
 
 
+def lattice_of(
+    lattice, disorder, size=None, length=None, width=None, branches=2, segments=2
+) -> Lattice:
+    """The Lattice of a size N (L = W = N; on the hierarchical lattice N = s**n, W = b**n)
+    or of an explicit length and width."""
+    if size is not None:
+        if length is not None or width is not None:
+            raise ValueError("give either size or length and width, not both")
+        length = width = size
+        if lattice == "hierarchical":
+            n = generations(size, segments) if isinstance(size, int) and size > 0 else None
+            width = branches**n if n is not None else size
+    if length is None or width is None:
+        raise ValueError("give size, or both length and width")
+    return Lattice(lattice, disorder, length, width, branches, segments)
+
+
 @functools.cache
 def _index_maps(lat: Lattice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(flat public index of every internal cell, end-row order, public validity mask)."""
@@ -165,7 +236,7 @@ def _index_maps(lat: Lattice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     x = np.arange(length)[:, None]
     j = np.arange(wc)[None, :]
     y = lat.rows(x, j)  # (L, Wc) public row of every compact site
-    if lat.is_bond:
+    if lat.is_bond and not lat.is_hierarchical:
         offsets = np.asarray(lat.offsets)
         xs = np.arange(length - 1)[:, None, None]
         ks = np.arange(lat.n_steps)[None, :, None]

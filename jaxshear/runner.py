@@ -109,6 +109,8 @@ def plan(
             bits=scene.bits,
             observables=scene.observables,
             chunk=chunk,
+            branches=scene.branches,
+            segments=scene.segments,
         ).model
         per = bytes_per_sample(ens_model, chunk)
         batch = batch_size or auto_batch(ens_model, b - a, n_dev, chunk)
@@ -304,6 +306,8 @@ class _Run:
             batch_size=batch,
             chunk=self.chunk,
             first_sample=p["first_sample"],
+            branches=s.branches,
+            segments=s.segments,
         )
 
     def go(self) -> xr.Dataset:

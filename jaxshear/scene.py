@@ -43,7 +43,7 @@ import numpy as np
 from jaxshear import rng
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.dynamics import Model
-from jaxshear.lattice import LATTICES, MIN_WIDTH, Lattice
+from jaxshear.lattice import LATTICES, MIN_WIDTH, generations, lattice_of
 from jaxshear.observables import DEFAULT, NAMES
 from jaxshear.recording import time_grid
 
@@ -159,6 +159,8 @@ class Scene:
     name: str = "scene"
     lattice: str = "square"
     disorder: str = "site"
+    branches: int = 2  # hierarchical lattice only: b parallel branches per bond
+    segments: int = 2  # hierarchical lattice only: s bonds in series per branch
     sizes: tuple[int, ...] = (32,)
     samples: int | tuple[int, ...] = 16
     seed: int = 0
@@ -180,11 +182,27 @@ class Scene:
             _fail("name", "must be a non-empty string without path separators", name)
         _str("lattice", self.lattice, LATTICES)
         _str("disorder", self.disorder, ("site", "bond"))
+        hier = self.lattice == "hierarchical"
+        for field in ("branches", "segments"):
+            v = _int(field, getattr(self, field), 2)
+            if not hier and v != 2:
+                _fail(field, "applies to the hierarchical lattice only", v)
+        if hier and self.disorder != "bond":
+            _fail("disorder", "must be 'bond' on the hierarchical lattice", self.disorder)
         sizes = _seq("sizes", self.sizes)
         if not sizes:
             _fail("sizes", "must hold at least one size", list(sizes))
         for i, n in enumerate(sizes):
             n = _int(f"sizes[{i}]", n)
+            if hier:
+                if generations(n, self.segments) is None:
+                    _fail(
+                        f"sizes[{i}]",
+                        f"must be a power of segments (s = {self.segments}) "
+                        "on the hierarchical lattice",
+                        n,
+                    )
+                continue
             lo = max(MIN_WIDTH[self.lattice], 2)
             if n < lo:
                 _fail(f"sizes[{i}]", f"must be >= {lo} on the {self.lattice} lattice", n)
@@ -231,7 +249,17 @@ class Scene:
             raise SceneError(str(e)) from None
         for n in self.sizes:
             try:
-                Model(Lattice(self.lattice, self.disorder, n, n), arith, self.observables)
+                Model(
+                    lattice_of(
+                        self.lattice,
+                        self.disorder,
+                        n,
+                        branches=self.branches,
+                        segments=self.segments,
+                    ),
+                    arith,
+                    self.observables,
+                )
             except ValueError as e:
                 raise SceneError(f"sizes ({n}): {e}") from None
         for n, s in zip(self.sizes, self.steps_per_size, strict=True):

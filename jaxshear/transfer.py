@@ -133,44 +133,69 @@ class PublicBand(NamedTuple):
     energy: float | int  # summed density along the band (L sites or L - 1 bonds)
 
 
-_solve_jit = jax.jit(solve, static_argnums=0)
+def _solve_any(lat: Lattice, cost: jax.Array) -> Band:
+    if lat.is_hierarchical:
+        from jaxshear import hierarchical
+
+        n, seg, br = lat.generations, lat.segments, lat.branches
+        pyr = hierarchical.full_recursion(cost, n, seg, br)
+        rows = hierarchical.band_rows(pyr, n, seg, br)[-1]
+        return Band(
+            j=rows, k=jnp.zeros(lat.length - 1, CHOICE_DTYPE), energy=hierarchical.energy(pyr)
+        )
+    return solve(lat, cost)
 
 
-def find_band(density, lattice: str = "square", disorder: str = "site") -> PublicBand:
+_solve_any_jit = jax.jit(_solve_any, static_argnums=0)
+
+
+def find_band(
+    density,
+    lattice: str = "square",
+    disorder: str = "site",
+    *,
+    branches: int = 2,
+    segments: int = 2,
+) -> PublicBand:
     """The shear band of one density field: the minimal directed path spanning x.
 
     Parameters
     ----------
     density : array_like
         Public layout (see :mod:`jaxshear.lattice`): shape (L, W) for site disorder,
-        (L - 1, W, S) for bond disorder. Any finite real values; on the tilted lattice
-        the cells that are not part of the lattice are ignored (they may hold anything).
-    lattice : "square" or "tilted"
-    disorder : "site" or "bond"
+        (L - 1, W, S) for bond disorder; (s**n, b**n) bond costs on the hierarchical
+        lattice (:mod:`jaxshear.hierarchical`). Any finite real values; on the tilted
+        lattice the cells that are not part of the lattice are ignored.
+    lattice : "square", "tilted" or "hierarchical"
+    disorder : "site" or "bond" (the hierarchical lattice has bonds only)
+    branches, segments : b and s of the hierarchical lattice.
 
     Returns
     -------
     PublicBand with ``rows`` (L,), ``steps`` and ``step_index`` (L - 1,) and ``energy``.
-    Sums are computed in the input's own floating dtype (float32 or float64, from left
-    to right, no quantization); integer inputs are summed exactly in int64. Ties are
-    broken by the rule in :mod:`jaxshear.transfer`.
+    Sums are computed in the input's own floating dtype (float32 or float64, no
+    quantization); integer inputs are summed exactly in int64. Ties are broken by the rule
+    in :mod:`jaxshear.transfer` (on the hierarchical lattice: the smallest branch in every
+    block, coarse blocks first). On the hierarchical lattice ``steps`` are the row
+    differences and ``step_index`` is zero (a band is given by its rows there).
     """
     arr = np.asarray(density)
-    n_axes = 3 if disorder == "bond" else 2
+    hier = lattice == "hierarchical"
+    n_axes = 3 if (disorder == "bond" and not hier) else 2
     if arr.ndim != n_axes:
         raise ValueError(
             f"density must have {n_axes} axes for {disorder} disorder "
-            f"({'(L - 1, W, S)' if disorder == 'bond' else '(L, W)'}), got shape {arr.shape}"
+            f"({'(L - 1, W, S)' if n_axes == 3 else '(L, W)'}), got shape {arr.shape}"
         )
     if np.issubdtype(arr.dtype, np.bool_) or not (
         np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
     ):
         raise TypeError(f"density must hold real numbers, got dtype {arr.dtype}")
-    if disorder == "bond":
+    if n_axes == 3:
         length, width, n_s = arr.shape[0] + 1, arr.shape[1], arr.shape[2]
     else:
         (length, width), n_s = arr.shape, None
-    lat = Lattice(lattice, disorder, length, width)
+    lat = Lattice(lattice, disorder, length, width, branches, segments)
     if n_s is not None and n_s != lat.n_steps:
         raise ValueError(
             f"density must have {lat.n_steps} bonds per site on the {lattice} lattice "
@@ -184,13 +209,14 @@ def find_band(density, lattice: str = "square", disorder: str = "site") -> Publi
     if not np.all(np.isfinite(internal)):
         raise ValueError("density must be finite on every cell of the lattice")
     with jax.enable_x64(True):
-        band = _solve_jit(lat, jnp.asarray(internal))
+        band = _solve_any_jit(lat, jnp.asarray(internal))
         j, k, energy = (np.asarray(a) for a in band)
     x = np.arange(lat.length)
     k = k.astype(np.int64)
+    rows = np.asarray(lat.rows(x, j.astype(np.int64)))
     return PublicBand(
-        rows=np.asarray(lat.rows(x, j.astype(np.int64))),
-        steps=np.asarray(lat.steps)[k],
+        rows=rows,
+        steps=np.diff(rows) if hier else np.asarray(lat.steps)[k],
         step_index=k,
         energy=energy[()].item(),
     )

@@ -144,3 +144,49 @@ class Dynamics:
         if words is not None:
             self.m[cells] = np.asarray(words, dtype=np.uint64) >> np.uint64(32 - self.bits)
         return band_sum, off_sum, hamming, jump
+
+
+# --- the hierarchical (diamond) lattice ---------------------------------------------------
+def hierarchical_paths(n, s, b):
+    """Every spanning path of generation n as (rows, choices): a branch per block, the
+    coarse block first, then its segments' blocks in order (depth first)."""
+
+    def rec(k, y):
+        if k == n:
+            yield [y], ()
+            return
+        for beta in range(b):
+            subs = [list(rec(k + 1, y * b + beta)) for _ in range(s)]
+            for combo in itertools.product(*subs):
+                yield (
+                    [r for part, _ in combo for r in part],
+                    (beta, *(c for _, cs in combo for c in cs)),
+                )
+
+    return list(rec(0, 0))
+
+
+def hierarchical_band(field, n, s, b):
+    """Brute force: minimal energy, then the smallest choices in that order."""
+    best = None
+    for rows, choices in hierarchical_paths(n, s, b):
+        key = (sum(field[x, y] for x, y in enumerate(rows)), choices)
+        if best is None or key < best[0]:
+            best = (key, rows)
+    return np.array(best[1]), best[0][0]
+
+
+def hierarchical_band_recursive(field, n, s, b):
+    """The band by the plain recursion over generations (NumPy, no incremental update)."""
+    costs, choices, level = [None] * n, [None] * n, np.asarray(field)
+    for k in range(n - 1, -1, -1):
+        xs, yb = level.shape
+        sums = level.reshape(xs // s, s, yb // b, b).sum(axis=1)
+        choices[k] = np.argmin(sums, axis=-1)  # the first minimum: the smallest branch
+        level = np.min(sums, axis=-1)
+        costs[k] = level
+    rows = np.zeros(1, dtype=np.int64)
+    for k in range(n):
+        beta = choices[k][np.arange(s**k), rows]
+        rows = np.repeat(rows * b + beta, s)
+    return rows, costs[0][0, 0]

@@ -17,8 +17,10 @@ SCRIPT = textwrap.dedent("""
     for lattice, disorder, mode, field in [("square", "site", "exact", None),
                                            ("tilted", "bond", "exact", None),
                                            ("square", "bond", "float32", None),
-                                           ("square", "site", "exact", two_level)]:
-        res = jaxshear.simulate(lattice, disorder, length=11, width=8, samples=5, steps=70,
+                                           ("square", "site", "exact", two_level),
+                                           ("hierarchical", "bond", "exact", None)]:
+        length = 8 if lattice == "hierarchical" else 11
+        res = jaxshear.simulate(lattice, disorder, length=length, width=8, samples=5, steps=70,
                                 seed=3, arithmetic=mode, batch_size=3, snapshot_steps=[9],
                                 return_final=True, initial_field=field)
         out[f"{lattice}-{disorder}-{mode}-{field is None}"] = {

@@ -1,0 +1,140 @@
+"""The hierarchical (diamond) lattice: brute force, the incremental update, the dynamics
+against a NumPy reference, and the same guarantees as the other lattices."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import reference as ref
+import xarray as xr
+
+import jaxshear
+from jaxshear import hierarchical as H
+from jaxshear import rng
+
+GEOMETRIES = [(1, 2, 2), (2, 2, 2), (3, 2, 2), (2, 3, 2), (2, 2, 3), (3, 3, 2), (2, 3, 3)]
+
+
+@pytest.mark.parametrize(("n", "s", "b"), GEOMETRIES)
+def test_band_is_the_brute_force_minimum_with_the_tie_rule(n, s, b):
+    rng_np = np.random.default_rng(n * 100 + s * 10 + b)
+    for trial in range(8):
+        levels = 3 if trial % 2 else 10**6
+        field = rng_np.integers(0, levels, size=(s**n, b**n))
+        rows, energy = ref.hierarchical_band(field, n, s, b)
+        band = jaxshear.find_band(field, "hierarchical", "bond", branches=b, segments=s)
+        np.testing.assert_array_equal(band.rows, rows)
+        assert band.energy == energy
+
+
+@pytest.mark.parametrize(("n", "s", "b"), [(3, 2, 2), (4, 2, 3), (3, 3, 2), (6, 2, 2)])
+def test_incremental_update_equals_the_full_recursion_at_every_step(n, s, b):
+    rng_np = np.random.default_rng(1)
+    with jax.enable_x64(True):
+        field = jnp.asarray(rng_np.integers(0, 4, size=(s**n, b**n)))  # tie-heavy
+        pyr = H.full_recursion(field, n, s, b)
+        update = jax.jit(lambda p, f, r: H.update(p, f, r, n, s, b))
+        for _ in range(150):
+            rows = H.band_rows(pyr, n, s, b)
+            new = jnp.asarray(rng_np.integers(0, 4, size=s**n))
+            field = field.at[jnp.arange(s**n), rows[-1]].set(new)
+            pyr = update(pyr, field, rows)
+            full = H.full_recursion(field, n, s, b)
+            for a, c in zip(pyr.costs + pyr.choices, full.costs + full.choices, strict=True):
+                np.testing.assert_array_equal(np.asarray(a), np.asarray(c))
+
+
+@pytest.mark.parametrize(("n", "s", "b"), [(3, 2, 2), (2, 3, 2)])
+def test_dynamics_match_a_numpy_reference_step_by_step(n, s, b):
+    steps, seed, bits = 200, 4, 20
+    size = s**n
+    res = jaxshear.simulate(
+        "hierarchical",
+        "bond",
+        size,
+        branches=b,
+        segments=s,
+        samples=2,
+        steps=steps,
+        seed=seed,
+        linear_until=steps,
+        return_final=True,
+    )
+    shape = (s**n, b**n)
+    n_off = s**n * b**n - size
+    scale = 2.0 ** (bits + 1)
+    for sample in range(2):
+        with jax.enable_x64(True):
+            key = rng.sample_key(jnp.int64(seed), sample)
+            m = np.asarray(rng.initial_words(key, shape)).astype(np.int64) >> (32 - bits)
+            prev = None
+            for t in range(steps + 1):
+                rows, e = ref.hierarchical_band_recursive(m, n, s, b)
+                off = int(m.sum()) - int(e)
+                assert res.values["band_density"][sample, t] == (2 * e + size) / (scale * size)
+                assert res.values["mean_density"][sample, t] == (2 * off + n_off) / (scale * n_off)
+                if prev is not None:
+                    assert res.values["hamming_distance"][sample, t] == np.sum(rows != prev)
+                prev = rows
+                if t < steps:
+                    w = np.asarray(rng.refresh_words(key, jnp.int64(t), size)).astype(np.int64)
+                    m[np.arange(size), rows] = w >> (32 - bits)
+        np.testing.assert_array_equal(res.final_levels[sample], m)
+
+
+def test_exactness_monotone_and_batch_invariance():
+    kw = {"samples": 5, "steps": 400, "seed": 9, "return_final": True, "linear_until": 400}
+    whole = jaxshear.simulate("hierarchical", "bond", 16, **kw)
+    assert np.all(np.diff(whole.values["mean_density"], axis=1) >= 0)
+    np.testing.assert_array_equal(whole.final_total, whole.final_levels.reshape(5, -1).sum(1))
+    for batch, chunk in [(1, 256), (2, 37)]:
+        part = jaxshear.simulate("hierarchical", "bond", 16, batch_size=batch, chunk=chunk, **kw)
+        for name in whole.values:
+            np.testing.assert_array_equal(part.values[name], whole.values[name])
+        np.testing.assert_array_equal(part.final_levels, whole.final_levels)
+    f32 = jaxshear.simulate("hierarchical", "bond", 16, arithmetic="float64", bits=32, **kw)
+    e32 = jaxshear.simulate("hierarchical", "bond", 16, arithmetic="exact", bits=32, **kw)
+    for name in f32.values:
+        np.testing.assert_array_equal(f32.values[name], e32.values[name])
+
+
+def test_a_hierarchical_scene_runs_checkpoints_and_resumes(tmp_path):
+    from jaxshear.runner import Checkpointing, run
+
+    scene = jaxshear.Scene(
+        name="h",
+        lattice="hierarchical",
+        disorder="bond",
+        sizes=(8, 16),
+        samples=3,
+        t_over_N=40.0,
+        snapshots={"steps": [50]},
+    )
+    whole = run(scene, output=tmp_path / "whole.nc", progress=False, batch_size=2)
+    out = tmp_path / "h.nc"
+
+    class Stop:
+        n = 4
+
+        def __call__(self):
+            self.n -= 1
+            return self.n < 0
+
+    ck = Checkpointing(every_chunks=1, every_minutes=None)
+    run(scene, output=out, progress=False, batch_size=2, chunk=64, checkpoint=ck, stop=Stop())
+    done = run(
+        scene, output=out, progress=False, batch_size=2, chunk=64, checkpoint=ck, resume=True
+    )
+    xr.testing.assert_equal(done, whole)
+    assert done["snapshots_N16"].dims == ("snapshot_sample_N16", "snapshot_t_N16", "x_N16", "y_N16")
+
+
+def test_bad_hierarchical_input_is_refused():
+    with pytest.raises(ValueError, match=r"length \(N\) must be a power s\*\*n"):
+        jaxshear.simulate("hierarchical", "bond", 12)
+    with pytest.raises(ValueError, match=r"disorder must be 'bond' on the hierarchical"):
+        jaxshear.simulate("hierarchical", "site", 8)
+    with pytest.raises(ValueError, match=r"band_jump is not defined on the hierarchical"):
+        jaxshear.simulate("hierarchical", "bond", 8, observables=["band_jump"])
+    with pytest.raises(ValueError, match=r"branches \(b\) and segments \(s\) must be >= 2"):
+        jaxshear.simulate("hierarchical", "bond", 8, branches=1)
