@@ -205,6 +205,8 @@ def figure(arith, stats, size_rows, slope, path):
     ts = np.array([r["seconds_per_sample"] for r in size_rows])
     ax.loglog(ns, ts, "o-", label=f"measured (slope {slope:.2f} over the largest three)")
     ax.loglog(ns, ts[-1] * (ns / ns[-1]) ** 3, "k--", label="N^3")
+    ax.set_xticks(ns, [str(n) for n in ns])
+    ax.minorticks_off()
     ax.set_xlabel("N")
     ax.set_ylabel("seconds per sample to t = 1000 N")
     ax.set_title("size: cost of t = 1000 N", fontsize=9)
@@ -218,8 +220,19 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true")
     p.add_argument("--out", type=Path, default=ROOT / "docs")
+    p.add_argument("--replot", action="store_true", help="redraw the figure from the JSON")
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.replot:
+        d = json.loads((args.out / "accuracy_cost.json").read_text())
+        figure(
+            d["arithmetic"],
+            d["statistics"],
+            d["sizes"],
+            d["size_cost_slope"],
+            args.out / "accuracy_cost.png",
+        )
+        return 0
     if args.quick:
         arith = arithmetic(16, 4, 200)
         stats = statistics([16], [4, 16])
