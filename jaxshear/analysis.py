@@ -124,3 +124,47 @@ def band_profile(field: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.nd
     total = np.sum(np.where(np.isfinite(vals), vals, 0.0), axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
         return offsets, np.where(count > 0, total / count, np.nan)
+
+
+def local_slope(t, y) -> tuple[np.ndarray, np.ndarray]:
+    """d ln y / d ln t by central differences on the points with t > 0 and y > 0:
+    returns (geometric midpoints of t, slopes)."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    keep = np.isfinite(t) & np.isfinite(y) & (t > 0) & (y > 0)
+    lt, ly = np.log(t[keep]), np.log(y[keep])
+    return np.exp(0.5 * (lt[1:] + lt[:-1])), np.diff(ly) / np.diff(lt)
+
+
+def fit_power_laws(t, y, dy, exponents=None, n_terms: int = 2):
+    """Weighted least-squares fit of y(t) = sum_i a_i t**(-e_i), i = 1..n_terms (1 or 2),
+    with amplitudes a_i >= 0: every exponent combination on the grid ``exponents``
+    (default 0.002 .. 2, log-spaced, 200 values) gets its best amplitudes by linear least
+    squares, and the combination of least chi^2 wins. Returns (exponents, amplitudes,
+    chi2 per degree of freedom), exponents ascending."""
+    t, y, dy = (np.asarray(a, dtype=float) for a in (t, y, dy))
+    keep = np.isfinite(t) & np.isfinite(y) & np.isfinite(dy) & (dy > 0) & (t > 0)
+    t, y, dy = t[keep], y[keep], dy[keep]
+    grid = np.geomspace(0.002, 2.0, 200) if exponents is None else np.asarray(exponents)
+    best = (np.inf, None, None)
+    logt = np.log(t)
+    cols = np.exp(-grid[:, None] * logt[None, :]) / dy[None, :]  # (grid, points)
+    target = y / dy
+    if n_terms == 1:
+        for i, e in enumerate(grid):
+            c = cols[i]
+            a = max(float(c @ target / (c @ c)), 0.0)
+            chi2 = float(np.sum((target - a * c) ** 2))
+            if chi2 < best[0]:
+                best = (chi2, (e,), (a,))
+    else:
+        for i in range(grid.size):
+            for j in range(i + 1, grid.size):
+                m = np.stack([cols[i], cols[j]], axis=1)
+                a, *_ = np.linalg.lstsq(m, target, rcond=None)
+                if np.any(a < 0):
+                    continue
+                chi2 = float(np.sum((target - m @ a) ** 2))
+                if chi2 < best[0]:
+                    best = (chi2, (grid[i], grid[j]), tuple(a))
+    dof = max(t.size - 2 * n_terms, 1)
+    return np.array(best[1]), np.array(best[2]), best[0] / dof

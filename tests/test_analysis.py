@@ -80,3 +80,21 @@ def test_crossing_time_bootstrap_error_shrinks_with_samples():
         assert value == pytest.approx(30, rel=0.1)
         errs.append(err)
     assert errs[1] < errs[0] / 2
+
+
+def test_fit_power_laws_recovers_known_exponents():
+    from jaxshear.analysis import fit_power_laws, local_slope
+
+    t = np.geomspace(10, 1e5, 50)
+    y = 0.5 * t**-0.05 + 3.0 * t**-0.6
+    dy = 1e-4 * y
+    e, a, chi2 = fit_power_laws(t, y, dy, exponents=np.geomspace(0.01, 1.0, 120))
+    _, _, chi2_one = fit_power_laws(t, y, dy, n_terms=1)
+    assert chi2 < chi2_one / 100  # two power laws describe it, one does not
+    np.testing.assert_allclose(e, [0.05, 0.6], rtol=0.05)
+    np.testing.assert_allclose(a, [0.5, 3.0], rtol=0.15)
+    e1, _, _ = fit_power_laws(t, 2 * t**-0.3, 1e-3 * t**-0.3, n_terms=1)
+    assert e1[0] == pytest.approx(0.3, rel=0.03)
+    mid, slope = local_slope(t, 2 * t**-0.3)
+    np.testing.assert_allclose(slope, -0.3, rtol=1e-10)
+    assert mid.size == t.size - 1

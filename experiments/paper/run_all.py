@@ -12,24 +12,17 @@ wall time of every run is appended to ``timings.json`` in the output folder.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import time
 from pathlib import Path
 
-import jaxshear
-
-jaxshear.use_cpu_cores()
-
-import jax  # noqa: E402
-
-from jaxshear.runner import Checkpointing, run  # noqa: E402
-
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+from scenes import run_scenes  # noqa: E402
+
 SCENES = ["fig2_fig3", "fig4", "variant_square_bond", "variant_tilted_site", "variant_tilted_bond"]
 
 
-def smoke(scene: jaxshear.Scene) -> jaxshear.Scene:
+def smoke(scene):
     """The same scene at tiny sizes and lengths (seconds), for the test suite."""
     sizes = (16,) if len(scene.sizes) == 1 else (8, 12)
     snaps, samples = {}, 3
@@ -41,16 +34,6 @@ def smoke(scene: jaxshear.Scene) -> jaxshear.Scene:
     return scene.replace(sizes=sizes, samples=samples, t_over_N=6.0, snapshots=snaps)
 
 
-def finished(out: Path, scene: jaxshear.Scene) -> bool:
-    if not out.exists():
-        return False
-    try:
-        ds = jaxshear.open_result(out)
-    except (OSError, ValueError):
-        return False
-    return not ds.attrs.get("partial") and jaxshear.scene_of(ds) == scene
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--only", nargs="+", choices=SCENES, default=SCENES)
@@ -58,40 +41,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, default=HERE / "results")
     p.add_argument("--checkpoint-minutes", type=float, default=5.0)
     args = p.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
-    timings = args.out / "timings.json"
-    log = json.loads(timings.read_text()) if timings.exists() else []
-    for name in args.only:
-        scene = jaxshear.Scene.from_toml(HERE / f"{name}.toml")
-        if args.smoke:
-            scene = smoke(scene)
-        out = args.out / f"{name}.nc"
-        if finished(out, scene):
-            print(f"{name}: done already ({out})")
-            continue
-        resume = out.with_name(out.name + ".ckpt").joinpath("manifest.json").exists()
-        print(f"{name}: {'resuming' if resume else 'starting'} -> {out}", flush=True)
-        t0 = time.perf_counter()
-        run(
-            scene,
-            output=out,
-            resume=resume,
-            progress=None,
-            checkpoint=Checkpointing(every_minutes=args.checkpoint_minutes),
-            log=lambda m: print(f"  {m}", flush=True),
-        )
-        wall = time.perf_counter() - t0
-        log.append(
-            {
-                "scene": name,
-                "smoke": args.smoke,
-                "resumed": resume,
-                "wall_s": round(wall, 1),
-                "devices": jax.device_count(),
-            }
-        )
-        timings.write_text(json.dumps(log, indent=1))
-        print(f"{name}: {wall:.0f} s", flush=True)
+    run_scenes(HERE, args.only, args.out, smoke if args.smoke else None, args.checkpoint_minutes)
     return 0
 
 

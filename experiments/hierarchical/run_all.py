@@ -1,0 +1,36 @@
+"""Run the hierarchical-lattice scenes (resumable: run it again to continue).
+
+python experiments/hierarchical/run_all.py          # every scene, into results/ beside it
+python experiments/hierarchical/run_all.py --smoke  # tiny sizes, seconds (the tests run it)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+from scenes import run_scenes  # noqa: E402
+
+SCENES = ["hier_b2s2", "hier_b3s2", "hier_b2s3"]
+
+
+def smoke(scene):
+    sizes = scene.sizes[:3]
+    return scene.replace(sizes=sizes, samples=[4] * len(sizes), t_over_N=30.0)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--only", nargs="+", choices=SCENES, default=SCENES)
+    p.add_argument("--smoke", action="store_true", help="tiny sizes (seconds)")
+    p.add_argument("--out", type=Path, default=HERE / "results")
+    args = p.parse_args(argv)
+    run_scenes(HERE, args.only, args.out, smoke if args.smoke else None)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
