@@ -9,6 +9,7 @@ Public API (everything else may change):
 - :func:`open_result`, :func:`scene_of`, :func:`write_netcdf`: result files.
 - :func:`simulate`: the array-level ensemble entry point (NumPy results).
 - :func:`find_band`: the band (minimal directed path) of one density field.
+- :func:`ground_states`: the bands of many independent fields, no dynamics (statics).
 - :func:`time_grid`: the recording grid.
 - :func:`use_cpu_cores`: one JAX CPU device per core (call before JAX starts).
 - constants ``LATTICES``, ``DISORDERS``, ``STEPS``, ``MIN_LENGTH``, ``MIN_WIDTH``,
@@ -19,7 +20,7 @@ __version__ = "0.1.0"
 
 from jaxshear.arithmetic import DEFAULT_BITS, MODES
 from jaxshear.devices import use_cpu_cores
-from jaxshear.ensemble import EnsembleResult, simulate
+from jaxshear.ensemble import EnsembleResult, GroundStates, ground_states, simulate
 from jaxshear.lattice import DISORDERS, LATTICES, MIN_LENGTH, MIN_WIDTH, STEPS
 from jaxshear.observables import DEFAULT as DEFAULT_OBSERVABLES
 from jaxshear.observables import OBSERVABLES
@@ -58,6 +59,7 @@ __all__ = [
     "Distribution",
     "EnsembleResult",
     "Grid",
+    "GroundStates",
     "PublicBand",
     "Scene",
     "SceneError",
@@ -65,6 +67,7 @@ __all__ = [
     "__version__",
     "default_scene",
     "find_band",
+    "ground_states",
     "open_result",
     "run",
     "scene_of",

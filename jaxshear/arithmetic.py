@@ -1,8 +1,9 @@
 """Arithmetic modes: how densities are stored and how path sums are computed.
 
 Every drawn density comes from one canonical 32-bit random word u (see
-:mod:`jaxshear.rng`). With a bit depth k, its integer level is m = u >> (32 - k) and its
-value is the midpoint of the k-bit bin,
+:mod:`jaxshear.rng`) as an integer level m on a fixed-point grid of k bits,
+rho = (m + c) / 2**k (:mod:`jaxshear.distributions`). For the default uniform law
+m = u >> (32 - k) and c = 1/2, the midpoint of the k-bit bin,
 
     rho = (2 m + 1) / 2**(k + 1),       0 <= m < 2**k,
 
@@ -58,13 +59,15 @@ class Arithmetic:
 
     @property
     def max_level(self) -> int:
+        """Largest level of the uniform distribution at this bit depth."""
         return 2**self.bits - 1
 
-    def check_size(self, n_cells: int) -> None:
+    def check_size(self, n_cells: int, max_level: int | None = None) -> None:
         """Refuse a lattice whose exact running total could overflow int64."""
-        if n_cells * self.max_level > INT64_MAX:
-            largest = INT64_MAX // self.max_level
-            bits_ok = max(b for b in range(0, 33) if n_cells * (2**b - 1) <= INT64_MAX)
+        top = self.max_level if max_level is None else max_level
+        if n_cells * top > INT64_MAX:
+            largest = INT64_MAX // top
+            bits_ok = max((b for b in range(0, 33) if n_cells * (2**b - 1) <= INT64_MAX), default=0)
             hint = f"use bits <= {bits_ok}, or" if bits_ok >= 1 else "use"
             raise ValueError(
                 f"a lattice of {n_cells} cells at bits={self.bits} could overflow the int64 "
@@ -72,40 +75,10 @@ class Arithmetic:
                 f"most {largest} cells at bits={self.bits}"
             )
 
-    def path_dtype(self, band_cells: int):
-        """dtype of stored densities and path sums for bands of ``band_cells`` cells."""
+    def path_dtype(self, max_path: int):
+        """dtype of stored densities and path sums, for path sums up to ``max_path``."""
         if self.mode == "float32":
             return jnp.float32
         if self.mode == "float64":
             return jnp.float64
-        return jnp.int32 if band_cells * self.max_level <= INT32_MAX else jnp.int64
-
-    def levels(self, words):
-        """Integer levels m (uint32) of canonical 32-bit words."""
-        return words >> jnp.uint32(32 - self.bits)
-
-    def encode(self, levels, dtype):
-        """Stored representation of levels m: m itself (exact) or its value (float)."""
-        if self.mode == "exact":
-            return levels.astype(dtype)
-        scale = jnp.asarray(2.0 ** -(self.bits + 1), dtype)
-        return (levels.astype(dtype) * 2 + 1) * scale
-
-    def decode(self, stored):
-        """Integer levels m (int64) of stored densities (exact for every mode).
-
-        Works on JAX arrays (inside kernels) and on NumPy arrays (on the host)."""
-        xp = np if isinstance(stored, np.ndarray) else jnp
-        if self.mode == "exact":
-            return stored.astype(xp.int64)
-        return xp.floor(stored * (2.0**self.bits)).astype(xp.int64)
-
-
-def levels_of_values(values: np.ndarray, bits: int) -> np.ndarray:
-    """k-bit levels m = floor(rho * 2**k) of densities in [0, 1) (each value to its bin)."""
-    return np.floor(np.asarray(values, dtype=np.float64) * 2.0**bits).astype(np.int64)
-
-
-def values_of_levels(levels: np.ndarray, bits: int) -> np.ndarray:
-    """Densities (2 m + 1) / 2**(k + 1) as float64 (exact for k <= 51)."""
-    return (2 * np.asarray(levels, dtype=np.float64) + 1) * 2.0 ** -(bits + 1)
+        return jnp.int32 if max_path <= INT32_MAX else jnp.int64

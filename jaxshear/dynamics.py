@@ -13,33 +13,161 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxshear import hierarchical, rng, transfer
 from jaxshear.arithmetic import Arithmetic
+from jaxshear.distributions import UNIFORM, Family
 from jaxshear.lattice import Lattice
 from jaxshear.observables import DEFAULT, check_observables, records_for
+
+OBJECTIVES = ("min", "max")
 
 
 @dataclasses.dataclass(frozen=True)
 class Model:
-    """Everything that fixes shapes and code of the compiled step (hashable, static)."""
+    """Everything that fixes shapes and code of the compiled step (hashable, static).
+
+    initial, refresh: the distributions of the initial and the fresh densities
+    (:mod:`jaxshear.distributions`); they must share one fixed-point grid.
+    objective: "min" (the band minimises the summed density: the model) or "max" (the
+    maximising problem, e.g. last-passage percolation).
+    start_row, end_row: None (free end) or the row the band must start (x = 0) / end
+    (x = L - 1) in: point-to-line with start_row only, point-to-point with both.
+    """
 
     lattice: Lattice
     arithmetic: Arithmetic = dataclasses.field(default_factory=Arithmetic)
     observables: tuple[str, ...] = DEFAULT
+    initial: Family = UNIFORM
+    refresh: Family = UNIFORM
+    objective: str = "min"
+    start_row: int | None = None
+    end_row: int | None = None
 
     def __post_init__(self) -> None:
+        lat, arith = self.lattice, self.arithmetic
         object.__setattr__(self, "observables", check_observables(self.observables))
-        if self.lattice.is_hierarchical and "band_jump" in self.observables:
+        if lat.is_hierarchical and ({"band_jump", "band_displacement"} & set(self.observables)):
             raise ValueError(
-                "observables: band_jump is not defined on the hierarchical lattice "
-                "(its rows are not periodic)"
+                "observables: band_jump and band_displacement are not defined on "
+                "the hierarchical lattice (its rows are not periodic steps)"
             )
-        self.arithmetic.check_size(self.lattice.n_cells)
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
+        if self.initial.grid(arith.bits) != self.refresh.grid(arith.bits):
+            raise ValueError(
+                f"initial ({self.initial.name}) and refresh ({self.refresh.name}) distributions "
+                f"must share one fixed-point grid: {self.initial.grid(arith.bits)} against "
+                f"{self.refresh.grid(arith.bits)} (bits, offset)"
+            )
+        for name, row, x in (
+            ("start_row", self.start_row, 0),
+            ("end_row", self.end_row, lat.length - 1),
+        ):
+            if row is None:
+                continue
+            if lat.is_hierarchical:
+                raise ValueError(
+                    f"{name}: the hierarchical lattice's band has fixed ends "
+                    "already (it spans the whole lattice)"
+                )
+            if isinstance(row, bool) or not isinstance(row, int) or not 0 <= row < lat.width:
+                raise ValueError(f"{name} must be a row in [0, {lat.width}), got {row!r}")
+            if lat.kind == "tilted" and (x + row) % 2:
+                raise ValueError(
+                    f"{name} must have x + y even on the tilted lattice (x = {x}), got {row}"
+                )
+        if self.end_row is not None and self.start_row is None:
+            raise ValueError(
+                "end_row needs start_row (point-to-point); for one fixed end use "
+                "start_row (point-to-line)"
+            )
+        if self.arithmetic.mode != "exact":
+            limit = 2**24 if self.arithmetic.mode == "float32" else 2**53
+            if 2 * self.max_level + 1 >= limit:
+                raise ValueError(
+                    f"the {self.refresh.name} levels up to {self.max_level} are not exact in "
+                    f"{self.arithmetic.mode}: use exact arithmetic or fewer bits"
+                )
+        arith.check_size(lat.n_cells, self.max_level)
+
+    # --- the value map: stored numbers <-> levels <-> densities ---------------------------
+    @property
+    def grid(self) -> tuple[int, int]:
+        """(k, 2c): a level m stands for the density (m + c) / 2**k."""
+        k, c = self.refresh.grid(self.arithmetic.bits)
+        return k, int(2 * c)
+
+    @property
+    def max_level(self) -> int:
+        bits = self.arithmetic.bits
+        return max(self.initial.max_level(bits), self.refresh.max_level(bits))
+
+    @property
+    def fixed_start(self) -> bool:
+        return self.start_row is not None
+
+    @property
+    def max_path(self) -> int:
+        """Largest path sum the sweep can form (with a sentinel's headroom at fixed ends)."""
+        path = self.lattice.band_cells * self.max_level
+        return 2 * path + 1 if self.fixed_start else path
 
     @property
     def dtype(self):
-        return self.arithmetic.path_dtype(self.lattice.band_cells)
+        return self.arithmetic.path_dtype(self.max_path)
+
+    def draw(self, words, purpose: str):
+        """Levels m (int64) of canonical words for the "initial" or "refresh" draws."""
+        fam = self.initial if purpose == "initial" else self.refresh
+        return fam.levels(words, self.arithmetic.bits)
+
+    def encode(self, levels, dtype=None):
+        """Stored numbers of levels: the level, or max_level - level when maximising, in
+        exact mode; the density (negated when maximising) in float modes."""
+        dtype = self.dtype if dtype is None else dtype
+        k, c2 = self.grid
+        if self.arithmetic.mode == "exact":
+            lv = self.max_level - levels if self.objective == "max" else levels
+            return lv.astype(dtype)
+        value = (levels.astype(dtype) * 2 + c2) * jnp.asarray(2.0 ** -(k + 1), dtype)
+        return -value if self.objective == "max" else value
+
+    def decode(self, stored):
+        """Levels m (int64) of stored numbers (exact in every mode; NumPy or JAX)."""
+        xp = np if isinstance(stored, np.ndarray) else jnp
+        k, c2 = self.grid
+        if self.arithmetic.mode == "exact":
+            lv = stored.astype(xp.int64)
+            return self.max_level - lv if self.objective == "max" else lv
+        v = -stored if self.objective == "max" else stored
+        return xp.floor(v * (2.0**k) - c2 / 2 + 0.25).astype(xp.int64)
+
+    def values_of(self, levels) -> np.ndarray:
+        """Densities (float64) of integer levels (NumPy)."""
+        k, c2 = self.grid
+        return (2 * np.asarray(levels, dtype=np.float64) + c2) * 2.0 ** -(k + 1)
+
+    def levels_of(self, values) -> np.ndarray:
+        """Levels of given densities: each value to its grid point (the k-bit bin of the
+        uniform law, the nearest grid value otherwise)."""
+        k, c2 = self.grid
+        v = np.asarray(values, dtype=np.float64) * 2.0**k
+        return (np.floor(v) if c2 else np.rint(v)).astype(np.int64)
+
+    def solve(self, field):
+        """The band of one stored field under the model's end conditions."""
+        lat = self.lattice
+        start = end = inf = None
+        if self.start_row is not None:
+            start = transfer.compact_site(lat, 0, self.start_row)
+            inf = self.lattice.band_cells * self.max_level + 1
+        if self.end_row is not None:
+            end = transfer.compact_site(lat, lat.length - 1, self.end_row)
+        if self.arithmetic.mode != "exact":
+            inf = None  # +inf
+        return transfer.solve(lat, field, start, end, inf)
 
     @property
     def records(self) -> tuple[str, ...]:
@@ -86,7 +214,7 @@ def with_pyramid(model: Model, state: State) -> State:
 def state_from_levels(model: Model, levels: jax.Array) -> State:
     """State of a field given as internal-layout integer levels m."""
     lat = model.lattice
-    field = model.arithmetic.encode(levels, model.dtype)
+    field = model.encode(levels)
     total = jnp.sum(levels.astype(jnp.int64)) if model.carries_total else None
     prev_j = prev_k = None
     if model.carries_band:
@@ -101,7 +229,7 @@ def initial_state(model: Model, seed, sample) -> State:
     """State with the random initial field of sample ``sample`` (pure in seed, sample)."""
     lat = model.lattice
     words = rng.initial_words(rng.sample_key(seed, sample), lat.public_shape)
-    return state_from_levels(model, lat.to_internal(model.arithmetic.levels(words)))
+    return state_from_levels(model, lat.to_internal(model.draw(words, "initial")))
 
 
 def band_index(lat: Lattice, band: transfer.Band) -> tuple[jax.Array, ...]:
@@ -118,18 +246,22 @@ def find(model: Model, state: State):
     if lat.is_hierarchical:
         rows = hierarchical.band_rows(state.pyramid, *_geometry(lat))
         return transfer.Band(j=rows[-1], k=None, energy=hierarchical.energy(state.pyramid)), rows
-    return transfer.solve(lat, state.field), None
+    return model.solve(state.field), None
 
 
 def band_levels(model: Model, field: jax.Array, index) -> jax.Array:
     """Integer levels (int64) of the cells at ``index`` (exact in every mode)."""
-    return model.arithmetic.decode(field[index])
+    return model.decode(field[index])
 
 
 def band_sum_of(model: Model, band: transfer.Band, levels) -> jax.Array:
-    """Level sum of the band: its energy in exact mode, else the sum of its ``levels``."""
+    """Level sum of the band: from its energy in exact mode, else the sum of its
+    ``levels``."""
     if model.arithmetic.mode == "exact":
-        return band.energy.astype(jnp.int64)
+        energy = band.energy.astype(jnp.int64)
+        if model.objective == "max":  # the sweep summed max_level - m
+            return model.lattice.band_cells * model.max_level - energy
+        return energy
     return jnp.sum(levels)
 
 
@@ -148,6 +280,9 @@ def records_of(model: Model, state: State, band: transfer.Band, band_sum) -> dic
         records["hamming"] = jnp.sum(differs, dtype=jnp.int64)
     if "hash" in model.records:
         records["hash"] = band_hash(lat, band)
+    if "displacement" in model.records:
+        steps = jnp.asarray(lat.steps, jnp.int64)
+        records["displacement"] = jnp.sum(steps[band.k.astype(jnp.int32)])
     if "jump" in model.records:
         x = jnp.arange(lat.length)
         dy = (lat.rows(x, band.j) - lat.rows(x, state.prev_j)) % lat.width
@@ -186,7 +321,7 @@ def measure(model: Model, state: State):
 
 def draw(model: Model, key, t) -> jax.Array:
     """Levels m (uint32) of the fresh draws for the band cells at step t."""
-    return model.arithmetic.levels(rng.refresh_words(key, t, model.lattice.band_cells))
+    return model.draw(rng.refresh_words(key, t, model.lattice.band_cells), "refresh")
 
 
 def advance(model: Model, state: State, band: transfer.Band, band_sum, new_levels) -> State:
@@ -201,9 +336,7 @@ def advance(model: Model, state: State, band: transfer.Band, band_sum, new_level
 
 def refresh_field(model: Model, field: jax.Array, index, new_levels) -> jax.Array:
     """Give the band's cells (``index`` from :func:`band_index`) their fresh levels."""
-    return field.at[index].set(
-        model.arithmetic.encode(new_levels, model.dtype), unique_indices=True
-    )
+    return field.at[index].set(model.encode(new_levels), unique_indices=True)
 
 
 def step(model: Model, state: State, key, t) -> tuple[State, dict]:

@@ -19,10 +19,11 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from jaxshear import dynamics, rng, transfer
-from jaxshear.arithmetic import Arithmetic, levels_of_values, values_of_levels
+from jaxshear import dynamics, rng
+from jaxshear.arithmetic import Arithmetic
+from jaxshear.distributions import UNIFORM, Family
 from jaxshear.dynamics import Model
-from jaxshear.lattice import Lattice, lattice_of
+from jaxshear.lattice import lattice_of
 from jaxshear.observables import DEFAULT, MISSING_AT_ZERO, OBSERVABLES, to_value
 from jaxshear.recording import Recorder, time_grid
 
@@ -59,7 +60,7 @@ def _batched_step(model: Model, state: dynamics.State, keys, t):
     if lat.is_hierarchical:
         return jax.vmap(lambda st, k: dynamics.step(model, st, k, t))(state, keys)
     axes = _axes(model, state)
-    band = jax.vmap(lambda f: transfer.solve(lat, f), in_axes=FIELD_AXIS)(state.field)
+    band = jax.vmap(model.solve, in_axes=FIELD_AXIS)(state.field)
     index = _batch_index(jax.vmap(lambda b: dynamics.band_index(lat, b))(band))
     levels = None
     if model.arithmetic.mode != "exact":
@@ -242,8 +243,9 @@ def _check_int(name, value, minimum):
     return int(value)
 
 
-def _initial_levels(lat: Lattice, field, n_samples: int, bits: int) -> np.ndarray:
+def _initial_levels(model: Model, field, n_samples: int) -> np.ndarray:
     """Validated user field(s) -> internal-layout levels, shape (n_samples, *internal)."""
+    lat = model.lattice
     arr = np.asarray(field)
     if arr.shape == lat.public_shape:
         arr = np.broadcast_to(arr, (n_samples, *lat.public_shape))
@@ -253,15 +255,37 @@ def _initial_levels(lat: Lattice, field, n_samples: int, bits: int) -> np.ndarra
             f"{(n_samples, *lat.public_shape)}, got {arr.shape}"
         )
     if not np.issubdtype(arr.dtype, np.floating):
-        raise TypeError(f"initial_field must hold floats in [0, 1), got dtype {arr.dtype}")
+        raise TypeError(f"initial_field must hold floats, got dtype {arr.dtype}")
     internal = lat.to_internal(arr.astype(np.float64))
-    bad = ~np.isfinite(internal) | (internal < 0) | (internal >= 1)
+    bits = model.arithmetic.bits
+    lo, hi = model.initial.support(bits)
+    if model.initial.name == "uniform":
+        bad = ~np.isfinite(internal) | (internal < 0) | (internal >= 1)
+        rule = "finite and in [0, 1)"
+    else:
+        step = 2.0 ** -model.grid[0]
+        bad = ~np.isfinite(internal) | (internal < lo - step) | (internal > hi + step)
+        rule = f"finite and in the support [{lo:g}, {hi:g}] of the initial distribution"
     if bad.any():
         raise ValueError(
-            f"initial_field must be finite and in [0, 1) on every lattice cell, got "
-            f"{internal[bad].flat[0]!r}"
+            f"initial_field must be {rule} on every lattice cell, got {internal[bad].flat[0]!r}"
         )
-    return levels_of_values(internal, bits)
+    levels = model.levels_of(internal)
+    return np.clip(levels, model.initial.min_level(bits), model.initial.max_level(bits))
+
+
+def family_of(spec, where: str) -> Family:
+    """A Family from a Family, a family name, or a dict {"family": name, **params}."""
+    if spec is None:
+        return UNIFORM
+    if isinstance(spec, Family):
+        return spec
+    if isinstance(spec, str):
+        return Family.make(spec, where=where)
+    if isinstance(spec, dict):
+        params = dict(spec)
+        return Family.make(params.pop("family", "uniform"), where=where, **params)
+    raise TypeError(f"{where} must be a distribution name, a dict or a Family, got {spec!r}")
 
 
 def simulate(
@@ -290,6 +314,11 @@ def simulate(
     devices=None,
     branches: int = 2,
     segments: int = 2,
+    initial=None,
+    refresh=None,
+    objective: str = "min",
+    start_row: int | None = None,
+    end_row: int | None = None,
 ) -> EnsembleResult:
     """Run an ensemble of the shear-band dynamics and return its observables.
 
@@ -319,6 +348,13 @@ def simulate(
         devices.
     branches, segments : b and s of the hierarchical lattice (size N = s**n, width b**n;
         give ``size`` N, the width follows).
+    initial, refresh : distributions of the initial and the fresh densities (refresh
+        defaults to initial): a name, a
+        dict {"family": name, **parameters} or a :class:`jaxshear.distributions.Family`
+        (default uniform on [0, 1)).
+    objective : "min" (the model) or "max" (the band maximises the summed density).
+    start_row, end_row : fixed ends of the band (point-to-line: start_row; point-to-point:
+        both; default free).
     """
     ens = Ensemble(
         lattice,
@@ -343,6 +379,11 @@ def simulate(
         devices=devices,
         branches=branches,
         segments=segments,
+        initial=initial,
+        refresh=refresh,
+        objective=objective,
+        start_row=start_row,
+        end_row=end_row,
     )
     ens.run(progress=progress)
     return ens.result(return_final=return_final)
@@ -415,9 +456,23 @@ class Ensemble:
         devices=None,
         branches=2,
         segments=2,
+        initial=None,
+        refresh=None,
+        objective="min",
+        start_row=None,
+        end_row=None,
     ):
         lat = lattice_of(lattice, disorder, size, length, width, branches, segments)
-        self.model = model = Model(lat, Arithmetic(arithmetic, bits), tuple(observables))
+        self.model = model = Model(
+            lat,
+            Arithmetic(arithmetic, bits),
+            tuple(observables),
+            initial=family_of(initial, "initial"),
+            refresh=family_of(initial if refresh is None else refresh, "refresh"),
+            objective=objective,
+            start_row=start_row,
+            end_row=end_row,
+        )
         samples = _check_int("samples", samples, 1)
         self.steps = steps = _check_int("steps", steps, 0)
         if steps > rng.MAX_STEP:
@@ -461,7 +516,7 @@ class Ensemble:
         self.snap_ids = np.intersect1d(self.ids, snap_ids) if snaps.size else self.ids[:0]
         self.levels0 = None
         if initial_field is not None:
-            self.levels0 = _initial_levels(lat, initial_field, samples, model.arithmetic.bits)
+            self.levels0 = _initial_levels(model, initial_field, samples)
         self.ranges = [(a, min(a + batch, samples)) for a in range(0, samples, batch)]
         self.runs: dict[int, _BatchRun] = {}
 
@@ -600,7 +655,7 @@ class _BatchRun:
         self.ens, self.index = ens, index
         self.ids_np = np.asarray(ids)
         self.ids, self.keep, self.state = jnp.asarray(ids), keep, state
-        max_record = ens.model.lattice.n_cells * ens.model.arithmetic.max_level
+        max_record = ens.model.lattice.n_cells * max(ens.model.max_level, ens.model.lattice.width)
         self.recorder = recorder or Recorder(ens.grid, len(ids), ens.model.records, max_record)
         self.t = t
         self.chunk_calls = 0  # compiled chunks run (none for a zero-step run)
@@ -667,7 +722,7 @@ def _assemble(ens: Ensemble, runs, return_final) -> EnsembleResult:
     model, grid, ids = ens.model, ens.grid, ens.ids
     lat, arith = model.lattice, model.arithmetic
     kw = {
-        "bits": arith.bits,
+        "grid": model.grid,
         "band_cells": lat.band_cells,
         "off_cells": lat.n_cells - lat.band_cells,
         "length": lat.length,
@@ -694,7 +749,7 @@ def _assemble(ens: Ensemble, runs, return_final) -> EnsembleResult:
             window[name][:, grid == 0] = np.nan
 
     def density(stored):
-        return lat.to_public(values_of_levels(arith.decode(np.asarray(stored)), arith.bits))
+        return lat.to_public(model.values_of(model.decode(np.asarray(stored))))
 
     snapshots = None
     if ens.snaps.size:
@@ -709,7 +764,7 @@ def _assemble(ens: Ensemble, runs, return_final) -> EnsembleResult:
     final_levels = final_total = None
     if return_final:
         final_levels = np.concatenate(
-            [lat.to_public(arith.decode(r.fields()[: r.keep]), fill=-1) for r in runs]
+            [lat.to_public(model.decode(r.fields()[: r.keep]), fill=-1) for r in runs]
         ).astype(np.int64)
         if model.carries_total:
             final_total = np.concatenate([np.asarray(r.state.total)[: r.keep] for r in runs])
@@ -720,6 +775,11 @@ def _assemble(ens: Ensemble, runs, return_final) -> EnsembleResult:
         "width": lat.width,
         "arithmetic": arith.mode,
         "bits": arith.bits,
+        "initial": model.initial.to_dict(),
+        "refresh": model.refresh.to_dict(),
+        "objective": model.objective,
+        "start_row": model.start_row,
+        "end_row": model.end_row,
         "path_dtype": np.dtype(model.dtype).name,
         "seed": ens.seed,
         "steps": ens.steps,
@@ -743,4 +803,49 @@ def _assemble(ens: Ensemble, runs, return_final) -> EnsembleResult:
         info=info,
         final_levels=final_levels,
         final_total=final_total,
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class GroundStates:
+    """Ground states of independent fields: energy (S,) float64 (the band's summed
+    density, exact while it fits float64), displacement (S,) int64 (unwrapped y(L - 1) -
+    y(0); zero on the hierarchical lattice), samples (S,), info."""
+
+    energy: np.ndarray
+    displacement: np.ndarray
+    samples: np.ndarray
+    info: dict
+
+
+def ground_states(
+    lattice="square", disorder="site", size=None, *, samples=1, seed=0, **kw
+) -> GroundStates:
+    """The band of many independent random fields, without dynamics (a zero-step run:
+    one forward sweep and backtrack per sample). Keyword arguments as for
+    :func:`simulate` (length, width, initial, objective, start_row, end_row, arithmetic,
+    bits, batch_size, devices, ...); statics for, e.g., directed-polymer theory."""
+    hier = lattice == "hierarchical"
+    obs = ("band_density",) if hier else ("band_density", "band_displacement")
+    ens = Ensemble(
+        lattice, disorder, size, samples=samples, steps=0, seed=seed, observables=obs, **kw
+    )
+    ens.run()
+    model = ens.model
+    k, c2 = model.grid
+    n = model.lattice.band_cells
+    sums, disp = [], []
+    for i in range(len(ens.ranges)):
+        run = ens.runs[i]
+        rec = run.tables()
+        sums.append(rec.value["band_sum"][: run.keep, 0])
+        if not hier:
+            disp.append(rec.value["displacement"][: run.keep, 0])
+    level_sums = np.concatenate(sums)
+    energy = np.array([(2 * int(s) + c2 * n) / 2 ** (k + 1) for s in level_sums])
+    displacement = (
+        np.concatenate(disp).astype(np.int64) if disp else np.zeros(level_sums.size, np.int64)
+    )
+    return GroundStates(
+        energy=energy, displacement=displacement, samples=ens.ids, info=ens.result().info
     )

@@ -110,6 +110,55 @@ def _attrs(name: str, kind: str) -> dict:
     return {"long_name": long, "units": obs.units, "paper": obs.paper}
 
 
+def _float32_exact(scene: Scene) -> bool:
+    bits = scene.arithmetic_mode.bits
+    top = max(scene.initial.max_level(bits), scene.refresh.max_level(bits))
+    return 2 * top + 1 < 2**24
+
+
+def _derived(scene: Scene, data: dict) -> dict:
+    """Observables measured from the distribution and the objective, not from uniform [0, 1)
+    and minimisation: ``mean_density_deficit`` = sup - <rho> (min) or <rho> - inf (max), the
+    distance of <rho> from where it tends (Fig. 2 plots 1 - <rho>); ``band_density_excess``
+    = mean - rho_SB (min) or rho_SB - mean (max), with the refresh law's mean (Fig. 3b plots
+    0.5 - rho_SB). Their standard errors are those of the observables."""
+    out = {}
+    lo, hi = scene.refresh.bounds()
+    mean = scene.refresh.mean(scene.arithmetic_mode.bits)
+    sign = 1.0 if scene.objective == "min" else -1.0
+    limit = hi if sign > 0 else lo
+    for name, ref, new, long in (
+        (
+            "mean_density",
+            limit,
+            "mean_density_deficit",
+            f"distance of the mean density off the band from its limit {limit:g} (the "
+            "support's sup when minimising, inf when maximising)",
+        ),
+        (
+            "band_density",
+            mean,
+            "band_density_excess",
+            f"mean of the law ({mean:g}) minus the band's mean density (negated when maximising)",
+        ),
+    ):
+        if name not in data:
+            continue
+        dims, values, attrs = data[name]
+        out[new] = (
+            dims,
+            sign * (ref - values),
+            {"long_name": long, "units": attrs["units"], "paper": attrs["paper"]},
+        )
+        dims, values, attrs = data[f"{name}_sem"]
+        out[f"{new}_sem"] = (
+            dims,
+            values,
+            {"long_name": f"standard error of {new}", "units": attrs["units"]},
+        )
+    return out
+
+
 def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> xr.Dataset:
     """Gather the per-size :class:`EnsembleResult` objects of a scene into one Dataset
     (the sizes present in ``results``, in the scene's order)."""
@@ -136,6 +185,7 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
                 per,
                 _attrs(name, f"{kind}_per_sample"),
             )
+    data.update(_derived(scene, data))
     data["n_samples"] = (
         "size",
         np.array([results[n].samples.size for n in sizes]),
@@ -197,7 +247,7 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
                 {"long_name": "y-increment of the bond", "units": "1"},
             )
         ds[f"snapshots_N{n}"] = xr.DataArray(
-            r.snapshots.astype(np.float32 if scene.arithmetic_mode.bits <= 23 else np.float64),
+            r.snapshots.astype(np.float32 if _float32_exact(scene) else np.float64),
             dims=dims,
             coords=snap_coords,
             attrs={

@@ -9,6 +9,8 @@ t >= 0, before B_t is refreshed:
 - ``band_density``: mean density of the cells on B_t (Fig. 3b plots 0.5 - rho_SB).
 - ``hamming_distance``: for t >= 1, the number of positions where B_t differs from
   B_{t-1}: columns for sites, bond positions for bonds (Fig. 3a); missing at t = 0.
+- ``band_displacement`` (not in the defaults): the band's unwrapped transverse
+  displacement y(L - 1) - y(0), the sum of its steps (rows are mod W; this is not).
 - ``band_hash`` (a diagnostic, not in the defaults): a hash of B_t's cells, equal for
   equal bands (collisions have probability about 5e-10), to compare trajectories.
 - ``band_jump`` (not in the defaults): for t >= 1, the mean over columns of the
@@ -26,7 +28,7 @@ import dataclasses
 import numpy as np
 
 # Raw per-step records emitted by the kernel (all exact integers).
-RECORDS = ("band_sum", "offband_sum", "hamming", "jump", "hash")
+RECORDS = ("band_sum", "offband_sum", "hamming", "jump", "hash", "displacement")
 MISSING_AT_ZERO = ("hamming", "jump")  # records that compare with the previous band
 
 
@@ -71,6 +73,14 @@ OBSERVABLES = {
             "text: jumps of the band get smaller as time grows",
         ),
         Observable(
+            "band_displacement",
+            "transverse displacement of the shear band, unwrapped: y(L - 1) - y(0) summed "
+            "over its steps",
+            "rows",
+            "displacement",
+            "none (KPZ: its spread grows as L**(2/3) for the ground state)",
+        ),
+        Observable(
             "band_hash",
             "hash of the shear band's cells (a diagnostic to compare trajectories)",
             "1",
@@ -102,24 +112,32 @@ def records_for(names: tuple[str, ...]) -> tuple[str, ...]:
 
 
 def to_value(
-    name: str, raw_sum, count, *, bits: int, band_cells: int, off_cells: int, length: int = 1
+    name: str,
+    raw_sum,
+    count,
+    *,
+    grid: tuple[int, int],
+    band_cells: int,
+    off_cells: int,
+    length: int = 1,
 ) -> np.ndarray:
     """Mean over ``count`` steps of an observable from its summed raw record (float64).
 
     raw_sum: integer sums over the steps of the record (any array of ints, Python ints
-    included); count: number of steps (>= 1), broadcast against raw_sum. A level m
-    stands for the density (2 m + 1) / 2**(bits + 1), so the mean density of n cells
-    with level sum S is (2 S + n) / (2**(bits + 1) n). The ratio is formed in Python
-    integers and rounded once, so it is exact to the last bit whatever the size.
+    included); count: number of steps (>= 1), broadcast against raw_sum. grid = (k, 2c):
+    a level m stands for the density (m + c) / 2**k, so the mean density of n cells with
+    level sum S is (2 S + 2c n) / (2**(k + 1) n). The ratio is formed in Python integers
+    and rounded once, so it is exact to the last bit whatever the size.
     """
+    k, c2 = grid
     raw = np.asarray(raw_sum, dtype=object)
     counts = np.broadcast_to(np.asarray(count, dtype=object), raw.shape)
-    if name in ("hamming_distance", "band_hash"):
+    if name in ("hamming_distance", "band_hash", "band_displacement"):
         ratio = np.frompyfunc(lambda r, c: int(r) / int(c), 2, 1)
     elif name == "band_jump":
         ratio = np.frompyfunc(lambda r, c: int(r) / (int(c) * length), 2, 1)
     else:
         n = off_cells if name == "mean_density" else band_cells
-        scale = 2 ** (bits + 1) * n
-        ratio = np.frompyfunc(lambda r, c: (2 * int(r) + n * int(c)) / (scale * int(c)), 2, 1)
+        scale = 2 ** (k + 1) * n
+        ratio = np.frompyfunc(lambda r, c: (2 * int(r) + c2 * n * int(c)) / (scale * int(c)), 2, 1)
     return ratio(raw, counts).astype(np.float64)

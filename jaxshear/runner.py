@@ -111,6 +111,11 @@ def plan(
             chunk=chunk,
             branches=scene.branches,
             segments=scene.segments,
+            initial=scene.initial,
+            refresh=scene.refresh,
+            objective=scene.objective,
+            start_row=scene.start_row,
+            end_row=scene.end_row,
         ).model
         per = bytes_per_sample(ens_model, chunk)
         batch = batch_size or auto_batch(ens_model, b - a, n_dev, chunk)
@@ -308,6 +313,11 @@ class _Run:
             first_sample=p["first_sample"],
             branches=s.branches,
             segments=s.segments,
+            initial=s.initial,
+            refresh=s.refresh,
+            objective=s.objective,
+            start_row=s.start_row,
+            end_row=s.end_row,
         )
 
     def go(self) -> xr.Dataset:

@@ -42,12 +42,11 @@ import numpy as np
 
 from jaxshear import rng
 from jaxshear.arithmetic import Arithmetic
+from jaxshear.distributions import UNIFORM, Family
 from jaxshear.dynamics import Model
 from jaxshear.lattice import LATTICES, MIN_WIDTH, generations, lattice_of
 from jaxshear.observables import DEFAULT, NAMES
 from jaxshear.recording import time_grid
-
-FAMILIES = ("uniform",)
 
 
 class SceneError(ValueError):
@@ -142,14 +141,21 @@ class Snapshots:
         return self.steps if self.steps else tuple(steps_of(v, n) for v in self.t_over_N)
 
 
-@dataclasses.dataclass(frozen=True)
-class Distribution:
-    """A named distribution of densities (``uniform``: uniform on [0, 1), the paper's)."""
+Distribution = Family  # a named distribution with parameters (jaxshear.distributions)
 
-    family: str = "uniform"
 
-    def __post_init__(self):
-        _str("family", self.family, FAMILIES)
+def distribution(field: str, value) -> Family:
+    """A Family from a table {"family": name, **parameters} (or a Family)."""
+    if isinstance(value, Family):
+        return value
+    if not isinstance(value, dict):
+        _fail(field, "must be a table with a family and its parameters", value)
+    params = dict(value)
+    name = params.pop("family", "uniform")
+    try:
+        return Family.make(_str(f"{field}.family", name), where=field, **params)
+    except ValueError as e:
+        raise SceneError(str(e)) from None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -171,8 +177,11 @@ class Scene:
     bits: int | None = None
     grid: Grid = dataclasses.field(default_factory=Grid)
     snapshots: Snapshots = dataclasses.field(default_factory=Snapshots)
-    initial: Distribution = dataclasses.field(default_factory=Distribution)
-    refresh: Distribution = dataclasses.field(default_factory=Distribution)
+    initial: Family = UNIFORM
+    refresh: Family = UNIFORM
+    objective: str = "min"  # or "max": the band maximises the summed density
+    start_row: int | None = None  # fixed start (point-to-line)
+    end_row: int | None = None  # and fixed end (point-to-point)
     output: str | None = None
 
     def __post_init__(self):
@@ -241,6 +250,12 @@ class Scene:
                 set_(self, field, _table(field, value, kind))
             elif not isinstance(value, kind):
                 _fail(field, f"must be a {kind.__name__}", getattr(self, field))
+        for field in ("initial", "refresh"):
+            set_(self, field, distribution(field, getattr(self, field)))
+        _str("objective", self.objective, ("min", "max"))
+        for field in ("start_row", "end_row"):
+            if getattr(self, field) is not None:
+                _int(field, getattr(self, field), 0)
         if self.output is not None:
             _str("output", self.output)
         try:
@@ -259,6 +274,11 @@ class Scene:
                     ),
                     arith,
                     self.observables,
+                    initial=self.initial,
+                    refresh=self.refresh,
+                    objective=self.objective,
+                    start_row=self.start_row,
+                    end_row=self.end_row,
                 )
             except ValueError as e:
                 raise SceneError(f"sizes ({n}): {e}") from None
@@ -310,7 +330,9 @@ class Scene:
             v = getattr(self, f.name)
             if v is None:
                 continue
-            if dataclasses.is_dataclass(v):
+            if isinstance(v, Family):
+                v = v.to_dict()
+            elif dataclasses.is_dataclass(v):
                 v = {
                     k: list(x) if isinstance(x, tuple) else x
                     for k, x in dataclasses.asdict(v).items()
@@ -331,6 +353,9 @@ class Scene:
                 if not isinstance(kw[field], dict):
                     _fail(field, "must be a table", kw[field])
                 kw[field] = _table(field, kw[field], kind)
+        for field in ("initial", "refresh"):
+            if field in kw:
+                kw[field] = distribution(field, kw[field])
         return cls(**kw)
 
     def to_toml(self) -> str:
@@ -356,23 +381,13 @@ class Scene:
         return cls.from_dict(data)
 
 
-_FIELD_TYPES = {
-    "grid": Grid,
-    "snapshots": Snapshots,
-    "initial": Distribution,
-    "refresh": Distribution,
-}
+_FIELD_TYPES = {"grid": Grid, "snapshots": Snapshots}
 
 
 def _table(field: str, table: dict, kind):
     """A nested table (dict) as its dataclass, keys checked, errors naming the field."""
     _check_keys(field, table, kind)
-    try:
-        return kind(**table)
-    except SceneError as e:
-        if kind is Distribution:
-            raise SceneError(f"{field}.{e}") from None
-        raise
+    return kind(**table)
 
 
 def _check_keys(where: str, data: dict, cls) -> None:

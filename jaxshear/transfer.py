@@ -74,37 +74,59 @@ def _ghost(front: jax.Array) -> jax.Array:
     return jnp.concatenate([front[-1:], front, front[:1]])
 
 
-def forward(lat: Lattice, cost: jax.Array) -> tuple[jax.Array, jax.Array]:
+def forward(
+    lat: Lattice, cost: jax.Array, start: int | None = None, inf=None
+) -> tuple[jax.Array, jax.Array]:
     """Forward min-plus sweep of one sample.
 
     cost: internal-layout field, (L, Wc) for sites or (L - 1, S, Wc) for bonds.
+    start: None (free start) or the compact site the band must start from in column 0;
+    the other sites then start at ``inf``, a sentinel larger than any path sum (its
+    headroom is reserved in the path dtype, see :class:`jaxshear.dynamics.Model`).
     Returns (front, choices): the cost front of the last column, shape (Wc,), and the
     predecessor choices, shape (L, Wc) for sites (row 0 unused) or (L - 1, Wc) for bonds
     (row x: choices of column x + 1). The carry is the front with ghost cells.
     """
     offsets = lat.offsets
-    ext0 = jnp.zeros(cost.shape[-1] + 2, cost.dtype)
+    wc = cost.shape[-1]
+    ext0 = jnp.zeros(wc + 2, cost.dtype)
+    if start is not None:
+        inf = jnp.asarray(jnp.inf if inf is None else inf, cost.dtype)
+        first = jnp.where(jnp.arange(wc) == start, jnp.zeros((), cost.dtype), inf)
     if lat.is_bond:
 
         def body(ext, bond):
             best, choice = _relax(ext, bond, offsets)
             return _ghost(best), choice
-    else:
 
-        def body(ext, site):
-            best, choice = _relax(ext, None, offsets)
-            return _ghost(best + site), choice
+        if start is not None:
+            ext0 = _ghost(first)
+        ext, choices = jax.lax.scan(body, ext0, cost)
+        return ext[1:-1], choices
 
-    ext, choices = jax.lax.scan(body, ext0, cost)
-    return ext[1:-1], choices
+    def body(ext, site):
+        best, choice = _relax(ext, None, offsets)
+        return _ghost(best + site), choice
+
+    if start is None:
+        ext, choices = jax.lax.scan(body, ext0, cost)
+        return ext[1:-1], choices
+    # fixed start: column 0 holds the start site alone (this slices, i.e. copies, the
+    # field: a cost paid by fixed-start models only)
+    ext, choices = jax.lax.scan(body, _ghost(first + cost[0]), cost[1:])
+    return ext[1:-1], jnp.concatenate([jnp.zeros((1, wc), CHOICE_DTYPE), choices])
 
 
-def backtrack(lat: Lattice, front: jax.Array, choices: jax.Array) -> Band:
-    """Reverse scan over the choices from the end site of minimal energy (tie rule above)."""
+def backtrack(lat: Lattice, front: jax.Array, choices: jax.Array, end: int | None = None) -> Band:
+    """Reverse scan over the choices from the end site: the given compact site ``end``, or
+    the one of minimal energy (tie rule above)."""
     offsets = jnp.asarray(lat.offsets, jnp.int32)
     wc = lat.compact_width
-    order = jnp.asarray(end_order(lat))
-    end = order[jnp.argmin(front[order])]  # argmin takes the first, i.e. smallest row
+    if end is None:
+        order = jnp.asarray(end_order(lat))
+        end = order[jnp.argmin(front[order])]  # argmin takes the first, i.e. smallest row
+    else:
+        end = jnp.asarray(end)
 
     def body(j, choice):
         k = choice[j]
@@ -118,10 +140,17 @@ def backtrack(lat: Lattice, front: jax.Array, choices: jax.Array) -> Band:
     return Band(j=js, k=ks, energy=front[end])
 
 
-def solve(lat: Lattice, cost: jax.Array) -> Band:
-    """Band of one internal-layout cost field."""
-    front, choices = forward(lat, cost)
-    return backtrack(lat, front, choices)
+def solve(
+    lat: Lattice, cost: jax.Array, start: int | None = None, end: int | None = None, inf=None
+) -> Band:
+    """Band of one internal-layout cost field (free ends unless given, see forward)."""
+    front, choices = forward(lat, cost, start, inf)
+    return backtrack(lat, front, choices, end)
+
+
+def compact_site(lat: Lattice, x: int, row: int) -> int:
+    """Compact index j of the site (x, row)."""
+    return (x + row) // 2 % lat.compact_width if lat.kind == "tilted" else row
 
 
 class PublicBand(NamedTuple):
@@ -131,9 +160,10 @@ class PublicBand(NamedTuple):
     steps: np.ndarray  # (L - 1,) y-increment from column x to x + 1 (-1, 0 or +1)
     step_index: np.ndarray  # (L - 1,) index of that step in lattice.STEPS
     energy: float | int  # summed density along the band (L sites or L - 1 bonds)
+    unwrapped: np.ndarray  # (L,) rows[0] + the cumulative steps: not reduced mod W
 
 
-def _solve_any(lat: Lattice, cost: jax.Array) -> Band:
+def _solve_any(lat: Lattice, cost: jax.Array, start=None, end=None) -> Band:
     if lat.is_hierarchical:
         from jaxshear import hierarchical
 
@@ -143,10 +173,11 @@ def _solve_any(lat: Lattice, cost: jax.Array) -> Band:
         return Band(
             j=rows, k=jnp.zeros(lat.length - 1, CHOICE_DTYPE), energy=hierarchical.energy(pyr)
         )
-    return solve(lat, cost)
+    inf = 2**62 if jnp.issubdtype(cost.dtype, jnp.integer) else None  # sentinel, fixed start
+    return solve(lat, cost, start, end, inf)
 
 
-_solve_any_jit = jax.jit(_solve_any, static_argnums=0)
+_solve_any_jit = jax.jit(_solve_any, static_argnums=(0, 2, 3))
 
 
 def find_band(
@@ -156,6 +187,9 @@ def find_band(
     *,
     branches: int = 2,
     segments: int = 2,
+    objective: str = "min",
+    start_row: int | None = None,
+    end_row: int | None = None,
 ) -> PublicBand:
     """The shear band of one density field: the minimal directed path spanning x.
 
@@ -169,6 +203,9 @@ def find_band(
     lattice : "square", "tilted" or "hierarchical"
     disorder : "site" or "bond" (the hierarchical lattice has bonds only)
     branches, segments : b and s of the hierarchical lattice.
+    objective : "min" (default) or "max": the path of maximal summed density.
+    start_row, end_row : fixed ends (point-to-line: start_row; point-to-point: both).
+        Integer densities with a fixed start must keep |sums| below 2**61.
 
     Returns
     -------
@@ -208,15 +245,26 @@ def find_band(
     internal = lat.to_internal(arr)
     if not np.all(np.isfinite(internal)):
         raise ValueError("density must be finite on every cell of the lattice")
+    if objective not in ("min", "max"):
+        raise ValueError(f"objective must be 'min' or 'max', got {objective!r}")
+    from jaxshear.dynamics import Model
+
+    Model(lat, start_row=start_row, end_row=end_row)  # validates the end rows
+    start = None if start_row is None else compact_site(lat, 0, start_row)
+    end = None if end_row is None else compact_site(lat, lat.length - 1, end_row)
+    cost = -internal if objective == "max" else internal
     with jax.enable_x64(True):
-        band = _solve_any_jit(lat, jnp.asarray(internal))
+        band = _solve_any_jit(lat, jnp.asarray(cost), start, end)
         j, k, energy = (np.asarray(a) for a in band)
     x = np.arange(lat.length)
     k = k.astype(np.int64)
     rows = np.asarray(lat.rows(x, j.astype(np.int64)))
+    steps = np.diff(rows) if hier else np.asarray(lat.steps)[k]
+    energy = (-energy if objective == "max" else energy)[()].item()
     return PublicBand(
         rows=rows,
-        steps=np.diff(rows) if hier else np.asarray(lat.steps)[k],
+        steps=steps,
         step_index=k,
-        energy=energy[()].item(),
+        energy=energy,
+        unwrapped=rows[0] + np.concatenate([[0], np.cumsum(steps)]),
     )

@@ -43,9 +43,10 @@ def all_paths(lattice, length, width):
             yield tuple(rows), tuple(ks)
 
 
-def brute_force_band(field, lattice, disorder):
-    """The band by enumeration and the documented total order on paths:
-    minimal energy, then smallest end row, then step indices read backwards."""
+def brute_force_band(field, lattice, disorder, objective="min", start=None, end=None):
+    """The band by enumeration and the documented total order on paths: minimal energy
+    (maximal with objective "max"), then smallest end row, then step indices read
+    backwards; only paths from row ``start`` / to row ``end`` when given."""
     field = np.asarray(field)
     if disorder == "site":
         length, width = field.shape
@@ -53,8 +54,10 @@ def brute_force_band(field, lattice, disorder):
         length, width = field.shape[0] + 1, field.shape[1]
     best_key, best = None, None
     for rows, ks in all_paths(lattice, length, width):
+        if (start is not None and rows[0] != start) or (end is not None and rows[-1] != end):
+            continue
         e = path_energy(field, lattice, disorder, rows, ks)
-        key = (e, rows[-1], tuple(reversed(ks)))
+        key = (-e if objective == "max" else e, rows[-1], tuple(reversed(ks)))
         if best_key is None or key < best_key:
             best_key, best = key, (rows, ks, e)
     rows, ks, e = best

@@ -1,0 +1,94 @@
+"""The first band is a directed polymer's ground state: exact results of KPZ theory.
+
+Johansson (Comm. Math. Phys. 209, 437, 2000): last-passage percolation with Exp(1)
+weights on the up/right lattice -- the tilted lattice here, 2n - 1 columns, both ends in
+row 0, maximisation, W > 2n so that no path wraps -- has G(n, n)/n -> 4 and
+chi = (G - 4n) / (2**(4/3) n**(1/3)) -> Tracy-Widom GUE (mean -1.7710868, variance
+0.8131948, Bornemann, Math. Comp. 79, 871, 2010); with geometric weights of parameter q,
+G/n -> 2 sqrt(q) / (1 - sqrt(q)); point to line, chi -> 2**(-2/3) TW-GOE (mean -0.7601,
+variance 0.6380). Tolerances: 4 standard errors of an extrapolation in the stated
+finite-size form a + b n**(-omega) over n = 16, 32, 64, with omega = 2/3, except for the
+point-to-line mean, which converges as n**(-1/3) (both measured up to n = 128, see
+docs/kpz.md), not a hand-tuned number.
+"""
+
+import numpy as np
+import pytest
+
+import jaxshear
+
+SIZES = (16, 32, 64)
+SAMPLES = 3000
+
+
+def lpp(n, samples, seed, initial, end_row=0):
+    g = jaxshear.ground_states(
+        "tilted",
+        "site",
+        length=2 * n - 1,
+        width=4 * n + 4,
+        samples=samples,
+        seed=seed,
+        initial=initial,
+        objective="max",
+        start_row=0,
+        end_row=end_row,
+        bits=16,
+    )
+    return g.energy
+
+
+def moments(x):
+    """mean, its SEM, variance, its SEM (from the fourth central moment)."""
+    n = x.size
+    m, v = x.mean(), x.var(ddof=1)
+    m4 = np.mean((x - m) ** 4)
+    return m, np.sqrt(v / n), v, np.sqrt(max(m4 - v**2 * (n - 3) / (n - 1), 0) / n)
+
+
+def extrapolate(ns, values, errors, omega=2 / 3):
+    """Weighted least squares a + b n**(-omega): returns (a, its standard error)."""
+    x = np.asarray(ns, dtype=float) ** (-omega)
+    w = 1 / np.asarray(errors) ** 2
+    design = np.stack([np.ones_like(x), x], axis=1)
+    cov = np.linalg.inv(design.T @ (design * w[:, None]))
+    a, _ = cov @ design.T @ (w * np.asarray(values))
+    return a, np.sqrt(cov[0, 0])
+
+
+@pytest.mark.parametrize(
+    ("end", "mean_inf", "var_inf", "omega"),
+    [
+        (0, -1.7710868, 0.8131948, 2 / 3),  # point to point: TW-GUE
+        (None, -0.7601, 0.6380, 1 / 3),  # point to line: 2**(-2/3) TW-GOE
+    ],
+)
+def test_exponential_lpp_converges_to_tracy_widom(end, mean_inf, var_inf, omega):
+    means, mean_err, variances, var_err = [], [], [], []
+    for i, n in enumerate(SIZES):
+        g = lpp(n, SAMPLES, seed=10 + i, initial={"family": "exponential"}, end_row=end)
+        chi = (g - 4 * n) / (2 ** (4 / 3) * n ** (1 / 3))
+        m, dm, v, dv = moments(chi)
+        means.append(m)
+        mean_err.append(dm)
+        variances.append(v)
+        var_err.append(dv)
+    a, da = extrapolate(SIZES, means, mean_err, omega)
+    assert abs(a - mean_inf) < 4 * da, (means, a, da)
+    b, db = extrapolate(SIZES, variances, var_err)
+    assert abs(b - var_inf) < 4 * db, (variances, b, db)
+    toward = np.sign(mean_inf - means[0])  # GUE from above, GOE from below (measured)
+    assert np.all(np.diff(means) * toward > 0)
+
+
+def test_geometric_lpp_has_johansson_s_limit_exactly_in_integers():
+    q = 0.5
+    limit = 2 * np.sqrt(q) / (1 - np.sqrt(q))
+    per_n, err = [], []
+    for i, n in enumerate(SIZES):
+        g = lpp(n, 1000, seed=20 + i, initial={"family": "geometric", "q": q, "cap": 200})
+        assert np.all(g == np.round(g))  # integer weights, integer sums
+        per_n.append(g.mean() / n)
+        err.append(g.std(ddof=1) / np.sqrt(g.size) / n)
+    a, da = extrapolate(SIZES, per_n, err)
+    assert abs(a - limit) < 4 * da, (per_n, a, da, limit)
