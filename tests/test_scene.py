@@ -77,7 +77,7 @@ def scene(extra="", base=BASE):
         ),
         (
             BASE + '[initial]\nfamily = "gauss"\n',
-            r"initial.family must be one of \('uniform',\), got 'gauss'",
+            r"initial.family must be one of \('uniform', 'exponential', .*\), got 'gauss'",
         ),
         ('name = "a/b"\nsizes = [8]\nsteps = 1\n', r"name must be a non-empty string without"),
         ("sizes = [8\n", r"scene is not valid TOML"),
