@@ -42,16 +42,16 @@ def median_time(fn, repeats):
 
 
 def dynamics_step(n, b, s, samples, steps, repeats):
-    kw = dict(
-        lattice="hierarchical",
-        disorder="bond",
-        size=s**n,
-        branches=b,
-        segments=s,
-        samples=samples,
-        observables=["mean_density"],
-        chunk=min(steps, 1024),
-    )
+    kw = {
+        "lattice": "hierarchical",
+        "disorder": "bond",
+        "size": s**n,
+        "branches": b,
+        "segments": s,
+        "samples": samples,
+        "observables": ["mean_density"],
+        "chunk": min(steps, 1024),
+    }
     jaxshear.simulate(seed=0, steps=steps, **kw)
     jaxshear.simulate(seed=0, steps=2 * steps, **kw)
     w1 = median_time(lambda r: jaxshear.simulate(seed=r + 1, steps=steps, **kw), repeats)
@@ -75,9 +75,7 @@ def full_step(n, b, s, samples, repeats):
     jax.block_until_ready(step(bonds))
     reps = max(1, int(2e8 / bonds.size))  # about 2e8 bond visits per timing
     return (
-        median_time(
-            lambda r: [jax.block_until_ready(step(bonds)) for _ in range(reps)], repeats
-        )
+        median_time(lambda r: [jax.block_until_ready(step(bonds)) for _ in range(reps)], repeats)
         / reps
     )
 
@@ -97,7 +95,9 @@ def main(argv=None) -> None:
         f"hierarchical b = {b}, s = {s}, {args.samples} samples per batch, "
         f"{jax.device_count()} JAX devices ({platform.processor() or platform.machine()})"
     )
-    print(f"{'n':>3} {'N':>6} {'bonds':>10} {'step us/sample':>15} {'full us/sample':>15} {'ratio':>7}")
+    print(
+        f"{'n':>3} {'N':>6} {'bonds':>9} {'step us/sample':>14} {'full us/sample':>14} {'ratio':>7}"
+    )
     rows = []
     for n in range(args.min_n, args.max_n + 1):
         bonds = (b * s) ** n

@@ -167,8 +167,17 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true")
     p.add_argument("--out", type=Path, default=ROOT / "docs")
+    p.add_argument(
+        "--report-only", action="store_true", help="rewrite kpz.md and kpz.png from kpz.json"
+    )
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.report_only:
+        result = json.loads((args.out / "kpz.json").read_text())
+        figure(result, args.out / "kpz.png")
+        (args.out / "kpz.md").write_text(report(result))
+        print(f"wrote {args.out / 'kpz.md'} and kpz.png")
+        return 0
     if args.quick:
         ns, s_tw, lengths, s_kpz, tl, ts = [8, 16], 500, [8, 16, 32], 200, [8, 16], [100, 100]
     else:
@@ -204,8 +213,125 @@ def main(argv=None) -> int:
     }
     (args.out / "kpz.json").write_text(json.dumps(result, indent=1, default=float))
     figure(result, args.out / "kpz.png")
-    print(f"wrote {args.out / 'kpz.json'} and kpz.png ({result['wall_s']:.0f} s)")
+    (args.out / "kpz.md").write_text(report(result))
+    print(f"wrote {args.out / 'kpz.json'}, kpz.md and kpz.png ({result['wall_s']:.0f} s)")
     return 0
+
+
+def _pm(v, e, digits=4):
+    return f"{v:.{digits}f} +- {e:.{digits}f}"
+
+
+def _z(v, e, ref):
+    return f"{(v - ref) / e:+.1f}"
+
+
+def report(result) -> str:
+    """The markdown summary of a validation run (docs/kpz.md)."""
+    out = ["# jaxshear against exact directed-polymer theory", ""]
+    out.append(
+        "Written by `python experiments/kpz/validate.py` "
+        f"({result['wall_s'] / 60:.1f} min on this machine). Errors are one standard error "
+        "(sample spread; bootstrap over samples for the fitted exponents); z is the "
+        "distance from the exact value in standard errors."
+    )
+    out.append("")
+    out.append(
+        "## Johansson: last-passage percolation on the tilted lattice (2n - 1 columns, "
+        "row 0 to row 0 or free end, maximisation, W = 4n + 4)"
+    )
+    out.append("")
+    out.append(
+        "chi = (G - 4n) / (2^(4/3) n^(1/3)); exact limits: point to point TW-GUE (mean "
+        f"{GUE[0]}, variance {GUE[1]}), point to line 2^(-2/3) TW-GOE (mean "
+        f"{GOE_SCALED[0]}, variance {GOE_SCALED[1]}) (Bornemann 2010)."
+    )
+    out.append("")
+    out.append("| ends | n | samples | G / n | mean chi | var chi |")
+    out.append("|---|---|---|---|---|---|")
+    for key, label in (("point_to_point", "point to point"), ("point_to_line", "point to line")):
+        for r in result[key]:
+            out.append(
+                f"| {label} | {r['n']} | {r['samples']} | "
+                f"{_pm(r['G_over_n'], r['G_over_n_sem'])} | "
+                f"{_pm(r['chi_mean'], r['chi_mean_sem'])} | {_pm(r['chi_var'], r['chi_var_sem'])} |"
+            )
+    out.append("")
+    out.append(
+        "Extrapolated with a leading finite-size correction, a + b n^-omega (weighted "
+        "least squares): omega = 2/3 for the point-to-point moments and the variances, "
+        "1/3 for the point-to-line mean (an O(1) shift of G, which shows as n^(-1/3) in "
+        "chi); these are the forms that describe the data at n = 16..256, and the "
+        "tests use the same ones:"
+    )
+    out.append("")
+    out.append("| ends | mean (exact) | z | variance (exact) | z |")
+    out.append("|---|---|---|---|---|")
+    for key, label, ref in (
+        ("point_to_point", "point to point", GUE),
+        ("point_to_line", "point to line", GOE_SCALED),
+    ):
+        x = result[f"{key}_extrapolated"]
+        out.append(
+            f"| {label} | {_pm(x['mean'], x['mean_err'])} ({ref[0]}) | "
+            f"{_z(x['mean'], x['mean_err'], ref[0])} | {_pm(x['var'], x['var_err'])} "
+            f"({ref[1]}) | {_z(x['var'], x['var_err'], ref[1])} |"
+        )
+    g = result["geometric_extrapolated"]
+    out.append("")
+    out.append(
+        "Geometric weights (q = 1/2, exact integers; G/n -> 2 sqrt(q) / (1 - sqrt(q)) = "
+        f"{g['limit']:.4f}): "
+        + ", ".join(
+            f"n = {r['n']}: {_pm(r['G_over_n'], r['G_over_n_sem'])}" for r in result["geometric"]
+        )
+        + f"; extrapolated (n^-2/3): {_pm(g['G_over_n'], g['err'])}, z = "
+        f"{_z(g['G_over_n'], g['err'], g['limit'])}."
+    )
+    k = result["kpz"]
+    out.append("")
+    out.append(
+        f"## KPZ exponents (square lattice, site disorder, uniform, free ends, W = 2L, "
+        f"{k['samples']} samples per L)"
+    )
+    out.append("")
+    out.append("| L | sd(energy) | sd(displacement) |")
+    out.append("|---|---|---|")
+    for L, se, sd in zip(k["lengths"], k["sd_energy"], k["sd_displacement"], strict=True):
+        out.append(f"| {L} | {se:.4f} | {sd:.3f} |")
+    out.append("")
+    out.append(
+        f"Log-log slopes over L = {k['lengths'][0]}..{k['lengths'][-1]}: energy "
+        f"{_pm(k['energy_exponent'], k['energy_exponent_err'], 3)} (exact 1/3), "
+        f"displacement {_pm(k['wandering_exponent'], k['wandering_exponent_err'], 3)} "
+        "(exact 2/3)."
+    )
+    out.append("")
+    out.append(
+        "## Ground-state energy per cell, free ends, uniform [0, 1), W = L periodic "
+        "(no closed form known)"
+    )
+    out.append("")
+    out.append(
+        "Fit e(L) = e_inf + a L^(-2/3) (the KPZ finite-size correction of the energy per "
+        "cell) over every L, weighted by the standard errors; per cell = per site (L "
+        "sites) or per bond (L - 1 bonds)."
+    )
+    out.append("")
+    lengths = result["energy_table"][0]["lengths"]
+    out.append(
+        "| lattice | disorder | " + " | ".join(f"L = {L}" for L in lengths) + " | e_inf | a |"
+    )
+    out.append("|---|---|" + "---|" * len(lengths) + "---|---|")
+    for row in result["energy_table"]:
+        cells = " | ".join(
+            f"{v:.5f} +- {e:.5f}" for v, e in zip(row["per_cell"], row["per_cell_sem"], strict=True)
+        )
+        out.append(
+            f"| {row['lattice']} | {row['disorder']} | {cells} | "
+            f"{_pm(row['e_inf'], row['e_inf_err'], 5)} | {row['a']:.3f} |"
+        )
+    return "\n".join(out) + "\n"
 
 
 def figure(result, path):
