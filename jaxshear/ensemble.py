@@ -384,6 +384,7 @@ def simulate(
         objective=objective,
         start_row=start_row,
         end_row=end_row,
+        keep_states=return_final,
     )
     ens.run(progress=progress)
     return ens.result(return_final=return_final)
@@ -428,7 +429,9 @@ class Ensemble:
     :func:`simulate` is ``Ensemble(...).run()`` then ``.result()``. The I/O layer uses the
     hooks of :meth:`run` to checkpoint: :meth:`export_batch` gives a batch's full state as
     plain NumPy arrays and :meth:`import_batch` restores it, possibly for a longer run.
-    Arguments as for :func:`simulate`.
+    Arguments as for :func:`simulate`; ``keep_states=False`` frees each batch's final
+    state once it is measured (memory then stays that of one batch, whatever the number of
+    samples; :meth:`export_batch` and ``result(return_final=True)`` need the states).
     """
 
     def __init__(
@@ -461,7 +464,9 @@ class Ensemble:
         objective="min",
         start_row=None,
         end_row=None,
+        keep_states=True,
     ):
+        self.keep_states = keep_states
         lat = lattice_of(lattice, disorder, size, length, width, branches, segments)
         self.model = model = Model(
             lat,
@@ -645,6 +650,8 @@ class Ensemble:
         runs = [self.runs.get(i) for i in range(len(self.ranges))]
         if not partial and not all(r is not None and r.finished for r in runs):
             raise RuntimeError("the ensemble has not finished; use partial=True")
+        if return_final and not self.keep_states:
+            raise ValueError("return_final needs the final states: use keep_states=True")
         return _assemble(self, runs, return_final)
 
 
@@ -689,6 +696,8 @@ class _BatchRun:
         """Measure the final field (t = steps) without refreshing it."""
         out = self.ens._kernels()["measure"](self.state)
         self.final = {k: np.asarray(v) for k, v in out.items()}
+        if not self.ens.keep_states:
+            self.state = None  # its records and snapshots are all that is kept
 
     def tables(self) -> Recorder:
         """The records including the final measurement (a copy when finished)."""
@@ -828,7 +837,15 @@ def ground_states(
     hier = lattice == "hierarchical"
     obs = ("band_density",) if hier else ("band_density", "band_displacement")
     ens = Ensemble(
-        lattice, disorder, size, samples=samples, steps=0, seed=seed, observables=obs, **kw
+        lattice,
+        disorder,
+        size,
+        samples=samples,
+        steps=0,
+        seed=seed,
+        observables=obs,
+        keep_states=False,
+        **kw,
     )
     ens.run()
     model = ens.model

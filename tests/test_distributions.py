@@ -207,3 +207,26 @@ def test_user_fields_outside_the_declared_range_are_refused():
             initial="exponential",
             refresh="exponential",
         )
+
+
+def test_many_sample_statics_keep_one_batch_of_fields_at_a_time():
+    """ground_states and simulate (without return_final) free each finished batch's
+    state, so memory does not grow with the number of samples; results are unchanged."""
+    from jaxshear.ensemble import Ensemble
+
+    kw = {"length": 12, "width": 8, "samples": 12, "seed": 3, "batch_size": 4}
+    kept = Ensemble("square", "site", steps=5, **kw)
+    freed = Ensemble("square", "site", steps=5, keep_states=False, **kw)
+    kept.run()
+    freed.run()
+    assert all(r.state is not None for r in kept.runs.values())
+    assert len(freed.runs) == 3
+    assert all(r.state is None for r in freed.runs.values())
+    a, b = kept.result(), freed.result()
+    for name in a.values:
+        np.testing.assert_array_equal(a.values[name], b.values[name])
+    with pytest.raises(ValueError, match="return_final needs the final states"):
+        freed.result(return_final=True)
+    g = jaxshear.ground_states("square", "site", **kw)
+    band = jaxshear.simulate("square", "site", steps=0, observables=["band_density"], **kw)
+    np.testing.assert_allclose(g.energy / 12, band.values["band_density"][:, 0], rtol=1e-12)
