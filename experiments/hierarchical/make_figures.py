@@ -80,6 +80,22 @@ def late_fit(r, n, n_boot=100):
     return e, (lows, highs)
 
 
+def late_slope(r, n, lo=100.0, hi=1000.0, n_boot=100):
+    """Effective exponent: the least-squares slope of ln(1 - <rho>) against ln t over
+    lo <= t/N <= hi, with its bootstrap error over samples."""
+    keep = (r.t >= lo * n) & (r.t <= hi * n)
+    if keep.sum() < 2:
+        return np.nan, np.nan
+    lt = np.log(r.t[keep])
+
+    def slope(per):
+        y = 1 - np.nanmean(per[:, keep], axis=0)
+        return np.polyfit(lt, np.log(y), 1)[0]
+
+    value, err, _ = bootstrap(r.values["mean_density"], slope, n_boot=n_boot)
+    return value, err
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--results", type=Path, default=HERE / "results")
@@ -141,22 +157,37 @@ def main(argv=None) -> int:
 
         cells = [quality(runs, scale, hi=2), quality(runs, scale, lo=20), quality(runs, scale)]
         lines.append(f"| {label} | " + " | ".join(f"{q:.3g} ({m} points)" for q, m in cells) + " |")
+    big = {n: r for n, r in runs.items() if round(math.log(n, s)) >= 4}
+    lines.append("")
+    lines.append("The same without the smallest lattices (n >= 4):")
+    lines.append("")
+    lines.append("| scaling | early (scaled time <= 2) | late (scaled time >= 20) | all |")
+    lines.append("|---|---|---|---|")
+    for label, alpha in ALPHAS.items():
+
+        def scale(n, alpha=alpha):
+            return n**alpha
+
+        cells = [quality(big, scale, hi=2), quality(big, scale, lo=20), quality(big, scale)]
+        lines.append(f"| {label} | " + " | ".join(f"{q:.3g} ({m} points)" for q, m in cells) + " |")
     lines.append("")
     lines.append("Late-time decay (t/N >= 10) fitted to a1 t^-e1 + a2 t^-e2:")
     lines.append("")
     lines.append(
-        f"| n | N | samples | e1 (slow) | e2 (fast) | 1 - <rho> at t = {scene.t_over_N:g} N |"
+        f"| n | N | samples | e1 (slow) | e2 (fast) | effective exponent, 100 <= t/N <= 1000 "
+        f"| 1 - <rho> at t = {scene.t_over_N:g} N |"
     )
-    lines.append("|---|---|---|---|---|---|")
+    lines.append("|---|---|---|---|---|---|---|")
     for n, r in runs.items():
         gen = round(math.log(n, s))
         if gen < 2:
             continue
         e, (de1, de2) = late_fit(r, n, args.boot)
+        sl, dsl = late_slope(r, n, n_boot=args.boot)
         t, y, err = curve(r)
         lines.append(
             f"| {gen} | {n} | {r.samples.size} | {e[0]:.3g} +- {de1:.2g} | "
-            f"{e[1]:.3g} +- {de2:.2g} | {y[-1]:.4g} +- {err[-1]:.2g} |"
+            f"{e[1]:.3g} +- {de2:.2g} | {-sl:.3f} +- {dsl:.3f} | {y[-1]:.4g} +- {err[-1]:.2g} |"
         )
 
     # which of s^n, b^n, (b s)^n sets the early time scale: all geometries together
