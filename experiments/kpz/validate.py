@@ -10,7 +10,8 @@ cannot reach.
 2. KPZ exponents: the spread of the ground-state energy (~ L**(1/3)) and of the band's
    unwrapped displacement (~ L**(2/3)), uniform densities, free ends, W = 2L.
 3. The energy per site (bond) of the free-ended uniform ground state on each lattice
-   (W = L, periodic), extrapolated to infinite size with e(L) = e_inf + a L**(-2/3).
+   (W = L, periodic), extrapolated to infinite size with e(L) = e_inf + a L**(-2/3)
+   + b / L.
 
 Writes docs/kpz.json, docs/kpz.png and docs/kpz.md.
 """
@@ -45,14 +46,80 @@ def moments(x):
     return m, np.sqrt(v / n), v, np.sqrt(max(m4 - v**2 * (n - 3) / (n - 1), 0) / n)
 
 
-def fit(ns, values, errors, omega):
-    """Weighted least squares a + b n**(-omega): (a, da, b)."""
-    x = np.asarray(ns, dtype=float) ** (-omega)
-    w = 1 / np.asarray(errors) ** 2
-    design = np.stack([np.ones_like(x), x], axis=1)
+def fit(ns, values, errors, omegas, smallest=0):
+    """Weighted least squares a + sum_i b_i n**(-omega_i) over n >= smallest:
+    {"a", "a_err", "b" (list), "chi2", "dof", "omegas", "smallest"}."""
+    ns = np.asarray(ns, dtype=float)
+    keep = ns >= smallest
+    x, y = ns[keep], np.asarray(values, dtype=float)[keep]
+    w = 1 / np.asarray(errors, dtype=float)[keep] ** 2
+    if x.size <= len(omegas):  # too few sizes (the quick run): no fit
+        nan = float("nan")
+        return {
+            "a": nan,
+            "a_err": nan,
+            "b": [],
+            "chi2": nan,
+            "dof": 0,
+            "omegas": list(omegas),
+            "smallest": int(smallest),
+        }
+    design = np.stack([np.ones_like(x)] + [x ** (-o) for o in omegas], axis=1)
     cov = np.linalg.inv(design.T @ (design * w[:, None]))
-    a, b = cov @ design.T @ (w * np.asarray(values))
-    return float(a), float(np.sqrt(cov[0, 0])), float(b)
+    p = cov @ design.T @ (w * y)
+    return {
+        "a": float(p[0]),
+        "a_err": float(np.sqrt(cov[0, 0])),
+        "b": [float(v) for v in p[1:]],
+        "chi2": float(np.sum(w * (y - design @ p) ** 2)),
+        "dof": int(x.size - p.size),
+        "omegas": [float(o) for o in omegas],
+        "smallest": int(smallest),
+    }
+
+
+def derive(result) -> None:
+    """The extrapolations and slopes, from the measured sections (in place)."""
+    for key, omega in (("point_to_point", 2 / 3), ("point_to_line", 1 / 3)):
+        rows = result[key]
+        ns = [r["n"] for r in rows]
+        m = fit(ns, [r["chi_mean"] for r in rows], [r["chi_mean_sem"] for r in rows], [omega])
+        v = fit(ns, [r["chi_var"] for r in rows], [r["chi_var_sem"] for r in rows], [2 / 3])
+        result[f"{key}_extrapolated"] = {
+            "mean": m["a"],
+            "mean_err": m["a_err"],
+            "mean_chi2": m["chi2"],
+            "var": v["a"],
+            "var_err": v["a_err"],
+            "var_chi2": v["chi2"],
+            "dof": m["dof"],
+            "omega_mean": omega,
+        }
+    rows = result["geometric"]
+    args = (
+        [r["n"] for r in rows],
+        [r["G_over_n"] for r in rows],
+        [r["G_over_n_sem"] for r in rows],
+    )
+    result["geometric_extrapolated"] = {
+        "limit": 2 * np.sqrt(0.5) / (1 - np.sqrt(0.5)),
+        "one_term": fit(*args, [2 / 3]),
+        "two_terms": fit(*args, [2 / 3, 1]),
+    }
+    for row in result["energy_table"]:
+        args = (row["lengths"], row["per_cell"], row["per_cell_sem"])
+        row["two_terms"] = fit(*args, [2 / 3, 1], smallest=32)
+        row["one_term_all"] = fit(*args, [2 / 3])
+        row["one_term_large"] = fit(*args, [2 / 3], smallest=128)
+        row["e_inf"], row["e_inf_err"] = row["two_terms"]["a"], row["two_terms"]["a_err"]
+        row["e_inf_systematic"] = abs(row["two_terms"]["a"] - row["one_term_large"]["a"])
+    k = result["kpz"]
+    lengths = np.asarray(k["lengths"], dtype=float)
+    for key in ("sd_energy", "sd_displacement"):
+        k[f"local_{key}"] = list(np.diff(np.log(k[key])) / np.diff(np.log(lengths)))
+    # the standard error of a local slope, from that of a standard deviation estimated
+    # from n samples (about sd / sqrt(2 n) for a near-Gaussian law), for independent sizes
+    k["local_slope_err"] = float(1 / np.sqrt(k["samples"]) / np.log(lengths[1] / lengths[0]))
 
 
 def johansson(ns, samples, kind):
@@ -146,7 +213,6 @@ def energy_table(lengths, samples):
                 cells = length - 1 if disorder == "bond" else length
                 per.append(float(g.energy.mean() / cells))
                 err.append(float(g.energy.std(ddof=1) / np.sqrt(g.energy.size) / cells))
-            e_inf, de, b = fit(lengths, per, err, 2 / 3)
             table.append(
                 {
                     "lattice": lattice,
@@ -154,12 +220,9 @@ def energy_table(lengths, samples):
                     "lengths": list(lengths),
                     "per_cell": per,
                     "per_cell_sem": err,
-                    "e_inf": e_inf,
-                    "e_inf_err": de,
-                    "a": b,
                 }
             )
-            print(f"{lattice} {disorder}: e_inf = {e_inf:.5f} +- {de:.5f}", flush=True)
+            print(f"{lattice} {disorder}: per cell {per}", flush=True)
     return table
 
 
@@ -174,6 +237,8 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     if args.report_only:
         result = json.loads((args.out / "kpz.json").read_text())
+        derive(result)
+        (args.out / "kpz.json").write_text(json.dumps(result, indent=1, default=float))
         figure(result, args.out / "kpz.png")
         (args.out / "kpz.md").write_text(report(result))
         print(f"wrote {args.out / 'kpz.md'} and kpz.png")
@@ -184,33 +249,33 @@ def main(argv=None) -> int:
         ns, s_tw = [16, 32, 64, 128, 256], 10_000
         lengths, s_kpz = [16, 32, 64, 128, 256, 512], 2000
         tl, ts = [16, 32, 64, 128, 256, 512], [4000, 4000, 2000, 1000, 400, 200]
-    t0 = time.perf_counter()
-    result = {
-        "point_to_point": johansson(ns, s_tw, "point"),
-        "point_to_line": johansson(ns, s_tw, "line"),
-        "geometric": johansson(ns, s_tw // 4, "geometric"),
-        "kpz": kpz_exponents(lengths, s_kpz),
-        "energy_table": energy_table(tl, ts),
+    # every finished section is kept in kpz-sections.json, so that a killed run resumes
+    config = {"ns": ns, "s_tw": s_tw, "lengths": lengths, "s_kpz": s_kpz, "tl": tl, "ts": ts}
+    parts_path = args.out / "kpz-sections.json"
+    parts = json.loads(parts_path.read_text()) if parts_path.exists() else {}
+    if parts.get("config") != config:
+        parts = {"config": config, "wall_s": 0.0}
+    sections = {
+        "point_to_point": lambda: johansson(ns, s_tw, "point"),
+        "point_to_line": lambda: johansson(ns, s_tw, "line"),
+        "geometric": lambda: johansson(ns, s_tw // 4, "geometric"),
+        "kpz": lambda: kpz_exponents(lengths, s_kpz),
+        "energy_table": lambda: energy_table(tl, ts),
     }
-    result["wall_s"] = time.perf_counter() - t0
-    for key, omega in (("point_to_point", 2 / 3), ("point_to_line", 1 / 3)):
-        rows = result[key]
-        a, da, _ = fit(ns, [r["chi_mean"] for r in rows], [r["chi_mean_sem"] for r in rows], omega)
-        b, db, _ = fit(ns, [r["chi_var"] for r in rows], [r["chi_var_sem"] for r in rows], 2 / 3)
-        result[f"{key}_extrapolated"] = {
-            "mean": a,
-            "mean_err": da,
-            "var": b,
-            "var_err": db,
-            "omega_mean": omega,
-        }
-    rows = result["geometric"]
-    g, dg, _ = fit(ns, [r["G_over_n"] for r in rows], [r["G_over_n_sem"] for r in rows], 2 / 3)
-    result["geometric_extrapolated"] = {
-        "G_over_n": g,
-        "err": dg,
-        "limit": 2 * np.sqrt(0.5) / (1 - np.sqrt(0.5)),
-    }
+    result = {}
+    for key, compute in sections.items():
+        if key in parts:
+            print(f"{key}: kept from {parts_path.name}", flush=True)
+        else:
+            t0 = time.perf_counter()
+            parts[key] = compute()
+            parts["wall_s"] += time.perf_counter() - t0
+            tmp = parts_path.with_suffix(".tmp")
+            tmp.write_text(json.dumps(parts, indent=1, default=float))
+            tmp.replace(parts_path)
+        result[key] = parts[key]
+    result["wall_s"] = parts["wall_s"]
+    derive(result)
     (args.out / "kpz.json").write_text(json.dumps(result, indent=1, default=float))
     figure(result, args.out / "kpz.png")
     (args.out / "kpz.md").write_text(report(result))
@@ -220,6 +285,11 @@ def main(argv=None) -> int:
 
 def _pm(v, e, digits=4):
     return f"{v:.{digits}f} +- {e:.{digits}f}"
+
+
+def _worst(values, ref, err):
+    """The largest distance of values from ref, in units of err (NaN if none)."""
+    return max([abs(v - ref) for v in values] or [np.nan]) / err
 
 
 def _z(v, e, ref):
@@ -278,6 +348,7 @@ def report(result) -> str:
             f"({ref[1]}) | {_z(x['var'], x['var_err'], ref[1])} |"
         )
     g = result["geometric_extrapolated"]
+    one, two = g["one_term"], g["two_terms"]
     out.append("")
     out.append(
         "Geometric weights (q = 1/2, exact integers; G/n -> 2 sqrt(q) / (1 - sqrt(q)) = "
@@ -285,8 +356,11 @@ def report(result) -> str:
         + ", ".join(
             f"n = {r['n']}: {_pm(r['G_over_n'], r['G_over_n_sem'])}" for r in result["geometric"]
         )
-        + f"; extrapolated (n^-2/3): {_pm(g['G_over_n'], g['err'])}, z = "
-        f"{_z(g['G_over_n'], g['err'], g['limit'])}."
+        + f". Extrapolated with a + b n^-2/3 + c n^-1: {_pm(two['a'], two['a_err'])}, z = "
+        f"{_z(two['a'], two['a_err'], g['limit'])} (chi2 {two['chi2']:.1f} for {two['dof']} "
+        f"degrees of freedom); with a + b n^-2/3 alone: {_pm(one['a'], one['a_err'])}, z = "
+        f"{_z(one['a'], one['a_err'], g['limit'])} (chi2 {one['chi2']:.1f} for {one['dof']}): "
+        "at this precision the n^-1 term is needed."
     )
     k = result["kpz"]
     out.append("")
@@ -295,16 +369,29 @@ def report(result) -> str:
         f"{k['samples']} samples per L)"
     )
     out.append("")
-    out.append("| L | sd(energy) | sd(displacement) |")
-    out.append("|---|---|---|")
-    for L, se, sd in zip(k["lengths"], k["sd_energy"], k["sd_displacement"], strict=True):
-        out.append(f"| {L} | {se:.4f} | {sd:.3f} |")
+    out.append("| L | sd(energy) | local slope to the next L | sd(displacement) | local slope |")
+    out.append("|---|---|---|---|---|")
+    for i, (L, se, sd) in enumerate(
+        zip(k["lengths"], k["sd_energy"], k["sd_displacement"], strict=True)
+    ):
+        last = i == len(k["lengths"]) - 1
+        a = "" if last else f"{k['local_sd_energy'][i]:.3f}"
+        b = "" if last else f"{k['local_sd_displacement'][i]:.3f}"
+        out.append(f"| {L} | {se:.4f} | {a} | {sd:.3f} | {b} |")
     out.append("")
     out.append(
-        f"Log-log slopes over L = {k['lengths'][0]}..{k['lengths'][-1]}: energy "
+        f"Each local slope has a standard error of about {k['local_slope_err']:.3f} (that of "
+        "a ratio of two standard deviations, each from independent samples). One power law "
+        f"over L = {k['lengths'][0]}..{k['lengths'][-1]} (bootstrap over samples): energy "
         f"{_pm(k['energy_exponent'], k['energy_exponent_err'], 3)} (exact 1/3), "
         f"displacement {_pm(k['wandering_exponent'], k['wandering_exponent_err'], 3)} "
-        "(exact 2/3)."
+        f"(exact 2/3): {_z(k['energy_exponent'], k['energy_exponent_err'], 1 / 3)} and "
+        f"{_z(k['wandering_exponent'], k['wandering_exponent_err'], 2 / 3)} errors from the "
+        "exact values, because the small lengths carry finite-size corrections. The local "
+        "slopes from L = 64 on lie within "
+        f"{_worst(k['local_sd_energy'][2:], 1 / 3, k['local_slope_err']):.1f} (energy) and "
+        f"{_worst(k['local_sd_displacement'][2:], 2 / 3, k['local_slope_err']):.1f}"
+        " (displacement) of their errors of the exact exponents."
     )
     out.append("")
     out.append(
@@ -312,24 +399,33 @@ def report(result) -> str:
         "(no closed form known)"
     )
     out.append("")
+    chis = [row["one_term_all"]["chi2"] for row in result["energy_table"]]
     out.append(
-        "Fit e(L) = e_inf + a L^(-2/3) (the KPZ finite-size correction of the energy per "
-        "cell) over every L, weighted by the standard errors; per cell = per site (L "
-        "sites) or per bond (L - 1 bonds)."
+        "Per cell = per site (L sites) or per bond (L - 1 bonds). The energy per cell "
+        "rises slowly with L at large L (after a fall at small L on some lattices), and one "
+        "correction term does not describe it: e_inf + a L^-2/3 over every L has chi2 "
+        f"{min(chis):.0f} to {max(chis):.0f} for {result['energy_table'][0]['one_term_all']['dof']}"
+        " degrees of freedom. e_inf is fitted with e(L) = e_inf + a L^-2/3 + b L^-1 over "
+        "L >= 32 (weighted least squares, statistical error); the systematic error is the "
+        "difference from e_inf + a L^-2/3 over L >= 128."
     )
     out.append("")
     lengths = result["energy_table"][0]["lengths"]
     out.append(
-        "| lattice | disorder | " + " | ".join(f"L = {L}" for L in lengths) + " | e_inf | a |"
+        "| lattice | disorder | "
+        + " | ".join(f"L = {L}" for L in lengths)
+        + " | e_inf (stat) | systematic | chi2 / dof |"
     )
-    out.append("|---|---|" + "---|" * len(lengths) + "---|---|")
+    out.append("|---|---|" + "---|" * len(lengths) + "---|---|---|")
     for row in result["energy_table"]:
         cells = " | ".join(
             f"{v:.5f} +- {e:.5f}" for v, e in zip(row["per_cell"], row["per_cell_sem"], strict=True)
         )
+        two = row["two_terms"]
         out.append(
             f"| {row['lattice']} | {row['disorder']} | {cells} | "
-            f"{_pm(row['e_inf'], row['e_inf_err'], 5)} | {row['a']:.3f} |"
+            f"{_pm(row['e_inf'], row['e_inf_err'], 5)} | {row['e_inf_systematic']:.5f} | "
+            f"{two['chi2']:.1f} / {two['dof']} |"
         )
     return "\n".join(out) + "\n"
 
