@@ -448,6 +448,9 @@ def figure(result, path):
         )
         ax.axhline(m_inf, ls="--", lw=0.8, color="k")
     ax.set_xscale("log")
+    ns = [r["n"] for r in result["point_to_point"]]
+    ax.set_xticks(ns, [str(n) for n in ns], minor=False)
+    ax.set_xticks([], minor=True)
     ax.set_xlabel("n")
     ax.set_ylabel("mean of (G - 4n) / (2^{4/3} n^{1/3})")
     ax.legend(fontsize=7)
@@ -466,6 +469,8 @@ def figure(result, path):
         label=f"sd(displacement): {k['wandering_exponent']:.3f} +- "
         f"{k['wandering_exponent_err']:.3f} (2/3)",
     )
+    ax.set_xticks(k["lengths"], [str(v) for v in k["lengths"]], minor=False)
+    ax.set_xticks([], minor=True)
     ax.set_xlabel("L")
     ax.legend(fontsize=7)
     ax = axes[2]
