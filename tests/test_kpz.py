@@ -8,7 +8,7 @@ chi = (G - 4n) / (2**(4/3) n**(1/3)) -> Tracy-Widom GUE (mean -1.7710868, varian
 G/n -> 2 sqrt(q) / (1 - sqrt(q)); point to line, chi -> 2**(-2/3) TW-GOE (mean -0.7601,
 variance 0.6380). Tolerances: 4 standard errors of an extrapolation in the stated
 finite-size form a + b n**(-omega) over n = 16, 32, 64, with omega = 2/3, except for the
-point-to-line mean, which converges as n**(-1/3) (both measured up to n = 128, see
+point-to-line mean, which converges as n**(-1/3) (both measured up to n = 256, see
 docs/kpz.md), not a hand-tuned number.
 """
 
@@ -92,3 +92,21 @@ def test_geometric_lpp_has_johansson_s_limit_exactly_in_integers():
         err.append(g.std(ddof=1) / np.sqrt(g.size) / n)
     a, da = extrapolate(SIZES, per_n, err)
     assert abs(a - limit) < 4 * da, (per_n, a, da, limit)
+
+
+def test_statics_scene_is_the_ground_states_of_independent_fields(tmp_path):
+    """A scene of zero steps (experiments/kpz/statics.toml, shrunk) gives, per sample, the
+    ground-state energy per site and displacement that ground_states gives."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "experiments" / "kpz" / "statics.toml"
+    scene = jaxshear.Scene.from_toml(path)
+    small = scene.replace(sizes=[8, 16], samples=20, steps=0)
+    assert scene.steps in (0, (0,) * len(scene.sizes))
+    ds = jaxshear.run(small, write=False)
+    for n in (8, 16):
+        g = jaxshear.ground_states("square", "site", n, samples=20, seed=scene.seed)
+        per_site = ds["band_density_per_sample"].sel(size=n).isel(t=0).values
+        np.testing.assert_allclose(per_site * n, g.energy, rtol=1e-12)
+        disp = ds["band_displacement_per_sample"].sel(size=n).isel(t=0).values
+        np.testing.assert_array_equal(disp, g.displacement)
