@@ -228,6 +228,16 @@ def claims(main, loaded, profiles, snaps_n, timings, n_var) -> str:
         f"| d = N below t_c1 ~ N (t_c1 / N ~ 1) | t_c1 / N, where the mean d/N first "
         f"falls to 0.9: {'; '.join(tc1)} | {_samples(main)} | see text |"
     )
+    fall = []
+    for n, r in main.items():
+        v, e = crossing_time_bootstrap(r.t / n, r.window["hamming_distance"] / n, 0.01)
+        fall.append(f"N={n}: {fmt(v, e)}")
+    lines.append(
+        f"| the transition regime (d and 0.5 - rho_SB fall off) ends at t_c2 ~ 20 N | "
+        f"t / N where the window-averaged d/N first falls to 0.01 (a stated threshold: "
+        f"N-independence tests t_c2 ~ N, not its prefactor): {'; '.join(fall)} | "
+        f"{_samples(main)} | see text |"
+    )
     tc2 = []
     for n, r in main.items():
         v, e = crossing_time_bootstrap(r.t / n, 0.5 - r.window["band_density"], 0.0, log=False)
@@ -358,9 +368,10 @@ def main(argv=None) -> int:
         results,
         "hamming_distance",
         lambda m, n: (m / n, 1 / n),
-        r"$d / N$",
+        r"$d / N$ (window average)",
         args.docs / "fig3a.png",
         f"Fig. 3a{partial}",
+        window=True,
     )
     fig_observable(
         results,
