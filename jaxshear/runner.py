@@ -429,3 +429,57 @@ def merge(paths, output=None) -> xr.Dataset:
     if output is not None:
         write_netcdf(ds, output)
     return ds
+
+
+def add_samples(path, size: int, total: int, *, part=None, log=None, **run_kw) -> xr.Dataset:
+    """Give one size of a finished result file more samples, in place.
+
+    Runs samples [n, total) of that size alone (n: the samples it has) as a part file
+    beside it (``part``, default ``STEM.N{size}.{n}-{total}.nc``; checkpointed and
+    resumable like any run, keyword arguments as for :func:`run`), then rewrites ``path``
+    (atomically) as the result of the scene with ``total`` samples for that size. Since
+    sample i depends on (seed, i) only, that file is identical to a single run of the new
+    scene. Scenes with snapshots are refused (their samples are fixed by the scene)."""
+    from jaxshear.io import from_dataset, open_result, scene_of
+
+    path = Path(path)
+    ds = open_result(path)
+    scene = scene_of(ds)
+    if ds.attrs.get("partial"):
+        raise RunError(f"{path} is a partial result: finish it first (--resume)")
+    if "sample_range" in ds.attrs:
+        raise RunError(f"{path} is a part of a split run: merge the parts first")
+    if size not in scene.sizes:
+        raise RunError(f"size must be one of the scene's sizes {list(scene.sizes)}, got {size}")
+    if scene.snapshots.steps or scene.snapshots.t_over_N:
+        raise RunError("add_samples does not extend scenes with snapshots")
+    i = scene.sizes.index(size)
+    have = scene.samples[i]
+    if total <= have:
+        raise RunError(f"total must be > the {have} samples of size {size}, got {total}")
+    counts = list(scene.samples)
+    counts[i] = total
+    new_scene = scene.replace(samples=tuple(counts))
+    part_scene = new_scene.replace(
+        sizes=(size,),
+        samples=(total,),
+        steps=None if scene.steps is None else (scene.steps[i],),
+    )
+    part = (
+        Path(part) if part is not None else path.with_name(f"{path.stem}.N{size}.{have}-{total}.nc")
+    )
+    done = None
+    if part.exists():
+        p = open_result(part)
+        if not p.attrs.get("partial") and scene_of(p) == part_scene:
+            done = p
+    if done is None:
+        resume = part.with_name(part.name + ".ckpt").joinpath("manifest.json").exists()
+        done = run(part_scene, output=part, samples=(have, total), resume=resume, log=log, **run_kw)
+        if done.attrs.get("partial"):
+            return done  # stopped early: run again to resume
+    results = {n: from_dataset(ds, scene, n) for n in scene.sizes}
+    results[size] = results[size].concatenate([from_dataset(done, part_scene, size)])
+    out = to_dataset(new_scene, results, extra_attrs={"partial": 0})
+    write_netcdf(out, path)
+    return out

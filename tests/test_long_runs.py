@@ -378,3 +378,33 @@ def test_store_round_trip_and_atomic_write(tmp_path):
     # the new file replaced the old one only once the manifest named it
     assert sorted(p.name for p in store.folder.iterdir()) == ["N8-b0-g2.npz", "manifest.json"]
     assert int(store.load_batch(store.load_manifest(), 8, 0)["t"]) == 6
+
+
+def test_add_samples_gives_the_file_of_a_run_with_more_samples(tmp_path):
+    """One size of a finished file gets more samples (run as a checkpointed part, then
+    joined in place): the file equals a single run of the scene with those samples."""
+    from jaxshear.runner import add_samples
+
+    base = scene(snapshots=jaxshear.Snapshots(), samples=[5, 2])
+    path = tmp_path / "base.nc"
+    run(base, output=path, progress=False, **KW)
+    bigger = base.replace(samples=(5, 4))
+    want = run(bigger, output=tmp_path / "want.nc", progress=False, **KW)
+    part = tmp_path / "extra.nc"
+    # stopped once after a chunk, then resumed: still the same file
+    stopped = add_samples(
+        path, 12, 4, part=part, progress=False, checkpoint=Checkpointing(), stop=StopAfter(1), **KW
+    )
+    assert stopped.attrs["partial"] == 1
+    assert jaxshear.scene_of(jaxshear.open_result(path)) == base  # untouched so far
+    got = add_samples(path, 12, 4, part=part, progress=False, checkpoint=Checkpointing(), **KW)
+    assert_same_result(got, want)
+    assert_same_result(jaxshear.open_result(path), want)
+    with pytest.raises(RunError, match=r"total must be > the 4 samples of size 12, got 3"):
+        add_samples(path, 12, 3)
+    with pytest.raises(RunError, match=r"size must be one of the scene's sizes \[8, 12\], got 9"):
+        add_samples(path, 9, 6)
+    snap = tmp_path / "snap.nc"
+    run(scene(), output=snap, progress=False, **KW)
+    with pytest.raises(RunError, match="does not extend scenes with snapshots"):
+        add_samples(snap, 12, 6)
