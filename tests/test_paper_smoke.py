@@ -55,7 +55,7 @@ def test_run_all_and_make_figures_at_smoke_sizes(tmp_path):
     for png in ("fig2", "fig3a", "fig3b", "fig4", "variants", "mechanisms"):
         assert (docs / f"{png}.png").stat().st_size > 10_000, png
     claims = (docs / "claims.md").read_text()
-    for claim in ("t_c1", "t_c2", "monotonically", "Houdayer-Hartmann", "tilted bond"):
+    for claim in ("t_c1", "t_c2", "monotonically", "Houdayer-Hartmann", "tilted bond", "repel"):
         assert claim in claims, claim
 
 

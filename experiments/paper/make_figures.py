@@ -285,6 +285,27 @@ def claims(main, loaded, profiles, snaps_n, timings, n_var) -> str:
         f"| relaxation slower for larger N at late times | 1 - <rho>: "
         f"{'; '.join(late)} | {_samples(main)} | see text |"
     )
+    if all("band_jump" in r.window for r in main.values()):
+        rep, shrink = [], []
+        for n, r in main.items():
+            x = r.t / n
+            k = (x > 0.05) & (x <= 0.5)
+            per = np.nanmean(r.window["band_jump"][:, k], axis=1) / (n / 4)
+            rep.append(f"N={n}: {fmt(per.mean(), per.std(ddof=1) / np.sqrt(per.size))}")
+            at = [int(np.argmin(np.abs(x - v))) for v in (1, 10, 100, 1000)]
+            shrink.append(
+                f"N={n}: " + ", ".join(f"{np.nanmean(r.window['band_jump'][:, i]):.2g}" for i in at)
+            )
+        lines.append(
+            f"| successive bands repel at early times | mean band jump (shortest periodic "
+            f"distance per column) over 0.05 < t/N <= 0.5, in units of W/4 (its value for "
+            f"independent bands; > 1: repelled): {'; '.join(rep)} | {_samples(main)} | "
+            f"see text |"
+        )
+        lines.append(
+            f"| the band's jumps get smaller as time grows | mean band jump (rows per column) "
+            f"at t/N = 1, 10, 100, 1000: {'; '.join(shrink)} | {_samples(main)} | see text |"
+        )
     first = [
         f"N={n}: {fmt(r.mean('band_density')[0], r.sem('band_density')[0])}"
         for n, r in main.items()
