@@ -62,6 +62,22 @@ def quality(runs, scale, lo=None, hi=None):
     return collapse_quality(curves)
 
 
+def collapse_table(runs) -> list[str]:
+    """Markdown rows: the collapse quality of each scaling t / N^alpha, early, late, all."""
+    rows = [
+        "| scaling | early (scaled time <= 2) | late (scaled time >= 20) | all |",
+        "|---|---|---|---|",
+    ]
+    for label, alpha in ALPHAS.items():
+
+        def scale(n, alpha=alpha):
+            return n**alpha
+
+        cells = [quality(runs, scale, hi=2), quality(runs, scale, lo=20), quality(runs, scale)]
+        rows.append(f"| {label} | " + " | ".join(f"{q:.3g} ({m} points)" for q, m in cells) + " |")
+    return rows
+
+
 def late_fit(r, n, n_boot=100):
     """Two power laws fitted to 1 - <rho> for t/N >= 10, exponents bootstrapped."""
     per = 1 - r.values["mean_density"]  # (samples, grid)
@@ -148,28 +164,12 @@ def main(argv=None) -> int:
         "none), over the ranges of the scaled time stated:"
     )
     lines.append("")
-    lines.append("| scaling | early (scaled time <= 2) | late (scaled time >= 20) | all |")
-    lines.append("|---|---|---|---|")
-    for label, alpha in ALPHAS.items():
-
-        def scale(n, alpha=alpha):
-            return n**alpha
-
-        cells = [quality(runs, scale, hi=2), quality(runs, scale, lo=20), quality(runs, scale)]
-        lines.append(f"| {label} | " + " | ".join(f"{q:.3g} ({m} points)" for q, m in cells) + " |")
+    lines += collapse_table(runs)
     big = {n: r for n, r in runs.items() if round(math.log(n, s)) >= 4}
     lines.append("")
     lines.append("The same without the smallest lattices (n >= 4):")
     lines.append("")
-    lines.append("| scaling | early (scaled time <= 2) | late (scaled time >= 20) | all |")
-    lines.append("|---|---|---|---|")
-    for label, alpha in ALPHAS.items():
-
-        def scale(n, alpha=alpha):
-            return n**alpha
-
-        cells = [quality(big, scale, hi=2), quality(big, scale, lo=20), quality(big, scale)]
-        lines.append(f"| {label} | " + " | ".join(f"{q:.3g} ({m} points)" for q, m in cells) + " |")
+    lines += collapse_table(big)
     lines.append("")
     lines.append("Late-time decay (t/N >= 10) fitted to a1 t^-e1 + a2 t^-e2:")
     lines.append("")
