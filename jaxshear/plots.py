@@ -12,12 +12,42 @@ import matplotlib.pyplot as plt
 import numpy as np
 import xarray as xr
 
-# What each panel shows: (variable, transform of the mean, y label, y scale)
+# What each panel shows: (variable, transform of the mean, y label, y scale). The density
+# panels show the variables derived from the scene's law and objective (see
+# jaxshear.io): 1 - <rho> and 0.5 - rho_SB for the paper's uniform minimisation.
 PANELS = {
     "mean_density": (lambda m, n: 1 - m, r"$1 - \langle\rho\rangle$", "log"),
     "hamming_distance": (lambda m, n: m / n, r"$d / N$", "log"),
     "band_density": (lambda m, n: 0.5 - m, r"$0.5 - \rho_{SB}$", "symlog"),
 }
+DERIVED = {"mean_density": "mean_density_deficit", "band_density": "band_density_excess"}
+
+
+def panel(ds: xr.Dataset, name: str):
+    """(variable to plot, transform of its mean, y label, y scale) for observable name."""
+    transform, label, scale = PANELS[name]
+    derived = DERIVED.get(name)
+    if derived is None or derived not in ds.data_vars:
+        return name, transform, label, scale  # a file written before the derived variables
+    from jaxshear.io import scene_of
+
+    scene = scene_of(ds)
+    if scene.refresh.name != "uniform" or scene.objective != "min":
+        lo, hi = scene.refresh.bounds()
+        mean = scene.refresh.mean(scene.arithmetic_mode.bits)
+        if name == "mean_density":
+            label = (
+                rf"${hi:g} - \langle\rho\rangle$"
+                if scene.objective == "min"
+                else rf"$\langle\rho\rangle - {lo:g}$"
+            )
+        else:
+            label = (
+                rf"${mean:.4g} - \rho_{{SB}}$"
+                if scene.objective == "min"
+                else rf"$\rho_{{SB}} - {mean:.4g}$"
+            )
+    return derived, (lambda m, n: m), label, scale
 
 
 def plot_observables(ds: xr.Dataset, path: str | Path) -> Path:
@@ -27,13 +57,13 @@ def plot_observables(ds: xr.Dataset, path: str | Path) -> Path:
         raise ValueError("the result holds no observable to plot")
     fig, axes = plt.subplots(1, len(names), figsize=(4.6 * len(names), 3.8), squeeze=False)
     for ax, name in zip(axes[0], names, strict=True):
-        transform, label, scale = PANELS[name]
+        var, transform, label, scale = panel(ds, name)
         sems = []
         for n in ds["size"].values:
             sel = ds.sel(size=n)
             x = sel["t_over_N"].values
-            mean = sel[name].values
-            sem = sel[f"{name}_sem"].values
+            mean = sel[var].values
+            sem = sel[f"{var}_sem"].values
             keep = (x > 0) & np.isfinite(mean)
             y = transform(mean[keep], n)
             err = np.where(np.isfinite(sem[keep]), sem[keep], 0) * (

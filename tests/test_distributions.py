@@ -230,3 +230,28 @@ def test_many_sample_statics_keep_one_batch_of_fields_at_a_time():
     g = jaxshear.ground_states("square", "site", **kw)
     band = jaxshear.simulate("square", "site", steps=0, observables=["band_density"], **kw)
     np.testing.assert_allclose(g.energy / 12, band.values["band_density"][:, 0], rtol=1e-12)
+
+
+def test_plots_show_the_observables_derived_from_the_law_and_objective(tmp_path):
+    """1 - <rho> and 0.5 - rho_SB for the paper's uniform minimisation; the distance from
+    the law's limit and mean otherwise (positive, so it shows on a log axis)."""
+    from jaxshear.plots import panel, plot_observables
+
+    base = jaxshear.Scene(name="p", sizes=[8], samples=3, steps=30)
+    ds = jaxshear.run(base, write=False)
+    var, transform, label, _ = panel(ds, "mean_density")
+    assert (var, label) == ("mean_density_deficit", r"$1 - \langle\rho\rangle$")
+    np.testing.assert_allclose(transform(ds[var].values, 8), 1 - ds["mean_density"].values)
+    exp_max = base.replace(
+        initial={"family": "exponential", "cap": 8.0},
+        refresh={"family": "exponential", "cap": 8.0},
+        objective="max",
+    )
+    ds = jaxshear.run(exp_max, write=False)
+    var, _, label, _ = panel(ds, "mean_density")
+    assert (var, label) == ("mean_density_deficit", r"$\langle\rho\rangle - 0$")
+    assert np.all(ds[var].values > 0)  # <rho> off a maximising band stays above inf = 0
+    var, _, label, _ = panel(ds, "band_density")
+    assert var == "band_density_excess"
+    assert label.startswith(r"$\rho_{SB} - 1")
+    assert plot_observables(ds, tmp_path / "p.png").stat().st_size > 10_000
