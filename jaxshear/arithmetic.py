@@ -62,11 +62,19 @@ class Arithmetic:
         """Largest level of the uniform distribution at this bit depth."""
         return 2**self.bits - 1
 
-    def check_size(self, n_cells: int, max_level: int | None = None) -> None:
-        """Refuse a lattice whose exact running total could overflow int64."""
+    def check_size(self, n_cells: int, max_level: int | None = None, law: str | None = None) -> None:
+        """Refuse a lattice whose exact running total could overflow int64. ``max_level``:
+        the largest level of the scene's laws; ``law``: which field sets it (e.g.
+        "initial.cap = 1e+12"), named in the message instead of the bit depth when given."""
         top = self.max_level if max_level is None else max_level
         if n_cells * top > INT64_MAX:
             largest = INT64_MAX // top
+            if law is not None:
+                raise ValueError(
+                    f"{law} puts the densities up to level {top} at bits={self.bits}: a lattice "
+                    f"of {n_cells} cells could overflow the int64 running total (n_cells * "
+                    f"largest level must be <= 2**63 - 1); lower it, or use at most {largest} cells"
+                )
             bits_ok = max((b for b in range(0, 33) if n_cells * (2**b - 1) <= INT64_MAX), default=0)
             hint = f"use bits <= {bits_ok}, or" if bits_ok >= 1 else "use"
             raise ValueError(

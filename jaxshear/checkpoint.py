@@ -25,6 +25,7 @@ import hashlib
 import io
 import json
 import os
+import shutil
 import signal
 import tempfile
 from pathlib import Path
@@ -164,7 +165,24 @@ class Store:
         atomic_write(self.manifest_path, json.dumps(body, sort_keys=True, indent=1).encode())
         fault_point("manifest_written")
 
+    def remove(self) -> None:
+        """Delete the checkpoint folder (a finished run that keeps no state): the manifest
+        first, so that a kill midway leaves no checkpoint that looks resumable."""
+        if not self.folder.is_dir():
+            return
+        self.manifest_path.unlink(missing_ok=True)
+        _fsync_dir(self.folder)
+        shutil.rmtree(self.folder, ignore_errors=True)
+        _fsync_dir(self.folder.parent)
+
     # --- reading ----------------------------------------------------------------------
+    def verify(self, manifest: dict) -> None:
+        """Check that every batch file the manifest names is present and intact (SHA-256);
+        raises CheckpointError and changes nothing on disk otherwise."""
+        for key in manifest["batches"]:
+            size, _, index = key.partition("/")
+            self.load_batch(manifest, int(size), int(index))
+
     def load_manifest(self) -> dict:
         if not self.manifest_path.exists():
             raise CheckpointError(f"no checkpoint to resume at {str(self.folder)!r}")
@@ -203,27 +221,42 @@ class Store:
 
 @contextlib.contextmanager
 def output_lock(output: str | Path):
-    """Hold an exclusive OS lock (flock) for writing ``output``; a second run refuses.
-    The lock is released when the process ends, however it ends."""
+    """Hold an exclusive OS lock (flock) on ``.OUT.lock`` for writing ``output``; a second
+    run refuses. The lock file is removed when the holder leaves (refused or failed runs
+    included); a killed holder's lock is released by the kernel and its file is taken over
+    by the next run."""
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
     lock_path = output.with_name(f".{output.name}.lock")
-    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666)
-    try:
+    while True:
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as e:
+            holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
+            os.close(fd)
             if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
                 raise CheckpointError(
                     f"another jaxshear run (pid {holder}) is writing {str(output)!r}; "
                     "wait for it to finish or stop it"
                 ) from None
             raise
+        # the file may have been removed (and recreated) by a holder that left between our
+        # open and flock: then this lock guards nothing; take the lock again
+        try:
+            same = os.stat(lock_path).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)
         yield lock_path
     finally:
+        with contextlib.suppress(OSError):
+            os.unlink(lock_path)  # still holding the lock: nobody else owns this file
         os.close(fd)
 
 

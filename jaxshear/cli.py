@@ -10,7 +10,7 @@ import tomllib
 from pathlib import Path
 
 EXIT_BAD_INPUT = 2
-EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
+EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGHUP: 129}
 
 
 class BadInput(Exception):
@@ -50,8 +50,10 @@ def _parser() -> argparse.ArgumentParser:
         help="run a scene (default: the built-in scene)",
         description="Run a scene file (or the built-in default scene) and write its netCDF "
         "result and PNG figures. The run checkpoints beside the output (OUT.ckpt/) every "
-        "few minutes and on SIGINT/SIGTERM, and rewrites OUT with the results so far; "
-        "--resume continues it, also to a longer scene.",
+        "few minutes and on SIGINT/SIGTERM/SIGHUP, and rewrites OUT with the results so far; "
+        "--resume continues it. A finished run leaves only its result (--keep-state keeps "
+        "its final state, so that --resume can extend it to a longer scene later); running "
+        "a finished scene again does nothing (--force recomputes).",
     )
     r.add_argument("scene", nargs="?", help="scene TOML file (default: built-in scene)")
     r.add_argument("-o", "--output", help="netCDF output path (default: the scene's)")
@@ -67,14 +69,25 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--checkpoint-minutes",
         type=float,
-        default=10.0,
+        default=5.0,
         metavar="M",
-        help="checkpoint every M minutes (default 10)",
+        help="checkpoint every M minutes (default 5)",
     )
     r.add_argument(
         "--checkpoint-chunks", type=int, metavar="K", help="also checkpoint every K chunks"
     )
-    r.add_argument("--no-checkpoint", action="store_true", help="do not checkpoint")
+    r.add_argument(
+        "--no-checkpoint", action="store_true", help="do not checkpoint (a killed run starts over)"
+    )
+    r.add_argument(
+        "--keep-state",
+        action="store_true",
+        help="keep the final state of the finished run (OUT.ckpt/), to extend it later with "
+        "--resume and a longer scene",
+    )
+    r.add_argument(
+        "--force", action="store_true", help="recompute, replacing an existing output and checkpoint"
+    )
     r.add_argument(
         "--memory-budget",
         type=_memory,
@@ -140,7 +153,7 @@ def _open(path: str):
 
 
 class _StopOnSignal:
-    """SIGINT/SIGTERM ask the run to checkpoint and stop at the next chunk boundary."""
+    """SIGINT/SIGTERM/SIGHUP ask the run to checkpoint and stop at the next chunk boundary."""
 
     def __init__(self):
         self.signum = None
@@ -179,8 +192,10 @@ def cmd_run(args) -> int:
     from jaxshear.runner import Checkpointing, RunError, run
 
     out = Path(args.output) if args.output else scene.output_path
+    if args.no_checkpoint and (args.keep_state or args.resume):
+        raise BadInput("--no-checkpoint excludes --keep-state and --resume (both need checkpoints)")
     checkpoint = (
-        None
+        False
         if args.no_checkpoint
         else Checkpointing(
             every_chunks=args.checkpoint_chunks, every_minutes=args.checkpoint_minutes
@@ -200,6 +215,8 @@ def cmd_run(args) -> int:
                 memory_budget=args.memory_budget,
                 stop=stop,
                 log=None if args.quiet else lambda m: print(m, file=sys.stderr),
+                keep_state=args.keep_state,
+                force=args.force,
             )
         except (RunError, CheckpointError) as e:
             raise BadInput(str(e)) from None
@@ -211,6 +228,10 @@ def cmd_run(args) -> int:
             file=sys.stderr,
         )
         return EXIT_SIGNAL.get(stop.signum, 1)
+    if ds.encoding.get("up_to_date"):
+        if args.quiet:  # the run said so in its log otherwise
+            print(f"{out} is up to date: nothing to run (--force recomputes)")
+        return 0
     print(f"wrote {out}")
     if not args.no_plot:
         print(f"wrote {plot_observables(ds, out.with_suffix('.png'))}")

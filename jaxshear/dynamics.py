@@ -90,7 +90,7 @@ class Model:
                     f"the {self.refresh.name} levels up to {self.max_level} are not exact in "
                     f"{self.arithmetic.mode}: use exact arithmetic or fewer bits"
                 )
-        arith.check_size(lat.n_cells, self.max_level)
+        arith.check_size(lat.n_cells, self.max_level, self._top_law())
 
     # --- the value map: stored numbers <-> levels <-> densities ---------------------------
     @property
@@ -103,6 +103,18 @@ class Model:
     def max_level(self) -> int:
         bits = self.arithmetic.bits
         return max(self.initial.max_level(bits), self.refresh.max_level(bits))
+
+    def _top_law(self) -> str | None:
+        """The parameter that sets the largest level, when it is not the bit depth alone
+        (a cap, or the largest tabulated value), for messages."""
+        bits = self.arithmetic.bits
+        for where, fam in (("initial", self.initial), ("refresh", self.refresh)):
+            if fam.max_level(bits) == self.max_level and self.max_level != 2**bits - 1:
+                if "cap" in fam.p:
+                    return f"{where}.cap = {fam.p['cap']!r} ({fam.name})"
+                if "values" in fam.p:
+                    return f"{where}.values (largest {max(fam.p['values'])!r}, {fam.name})"
+        return None
 
     @property
     def fixed_start(self) -> bool:

@@ -12,7 +12,10 @@ ensemble (for a job array); :func:`merge` joins the parts.
 from __future__ import annotations
 
 import dataclasses
+import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -21,7 +24,7 @@ import xarray as xr
 from jaxshear.checkpoint import CheckpointError, Store, output_lock
 from jaxshear.ensemble import Ensemble, auto_batch, bytes_per_sample
 from jaxshear.io import to_dataset, write_netcdf
-from jaxshear.scene import Scene
+from jaxshear.scene import Scene, short_repr
 
 LENGTH_FIELDS = ("steps", "t_over_N")
 
@@ -59,11 +62,13 @@ def _progress_bar(total: int, enabled: bool | None, initial: int = 0):
 
 @dataclasses.dataclass(frozen=True)
 class Checkpointing:
-    """When to checkpoint: every ``every_chunks`` chunks or ``every_minutes`` minutes of a
-    batch (whichever comes first), and always when a batch finishes or a stop is asked."""
+    """When to checkpoint: every ``every_minutes`` minutes (checked after every chunk and
+    batch, so at most that much work plus one chunk is lost to a kill), or every
+    ``every_chunks`` chunks and every finished batch when that is given; always when a stop
+    is asked (a signal, Ctrl-C, ``stop()``)."""
 
     every_chunks: int | None = None
-    every_minutes: float | None = 10.0
+    every_minutes: float | None = 5.0
 
 
 def _scene_key(scene: Scene) -> dict:
@@ -154,60 +159,80 @@ def run(
     batch_size: int | None = None,
     chunk: int = 256,
     progress: bool | None = None,
-    checkpoint: Checkpointing | None = None,
+    checkpoint: Checkpointing | bool | None = None,
     resume: bool = False,
     samples: tuple[int, int] | None = None,
     memory_budget: float | None = None,
     stop=None,
     log=None,
+    keep_state: bool = False,
+    force: bool = False,
 ) -> xr.Dataset:
     """Run a scene and return its observables as an xarray Dataset (see :mod:`jaxshear.io`).
 
     write: write the Dataset to netCDF (atomically) at ``output`` or ``scene.output_path``.
     batch_size, chunk: execution settings (they do not change any result).
     progress: show a progress bar on stderr (default: when stderr is a terminal).
-    checkpoint: save the run's state beside the output (:class:`Checkpointing`), and write
-        partial outputs; needs ``write``.
+    checkpoint: when to save the run's state beside the output (:class:`Checkpointing`;
+        default ``Checkpointing()`` when writing: every few minutes, and on Ctrl-C), with a
+        partial output each time; ``False``: never (a killed run starts over).
     resume: continue from the checkpoint beside the output (a longer scene extends it).
     samples: (start, stop), run only these samples of every size (a part, see merge).
-    memory_budget: bytes a batch may use; batches are sized to fit it.
+    memory_budget: bytes a run may use; batches are sized to fit it.
     stop: a callable polled after every chunk; True checkpoints and stops the run (the
         returned Dataset is then partial: ``ds.attrs["partial"] == 1``).
     log: a callable for one-line messages (the CLI prints them on stderr).
+    keep_state: keep the final state of a finished run beside its output (``OUT.ckpt/``),
+        so that a longer scene can extend it later with ``resume=True``; by default a
+        finished run leaves only its result.
+    force: recompute, replacing an existing output and checkpoint.
+
+    An output that already holds the finished result of the same scene is up to date: it
+    is returned as it is (``ds.encoding["up_to_date"]`` is True) and nothing runs. An
+    output or checkpoint of another scene is refused (:class:`RunError`) unless ``force``.
     """
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a jaxshear.Scene, got {type(scene).__name__}")
-    if (checkpoint is not None or resume) and not write:
-        raise RunError("checkpoints and resume need write=True (they live beside the output)")
+    if checkpoint is None or checkpoint is True:
+        checkpoint = Checkpointing() if write else False
+    if (checkpoint or resume or keep_state) and not write:
+        raise RunError("checkpoints, keep_state and resume need write=True (they live beside the output)")
+    if keep_state and not checkpoint:
+        raise RunError("keep_state needs checkpoints (the final state is a checkpoint)")
+    if resume and force:
+        raise RunError("resume and force exclude each other: resume continues, force starts afresh")
     out = Path(output if output is not None else scene.output_path)
+    if write:
+        check_output_path(out)
     sizes = plan(
         scene, batch_size=batch_size, chunk=chunk, samples=samples, memory_budget=memory_budget
     )
-    if log is not None:
-        for p in sizes:
-            log(
-                f"size {p['size']}: {p['samples']} samples in batches of {p['batch']}, about "
-                f"{human_bytes(p['bytes_per_batch'])} of memory per batch"
-            )
     if not write:
+        _log_plan(log, sizes)
         return _Run(scene, sizes, chunk, None, None, progress, stop, None, samples).go()
     with output_lock(out):
         remove_stale_temporaries(out)
-        store = Store(out) if (checkpoint is not None or resume) else None
+        store = Store(out)
         manifest = None
-        if resume:
-            manifest = _validated_manifest(store, scene, samples)
-            store.remove_unreferenced(manifest)
-        elif store is not None and store.exists():
-            raise RunError(
-                f"a checkpoint of an earlier run exists at {str(store.folder)!r}: "
-                "resume it (--resume), or delete it to start afresh"
-            )
+        if force:
+            store.remove()
+        else:
+            current = _up_to_date(out, scene, samples, store, keep_state)
+            if current is not None:
+                if log is not None:
+                    log(f"{out} is up to date (the finished result of this scene): nothing to "
+                        "run; --force recomputes it")
+                return current
+            if store.exists():
+                manifest = _checkpoint_to_resume(store, out, scene, samples, resume)
+            else:
+                _refuse_existing_output(out, scene, samples, resume)
+        _log_plan(log, sizes)
         return _Run(
             scene,
             sizes,
             chunk,
-            store,
+            store if checkpoint else None,
             manifest,
             progress,
             stop,
@@ -215,7 +240,162 @@ def run(
             samples,
             checkpoint or Checkpointing(),
             log,
+            keep_state,
         ).go()
+
+
+def _log_plan(log, sizes) -> None:
+    if log is None:
+        return
+    for p in sizes:
+        log(
+            f"size {p['size']}: {p['samples']} samples in batches of {p['batch']}, about "
+            f"{human_bytes(p['bytes_per_batch'])} of memory per batch"
+        )
+
+
+NAME_MAX = 255  # bytes of a file name on common file systems
+NAME_SLACK = 32  # what checkpoint, lock and temporary names add to the output's name
+
+
+def check_output_path(out: Path) -> None:
+    """Refuse, before any work, an output path that cannot be written: a folder, an
+    over-long file name, a parent that is a file or is not writable."""
+    text = str(out)
+    if text.endswith(("/", os.sep)) or out.is_dir() or out.name in ("", ".", ".."):
+        raise RunError(
+            f"output {short_repr(text)} is a folder: give a file path such as "
+            f"{short_repr(str(out / 'result.nc'))}"
+        )
+    length = len(os.fsencode(out.name))
+    if length > NAME_MAX - NAME_SLACK:
+        raise RunError(
+            f"output file name must be at most {NAME_MAX - NAME_SLACK} bytes (checkpoint and "
+            f"temporary names add {NAME_SLACK}), got {length} bytes: {short_repr(out.name)}"
+        )
+    folder = out.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise RunError(f"output folder {short_repr(str(folder))} is a file, not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise RunError(f"output folder {short_repr(str(folder))} is not writable")
+    if out.exists() and not os.access(out, os.W_OK):
+        raise RunError(f"output {short_repr(text)} exists and is not writable")
+
+
+def _read_existing(out: Path):
+    """The Dataset at ``out`` (None if there is none); RunError if it is not a result."""
+    from jaxshear.io import open_result
+
+    if not out.exists():
+        return None
+    try:
+        return open_result(out)
+    except (OSError, ValueError) as e:
+        raise RunError(
+            f"{out} exists and is not a readable jaxshear result ({short_repr(str(e), 120)}): "
+            "write elsewhere with -o, or --force to replace it"
+        ) from None
+
+
+def _same_run(ds, scene: Scene, samples) -> bool:
+    from jaxshear.io import scene_of
+
+    want = None if samples is None else f"{samples[0]}:{samples[1]}"
+    return scene_of(ds) == scene and ds.attrs.get("sample_range") == want
+
+
+def _up_to_date(out: Path, scene: Scene, samples, store: Store, keep_state: bool):
+    """The finished result of this very scene (and sample range) at ``out``, or None."""
+    ds = _read_existing(out)
+    if ds is None or ds.attrs.get("partial") or not _same_run(ds, scene, samples):
+        return None
+    if store.exists():
+        try:
+            manifest = store.load_manifest()
+        except CheckpointError:
+            manifest = None
+        if manifest is not None and not manifest.get("finished") and not keep_state:
+            store.remove()  # the state of a run killed after writing its final result
+    ds.encoding["up_to_date"] = True
+    return ds
+
+
+def _differences(a: Scene, b: Scene) -> list[str]:
+    da, db = a.to_dict(), b.to_dict()
+    return sorted(k for k in set(da) | set(db) if da.get(k) != db.get(k))
+
+
+def _checkpoint_to_resume(store: Store, out: Path, scene: Scene, samples, resume: bool) -> dict:
+    """The verified manifest of the checkpoint beside ``out`` that this run continues;
+    RunError (changing nothing on disk) if it cannot or may not be continued."""
+    try:
+        manifest = store.load_manifest()
+    except CheckpointError as e:
+        raise RunError(f"{e}: --force discards it and starts afresh") from None
+    old = Scene.from_toml_string(manifest["scene"])
+    if not resume:
+        if _scene_key(old) == _scene_key(scene):
+            what = "the final state of a finished run" if manifest.get("finished") else "a checkpoint"
+            raise RunError(
+                f"{what} of this scene is kept at {str(store.folder)!r}: continue or extend "
+                "it with --resume, or --force to start afresh"
+            )
+        raise RunError(
+            f"a checkpoint of another scene (it differs in {', '.join(_differences(old, scene))}) "
+            f"exists at {str(store.folder)!r}: resume it with its own scene, write elsewhere "
+            "with -o, or --force to replace it"
+        )
+    manifest = _validated_manifest(store, scene, samples)
+    existing = _read_existing(out)
+    if existing is not None and not existing.attrs.get("partial"):
+        from jaxshear.io import scene_of
+
+        made = scene_of(existing)
+        want = manifest.get("samples")
+        want = None if want is None else f"{want[0]}:{want[1]}"
+        if made != old or existing.attrs.get("sample_range") != want:
+            diff = ", ".join(_differences(old, made)) or "sample_range"
+            raise RunError(
+                f"{out} was replaced after its checkpoint was made (its scene differs from the "
+                f"checkpoint's in {diff}, e.g. grown by add_samples): resuming would overwrite "
+                "it with the checkpoint's run; --force recomputes, -o writes elsewhere"
+            )
+    try:  # every file the manifest names, before anything is deleted
+        store.verify(manifest)
+    except CheckpointError as e:
+        raise RunError(str(e)) from None
+    store.remove_unreferenced(manifest)
+    return manifest
+
+
+def _refuse_existing_output(out: Path, scene: Scene, samples, resume: bool) -> None:
+    """With no checkpoint: refuse to overwrite the result of another scene (or of a
+    shorter run of this one, which cannot be extended without its state)."""
+    ds = _read_existing(out)
+    if ds is None:
+        if resume:
+            raise RunError(f"no checkpoint to resume at {str(Store(out).folder)!r}")
+        return
+    from jaxshear.io import scene_of
+
+    made = scene_of(ds)
+    if ds.attrs.get("partial") and _same_run(ds, scene, samples) and not resume:
+        return  # a partial result of this scene whose state is gone: run it again
+    if _scene_key(made) == _scene_key(scene) and not ds.attrs.get("partial"):
+        raise RunError(
+            f"{out} holds a finished run of this scene with {list(made.steps_per_size)} steps, "
+            "and its final state was not kept, so it cannot be extended: --force recomputes "
+            "it (add --keep-state to allow extending it later)"
+        )
+    if resume:
+        raise RunError(f"no checkpoint to resume at {str(Store(out).folder)!r}")
+    diff = ", ".join(_differences(made, scene)) or "sample_range"
+    raise RunError(
+        f"{out} holds the result of another scene (it differs in {diff}): write elsewhere "
+        "with -o, or --force to replace it"
+    )
 
 
 def remove_stale_temporaries(out: Path) -> None:
@@ -263,6 +443,35 @@ def _validated_manifest(store: Store, scene: Scene, samples) -> dict:
     return manifest
 
 
+class _Interrupt:
+    """Ctrl-C in the Python API: the first SIGINT asks the run to checkpoint and stop at
+    the next chunk boundary (then KeyboardInterrupt is raised); a second one stops at once.
+    Installed only in the main thread over Python's default handler (the CLI has its own)."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = (
+            enabled
+            and threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        )
+        self.asked = False
+
+    def __enter__(self):
+        if self.enabled:
+            signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        if self.asked:
+            raise KeyboardInterrupt
+        self.asked = True
+        print("jaxshear: interrupted: checkpointing and stopping...", file=sys.stderr)
+
+    def __exit__(self, *exc):
+        if self.enabled:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 class _Run:
     def __init__(
         self,
@@ -277,13 +486,20 @@ class _Run:
         samples,
         checkpointing=None,
         log=None,
+        keep_state=False,
     ):
         self.scene, self.sizes, self.chunk = scene, sizes, chunk
         self.store, self.manifest, self.out = store, manifest, out
-        self.progress, self.stop, self.samples = progress, stop, samples
+        self.progress, self.user_stop, self.samples = progress, stop, samples
         self.ckpt, self.log = checkpointing or Checkpointing(), log
+        self.keep_state = keep_state
         self.results: dict[int, object] = {}
         self.stopped = False
+        self.pending: dict[tuple[int, int], Ensemble] = {}  # finished batches not yet saved
+        self.interrupt = _Interrupt(store is not None)
+
+    def stop(self) -> bool:
+        return self.interrupt.asked or (self.user_stop is not None and bool(self.user_stop()))
 
     def _ensemble(self, p) -> Ensemble:
         s = self.scene
@@ -321,6 +537,15 @@ class _Run:
         )
 
     def go(self) -> xr.Dataset:
+        with self.interrupt:
+            ds = self._go()
+        if self.interrupt.asked:
+            raise KeyboardInterrupt(
+                f"interrupted: checkpointed; partial results in {self.out}; resume=True continues"
+            )
+        return ds
+
+    def _go(self) -> xr.Dataset:
         ensembles = [self._ensemble(p) for p in self.sizes]
         if self.store is not None and self.manifest is None:
             self.manifest = self.store.new_manifest(
@@ -329,7 +554,7 @@ class _Run:
                 {p["size"]: e.batch for p, e in zip(self.sizes, ensembles, strict=True)},
             )
         done = 0
-        if self.manifest is not None:  # restore what the checkpoint holds
+        if self.manifest is not None and self.manifest["batches"]:  # restore the checkpoint
             for p, ens in zip(self.sizes, ensembles, strict=True):
                 for i in range(len(ens.ranges)):
                     if f"{p['size']}/{i}" in self.manifest["batches"]:
@@ -338,48 +563,72 @@ class _Run:
                         except (CheckpointError, ValueError) as e:
                             raise RunError(str(e)) from None
                         done += ens.runs[i].t
+                if ens.runs:  # partial outputs keep showing every size restored
+                    self.results[p["size"]] = ens.result(partial=True)
         total = sum(len(e.ranges) * p["steps"] for p, e in zip(self.sizes, ensembles, strict=True))
         bar = _progress_bar(total, self.progress, initial=done)
+        self._last_save, self._chunks = time.monotonic(), 0
         try:
             for p, ens in zip(self.sizes, ensembles, strict=True):
                 if bar is not None:
                     bar.set_description(f"N={p['size']}")
-                self.current = (p, ens)
-                self._last_save, self._chunks = time.monotonic(), 0
                 finished = ens.run(
                     progress=None if bar is None else bar.update,
                     after_chunk=lambda i, p=p, ens=ens: self._after_chunk(p, ens, i),
-                    after_batch=lambda i, p=p, ens=ens: self._save(p, ens, i, finished=True),
+                    after_batch=lambda i, p=p, ens=ens: self._after_batch(p, ens, i),
                     stop=self.stop,
                 )
                 if not finished:
                     self.stopped = True
-                    self._save(p, ens, max(ens.runs), finished=False)
+                    if self.store is not None:
+                        self._save(p, ens, running=max(ens.runs))
                     self.results[p["size"]] = ens.result(partial=True)
                     return self._write(partial=True, reached=ens)
                 self.results[p["size"]] = ens.result()
         finally:
             if bar is not None:
                 bar.close()
-        if self.manifest is not None:
+        if self.store is not None and self.keep_state:
+            self._save_pending()
             self.manifest["finished"] = True
             self.store.save_manifest(self.manifest)
-        return self._write(partial=False)
+        ds = self._write(partial=False)
+        if self.store is not None and not self.keep_state:
+            self.store.remove()  # a finished run leaves only its result
+        return ds
+
+    def _due(self) -> bool:
+        due = self.ckpt.every_chunks is not None and self._chunks >= self.ckpt.every_chunks
+        minutes = self.ckpt.every_minutes
+        return due or (minutes is not None and time.monotonic() - self._last_save >= 60 * minutes)
 
     def _after_chunk(self, p, ens, i) -> None:
         if self.store is None:
             return
         self._chunks += 1
-        due = self.ckpt.every_chunks is not None and self._chunks >= self.ckpt.every_chunks
-        minutes = self.ckpt.every_minutes
-        due |= minutes is not None and time.monotonic() - self._last_save >= 60 * minutes
-        if due:
-            self._save(p, ens, i, finished=False)
+        if self._due():
+            self._save(p, ens, running=i)
 
-    def _save(self, p, ens, i, finished: bool) -> None:
+    def _after_batch(self, p, ens, i) -> None:
+        """A finished batch is saved with the next checkpoint (at once if one is due, or
+        when checkpoints are counted in chunks)."""
         if self.store is None:
             return
-        self.store.save_batch(self.manifest, p["size"], i, ens.export_batch(i), finished)
+        self.pending[(p["size"], i)] = ens
+        if self.ckpt.every_chunks is not None or self._due():
+            self._save(p, ens)
+
+    def _save_pending(self) -> None:
+        for (n, i), ens in sorted(self.pending.items()):
+            self.store.save_batch(self.manifest, n, i, ens.export_batch(i), True)
+        self.pending.clear()
+
+    def _save(self, p, ens, running: int | None = None) -> None:
+        """Checkpoint: the finished batches not saved yet and the running batch (if any),
+        then the partial output."""
+        self._save_pending()
+        if running is not None and not ens.runs[running].finished:
+            self.store.save_batch(self.manifest, p["size"], running, ens.export_batch(running), False)
         self._last_save, self._chunks = time.monotonic(), 0
         self.results[p["size"]] = ens.result(partial=True)
         self._write(partial=True, reached=ens)

@@ -49,12 +49,26 @@ from jaxshear.observables import DEFAULT, NAMES
 from jaxshear.recording import time_grid
 
 
+MAX_NAME = 200  # bytes of a scene name: "<name>.nc" and its checkpoint names must fit a file name
+
+
 class SceneError(ValueError):
     """A scene that breaks a rule; the message names the field, the value and the rule."""
 
 
+def short_repr(value, limit: int = 80) -> str:
+    """repr(value), cut to ``limit`` characters (messages stay one short line)."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[: limit - 30]}... ({len(text)} characters)"
+
+
+_short = short_repr
+
+
 def _fail(field: str, rule: str, value) -> None:
-    raise SceneError(f"{field} {rule}, got {value!r}")
+    raise SceneError(f"{field} {rule}, got {_short(value)}")
 
 
 def _int(field, value, minimum=None):
@@ -189,6 +203,8 @@ class Scene:
         name = _str("name", self.name)
         if not name or any(c in name for c in "/\\\0"):
             _fail("name", "must be a non-empty string without path separators", name)
+        if len(name.encode()) > MAX_NAME:
+            _fail("name", f"must be at most {MAX_NAME} bytes (it names the output file)", name)
         _str("lattice", self.lattice, LATTICES)
         _str("disorder", self.disorder, ("site", "bond"))
         hier = self.lattice == "hierarchical"
@@ -281,7 +297,7 @@ class Scene:
                     end_row=self.end_row,
                 )
             except ValueError as e:
-                raise SceneError(f"sizes ({n}): {e}") from None
+                raise SceneError(f"{e} (at size {n})") from None
         for n, s in zip(self.sizes, self.steps_per_size, strict=True):
             for t in self.snapshots.steps_for(n):
                 if t > s:
@@ -368,8 +384,18 @@ class Scene:
         """Read a scene from a TOML file."""
         path = Path(path)
         if not path.is_file():
-            raise SceneError(f"scene file {str(path)!r} does not exist")
-        return cls.from_toml_string(path.read_text())
+            what = "is a folder, not a file" if path.is_dir() else "does not exist"
+            raise SceneError(f"scene file {_short(str(path))} {what}")
+        try:
+            text = path.read_bytes().decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise SceneError(
+                f"scene file {_short(str(path))} is not UTF-8 text (byte {e.object[e.start]:#04x} "
+                f"at position {e.start}): TOML files are UTF-8"
+            ) from None
+        except OSError as e:
+            raise SceneError(f"scene file {_short(str(path))} cannot be read ({e.strerror})") from None
+        return cls.from_toml_string(text)
 
     @classmethod
     def from_toml_string(cls, text: str) -> Scene:
@@ -394,7 +420,7 @@ def _check_keys(where: str, data: dict, cls) -> None:
     known = [f.name for f in dataclasses.fields(cls)]
     for key in data:
         if key not in known:
-            raise SceneError(f"{where}: unknown key {key!r} (known: {', '.join(known)})")
+            raise SceneError(f"{where}: unknown key {_short(key)} (known: {', '.join(known)})")
 
 
 def default_scene() -> Scene:

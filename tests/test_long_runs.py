@@ -90,8 +90,9 @@ def test_stop_and_resume_is_bitwise_equal(tmp_path, reference, stop_after):
 def test_a_finished_run_extends_to_a_longer_scene(tmp_path):
     out = tmp_path / "long.nc"
     ck = Checkpointing(every_chunks=4, every_minutes=None)
-    run(scene(steps=263), output=out, progress=False, checkpoint=ck, **KW)
+    run(scene(steps=263), output=out, progress=False, checkpoint=ck, keep_state=True, **KW)
     extended = run(scene(), output=out, progress=False, checkpoint=ck, resume=True, **KW)
+    assert not out.with_name(out.name + ".ckpt").exists()  # extended without keep_state
     whole = run(scene(), output=tmp_path / "whole.nc", progress=False, **KW)
     assert_same_result(extended, whole)
 
@@ -159,6 +160,7 @@ def test_resume_refuses_a_shorter_scene_than_run(tmp_path):
         output=out,
         progress=False,
         checkpoint=Checkpointing(every_minutes=None),
+        keep_state=True,
         **KW,
     )
     with pytest.raises(RunError, match=r"to step 280, beyond this scene's 260 steps"):
@@ -201,7 +203,7 @@ def test_resume_refuses_a_corrupted_manifest_and_a_missing_checkpoint(tmp_path):
 
 def test_a_fresh_run_does_not_overwrite_a_checkpoint(tmp_path):
     out = refused(tmp_path)
-    with pytest.raises(RunError, match=r"a checkpoint of an earlier run exists .*--resume"):
+    with pytest.raises(RunError, match=r"a checkpoint of this scene is kept at .*--resume, or --force"):
         run(scene(), output=out, progress=False, checkpoint=Checkpointing(), **KW)
 
 
@@ -342,7 +344,7 @@ def test_sigterm_checkpoints_and_exits_then_resume_completes(tmp_path):
     writes its partial result, exits with 143; --resume completes it exactly."""
     long_scene = SCENE.replace("steps = 300", "steps = 3000")
     (tmp_path / "long.toml").write_text(long_scene)
-    proc = cli(tmp_path, "--checkpoint-minutes", "60")
+    proc = cli(tmp_path, "--checkpoint-minutes", "60", "--checkpoint-chunks", "20")
     manifest = tmp_path / "long.nc.ckpt" / "manifest.json"
     deadline = time.monotonic() + 240
     while not manifest.exists() and proc.poll() is None and time.monotonic() < deadline:
