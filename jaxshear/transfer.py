@@ -27,7 +27,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxshear.lattice import Lattice, end_order
+from jaxshear.lattice import DISORDERS, LATTICES, MIN_LENGTH, MIN_WIDTH, Lattice, end_order
+from jaxshear.lattice import STEPS as STEPS_OF
 
 CHOICE_DTYPE = jnp.int8
 
@@ -153,6 +154,16 @@ def compact_site(lat: Lattice, x: int, row: int) -> int:
     return (x + row) // 2 % lat.compact_width if lat.kind == "tilted" else row
 
 
+# Integer fields are summed in int64. Every number a sweep or the hierarchical recursion
+# forms is a partial sum of one path's cells, so |sum| <= n * max|value| with n the cells
+# of a band; with a fixed start the other sites of column 0 start at INT_SENTINEL, whose
+# paths must stay above every real path (n * max|value| < INT_SENTINEL / 2) and below
+# 2**63 (INT_SENTINEL + n * max|value|).
+INT_SENTINEL = 2**62
+INT_BOUND_FREE = 2**63  # n * max|value| < 2**63 with a free start
+INT_BOUND_FIXED_START = INT_SENTINEL // 2  # n * max|value| < 2**61 with a fixed start
+
+
 class PublicBand(NamedTuple):
     """The band of a public-layout field (see :func:`find_band`)."""
 
@@ -173,11 +184,98 @@ def _solve_any(lat: Lattice, cost: jax.Array, start=None, end=None) -> Band:
         return Band(
             j=rows, k=jnp.zeros(lat.length - 1, CHOICE_DTYPE), energy=hierarchical.energy(pyr)
         )
-    inf = 2**62 if jnp.issubdtype(cost.dtype, jnp.integer) else None  # sentinel, fixed start
+    inf = INT_SENTINEL if jnp.issubdtype(cost.dtype, jnp.integer) else None  # fixed start
     return solve(lat, cost, start, end, inf)
 
 
 _solve_any_jit = jax.jit(_solve_any, static_argnums=(0, 2, 3))
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _shape_rule(lattice: str, disorder: str, branches, segments) -> str:
+    """The shapes find_band accepts, in words (the smallest lattices of lattice.py)."""
+    if lattice == "hierarchical":
+        return f"(s**n, b**n) = ({segments}**n, {branches}**n) with n >= 1"
+    width = f"W >= {MIN_WIDTH[lattice]}" + (" even" if lattice == "tilted" else "")
+    sizes = f"L >= {MIN_LENGTH}, {width}"
+    if disorder == "bond":
+        return f"(L - 1, W, {len(STEPS_OF[lattice])}) with {sizes}"
+    return f"(L, W) with {sizes}"
+
+
+def _lattice_of_field(arr: np.ndarray, lattice, disorder, branches, segments) -> Lattice:
+    """The Lattice of a public-layout field, or one line naming its shape and the rule."""
+    hier = lattice == "hierarchical"
+    n_axes = 3 if (disorder == "bond" and not hier) else 2
+    rule = _shape_rule(lattice, disorder, branches, segments)
+    what = f"{disorder} disorder on the {lattice} lattice"
+    if arr.ndim != n_axes:
+        raise ValueError(
+            f"density must have {n_axes} axes for {what}, shape {rule}; "
+            f"got shape {_short(arr.shape)}"
+        )
+    if n_axes == 3:
+        length, width, n_s = arr.shape[0] + 1, arr.shape[1], arr.shape[2]
+        if n_s != len(STEPS_OF[lattice]):
+            raise ValueError(
+                f"density must have {len(STEPS_OF[lattice])} bonds per site on the {lattice} "
+                f"lattice (last axis), shape {rule}; got {n_s} (shape {_short(arr.shape)})"
+            )
+    else:
+        length, width = arr.shape
+    try:
+        return Lattice(lattice, disorder, length, width, branches, segments)
+    except ValueError as err:
+        shape_error = err
+    # Raises the error if it is not about the shape (branches, segments): the smallest
+    # lattice of this kind is valid whenever they are.
+    if hier:
+        Lattice(lattice, disorder, segments, branches, branches, segments)
+    else:
+        Lattice(lattice, disorder, MIN_LENGTH, MIN_WIDTH[lattice])
+    raise ValueError(
+        f"density: shape {_short(arr.shape)} does not fit {what}, which needs shape "
+        f"{rule}: {shape_error}"
+    ) from None
+
+
+def _check_integer_sums(lat: Lattice, internal: np.ndarray, fixed_start: bool) -> None:
+    """Refuse integer cells whose path sums could leave int64 (see INT_SENTINEL)."""
+    top = max(int(internal.max()), -int(internal.min()))  # exact: Python integers
+    n = lat.band_cells
+    if lat.is_hierarchical:
+        cells = f"n = N = {n} bonds on a band"
+    elif lat.is_bond:
+        cells = f"n = L - 1 = {n} bonds on a band"
+    else:
+        cells = f"n = L = {n} sites on a band"
+    if fixed_start:
+        if n * top < INT_BOUND_FIXED_START:
+            return
+        rule = "with a fixed start (start_row) must satisfy n * max|value| < 2**61"
+    else:
+        if n * top < INT_BOUND_FREE:
+            return
+        rule = "must satisfy n * max|value| < 2**63 (every path sum in int64)"
+    raise ValueError(
+        f"density: integer entries {rule} ({cells}); here max|value| = {top}, "
+        f"n * max|value| = {n * top}"
+    )
+
+
+def _check_reachable(lat: Lattice, start_row: int, end_row: int) -> None:
+    """A band of L - 1 steps of at most one row moves at most L - 1 rows (periodic in W)."""
+    apart = min((end_row - start_row) % lat.width, (start_row - end_row) % lat.width)
+    if apart > lat.length - 1:
+        raise ValueError(
+            f"end_row must be reachable from start_row {start_row} in L - 1 = "
+            f"{lat.length - 1} steps (at most L - 1 rows apart, periodic in W = "
+            f"{lat.width}), got {end_row} ({apart} rows apart)"
+        )
 
 
 def find_band(
@@ -198,58 +296,58 @@ def find_band(
     density : array_like
         Public layout (see :mod:`jaxshear.lattice`): shape (L, W) for site disorder,
         (L - 1, W, S) for bond disorder; (s**n, b**n) bond costs on the hierarchical
-        lattice (:mod:`jaxshear.hierarchical`). Any finite real values; on the tilted
-        lattice the cells that are not part of the lattice are ignored.
+        lattice (:mod:`jaxshear.hierarchical`), with the smallest sizes of
+        :data:`jaxshear.lattice.MIN_WIDTH`. Any finite real values; on the tilted
+        lattice the cells that are not part of the lattice are ignored. Integer entries
+        (signed or unsigned) must satisfy n * max|value| < 2**63, with n the cells of a
+        band (L sites, L - 1 bonds, N on the hierarchical lattice), and n * max|value|
+        < 2**61 with a fixed start; larger ones are refused.
     lattice : "square", "tilted" or "hierarchical"
     disorder : "site" or "bond" (the hierarchical lattice has bonds only)
     branches, segments : b and s of the hierarchical lattice.
     objective : "min" (default) or "max": the path of maximal summed density.
-    start_row, end_row : fixed ends (point-to-line: start_row; point-to-point: both).
-        Integer densities with a fixed start must keep |sums| below 2**61.
+    start_row, end_row : fixed ends (point-to-line: start_row; point-to-point: both, at
+        most L - 1 rows apart, periodic in W).
 
     Returns
     -------
     PublicBand with ``rows`` (L,), ``steps`` and ``step_index`` (L - 1,) and ``energy``.
     Sums are computed in the input's own floating dtype (float32 or float64, no
-    quantization); integer inputs are summed exactly in int64. Ties are broken by the rule
-    in :mod:`jaxshear.transfer` (on the hierarchical lattice: the smallest branch in every
-    block, coarse blocks first). On the hierarchical lattice ``steps`` are the row
-    differences and ``step_index`` is zero (a band is given by its rows there).
+    quantization); integer inputs are summed exactly in int64 (within the bound above).
+    Ties are broken by the rule in :mod:`jaxshear.transfer` (on the hierarchical lattice:
+    the smallest branch in every block, coarse blocks first). On the hierarchical lattice
+    ``steps`` are the row differences and ``step_index`` is zero (a band is given by its
+    rows there).
     """
+    if lattice not in LATTICES:
+        raise ValueError(f"lattice must be one of {LATTICES}, got {_short(lattice)}")
+    if disorder not in DISORDERS:
+        raise ValueError(f"disorder must be one of {DISORDERS}, got {_short(disorder)}")
     arr = np.asarray(density)
     hier = lattice == "hierarchical"
-    n_axes = 3 if (disorder == "bond" and not hier) else 2
-    if arr.ndim != n_axes:
-        raise ValueError(
-            f"density must have {n_axes} axes for {disorder} disorder "
-            f"({'(L - 1, W, S)' if n_axes == 3 else '(L, W)'}), got shape {arr.shape}"
-        )
     if np.issubdtype(arr.dtype, np.bool_) or not (
         np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
     ):
-        raise TypeError(f"density must hold real numbers, got dtype {arr.dtype}")
-    if n_axes == 3:
-        length, width, n_s = arr.shape[0] + 1, arr.shape[1], arr.shape[2]
-    else:
-        (length, width), n_s = arr.shape, None
-    lat = Lattice(lattice, disorder, length, width, branches, segments)
-    if n_s is not None and n_s != lat.n_steps:
-        raise ValueError(
-            f"density must have {lat.n_steps} bonds per site on the {lattice} lattice "
-            f"(last axis), got {n_s}"
+        raise TypeError(
+            f"density must hold real numbers (float32, float64 or integers of at most "
+            f"64 bits), got dtype {arr.dtype}"
         )
-    if np.issubdtype(arr.dtype, np.integer):
-        arr = arr.astype(np.int64)
-    elif arr.dtype not in (np.float32, np.float64):
+    if not np.issubdtype(arr.dtype, np.integer) and arr.dtype not in (np.float32, np.float64):
         raise TypeError(f"density must be float32, float64 or integer, got dtype {arr.dtype}")
-    internal = lat.to_internal(arr)
-    if not np.all(np.isfinite(internal)):
-        raise ValueError("density must be finite on every cell of the lattice")
+    lat = _lattice_of_field(arr, lattice, disorder, branches, segments)
     if objective not in ("min", "max"):
-        raise ValueError(f"objective must be 'min' or 'max', got {objective!r}")
+        raise ValueError(f"objective must be 'min' or 'max', got {_short(objective)}")
     from jaxshear.dynamics import Model
 
     Model(lat, start_row=start_row, end_row=end_row)  # validates the end rows
+    if end_row is not None:
+        _check_reachable(lat, start_row, end_row)
+    internal = lat.to_internal(arr)
+    if np.issubdtype(internal.dtype, np.integer):
+        _check_integer_sums(lat, internal, start_row is not None)
+        internal = internal.astype(np.int64)  # exact: every entry is below 2**63
+    elif not np.all(np.isfinite(internal)):
+        raise ValueError("density must be finite on every cell of the lattice")
     start = None if start_row is None else compact_site(lat, 0, start_row)
     end = None if end_row is None else compact_site(lat, lat.length - 1, end_row)
     cost = -internal if objective == "max" else internal
