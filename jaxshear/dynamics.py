@@ -83,6 +83,17 @@ class Model:
                 "end_row needs start_row (point-to-point); for one fixed end use "
                 "start_row (point-to-line)"
             )
+        if self.end_row is not None:
+            apart = min(
+                (self.end_row - self.start_row) % lat.width,
+                (self.start_row - self.end_row) % lat.width,
+            )
+            if apart > lat.length - 1:
+                raise ValueError(
+                    f"end_row must be reachable from start_row {self.start_row} in L - 1 = "
+                    f"{lat.length - 1} steps (at most L - 1 rows apart, periodic in W = "
+                    f"{lat.width}), got {self.end_row} ({apart} rows apart)"
+                )
         if self.arithmetic.mode != "exact":
             limit = 2**24 if self.arithmetic.mode == "float32" else 2**53
             if 2 * self.max_level + 1 >= limit:

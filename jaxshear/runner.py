@@ -203,7 +203,7 @@ def run(
         raise RunError("resume and force exclude each other: resume continues, force starts afresh")
     out = Path(output if output is not None else scene.output_path)
     if write:
-        check_output_path(out)
+        check_output_path(output if output is not None else scene.output_path)
     sizes = plan(
         scene, batch_size=batch_size, chunk=chunk, samples=samples, memory_budget=memory_budget
     )
@@ -258,10 +258,11 @@ NAME_MAX = 255  # bytes of a file name on common file systems
 NAME_SLACK = 32  # what checkpoint, lock and temporary names add to the output's name
 
 
-def check_output_path(out: Path) -> None:
-    """Refuse, before any work, an output path that cannot be written: a folder, an
-    over-long file name, a parent that is a file or is not writable."""
-    text = str(out)
+def check_output_path(path) -> None:
+    """Refuse, before any work, an output path that cannot be written: a folder (or a
+    path ending in a separator), an over-long file name, a parent that is a file or is not
+    writable."""
+    text, out = os.fspath(path), Path(path)
     if text.endswith(("/", os.sep)) or out.is_dir() or out.name in ("", ".", ".."):
         raise RunError(
             f"output {short_repr(text)} is a folder: give a file path such as "
