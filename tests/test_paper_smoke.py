@@ -1,5 +1,8 @@
-"""The paper's experiment scripts end to end at smoke sizes (seconds)."""
+"""The paper's experiment scripts end to end at smoke sizes (seconds), and what keeps a
+smoke run away from the committed results."""
 
+import hashlib
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -7,49 +10,69 @@ from pathlib import Path
 import pytest
 
 import jaxshear
+from jaxshear.runner import Checkpointing
 
-EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments" / "paper"
+ROOT = Path(__file__).resolve().parent.parent
+EXPERIMENTS = ROOT / "experiments" / "paper"
+SCENES = ("fig2_fig3", "fig4", "variant_square_bond", "variant_tilted_site", "variant_tilted_bond")
+
+
+def copy_of_repository(tmp_path: Path) -> Path:
+    """The experiment scripts, their committed results and docs/, in a folder of their own
+    (so that a script that writes where it should not damages only the copy)."""
+    repo = tmp_path / "repo"
+    leftovers = shutil.ignore_patterns("__pycache__", "*.ckpt", ".*.lock", "*.N*.nc", "*.log")
+    shutil.copytree(ROOT / "experiments", repo / "experiments", ignore=leftovers)
+    shutil.copytree(ROOT / "docs", repo / "docs", ignore=leftovers)
+    return repo
+
+
+def committed_hashes(repo: Path) -> dict:
+    """sha256 of every file under the copy's committed results and docs folders."""
+    folders = (repo / "experiments" / "paper" / "results", repo / "docs")
+    return {
+        str(p.relative_to(repo)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for folder in folders
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+def script(path: Path, *args, timeout=300):
+    return subprocess.run(
+        [sys.executable, str(path), *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 @pytest.mark.slow
 def test_run_all_and_make_figures_at_smoke_sizes(tmp_path):
-    results, docs = tmp_path / "results", tmp_path / "docs"
-    proc = subprocess.run(
-        [sys.executable, str(EXPERIMENTS / "run_all.py"), "--smoke", "--out", str(results)],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+    repo = copy_of_repository(tmp_path)
+    before = committed_hashes(repo)
+    assert any(k.endswith("fig2_fig3.nc") for k in before)
+    assert any(k.startswith("docs/paper/") for k in before)
+    run_all = repo / "experiments" / "paper" / "run_all.py"
+    # no --out: a smoke run writes into out/smoke/paper/ of the repository it belongs to
+    proc = script(run_all, "--smoke", timeout=900)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    for name in (
-        "fig2_fig3",
-        "fig4",
-        "variant_square_bond",
-        "variant_tilted_site",
-        "variant_tilted_bond",
-    ):
+    results = repo / "out" / "smoke" / "paper"
+    for name in SCENES:
         ds = jaxshear.open_result(results / f"{name}.nc")
         assert ds.attrs["partial"] == 0
+        assert (
+            jaxshear.scene_of(ds).sizes
+            != jaxshear.Scene.from_toml(EXPERIMENTS / f"{name}.toml").sizes
+        )
+    assert committed_hashes(repo) == before
     # a second call finds every scene done and runs nothing
-    again = subprocess.run(
-        [sys.executable, str(EXPERIMENTS / "run_all.py"), "--smoke", "--out", str(results)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    again = script(run_all, "--smoke")
+    assert again.returncode == 0, again.stdout + again.stderr
     assert again.stdout.count("done already") == 5
-    proc = subprocess.run(
-        [
-            sys.executable,
-            str(EXPERIMENTS / "make_figures.py"),
-            "--results",
-            str(results),
-            "--docs",
-            str(docs),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
+    docs = results / "docs"
+    proc = script(
+        repo / "experiments" / "paper" / "make_figures.py", "--results", results, "--docs", docs
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     for png in ("fig2", "fig3a", "fig3b", "fig4", "variants", "mechanisms"):
@@ -57,6 +80,45 @@ def test_run_all_and_make_figures_at_smoke_sizes(tmp_path):
     claims = (docs / "claims.md").read_text()
     for claim in ("t_c1", "t_c2", "monotonically", "Houdayer-Hartmann", "tilted bond", "repel"):
         assert claim in claims, claim
+    assert committed_hashes(repo) == before
+
+
+def test_smoke_run_into_committed_results_is_refused(tmp_path):
+    repo = copy_of_repository(tmp_path)
+    before = committed_hashes(repo)
+    results = repo / "experiments" / "paper" / "results"
+    proc = script(repo / "experiments" / "paper" / "run_all.py", "--smoke", "--out", results)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "--out" in proc.stderr, proc.stderr
+    assert "committed results" in proc.stderr, proc.stderr
+    assert "starting" not in proc.stdout
+    assert committed_hashes(repo) == before
+
+
+def test_checkpoint_of_another_scene_is_one_line_error(tmp_path, tiny_scene):
+    """A real run finding, beside an output it has to make, the checkpoint of another
+    scene (a stopped run of other sizes) says so in one line and leaves it alone."""
+    out = tmp_path / "results"
+    jaxshear.run(
+        tiny_scene.replace(sizes=(8,), samples=(1,), snapshots={}, t_over_N=1.0),
+        output=out / "fig4.nc",
+        progress=False,
+        chunk=4,
+        checkpoint=Checkpointing(every_chunks=1, every_minutes=None),
+        stop=lambda: True,
+    )
+    manifest = out / "fig4.nc.ckpt" / "manifest.json"
+    assert manifest.exists()
+    kept = manifest.read_bytes()
+    proc = script(EXPERIMENTS / "run_all.py", "--only", "fig4", "--out", out)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "fig4" in lines[0], proc.stderr
+    assert str(out / "fig4.nc.ckpt") in lines[0]
+    assert manifest.read_bytes() == kept
 
 
 def test_every_scene_file_is_valid():

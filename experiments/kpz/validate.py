@@ -1,8 +1,8 @@
 """Validate the engine against exact directed-polymer (KPZ) theory, at sizes brute force
 cannot reach.
 
-    python experiments/kpz/validate.py            # about 10 minutes on 2 cores
-    python experiments/kpz/validate.py --quick    # small sizes (seconds)
+    python experiments/kpz/validate.py            # about 10 minutes on 2 cores, into docs/
+    python experiments/kpz/validate.py --quick    # small sizes, into out/smoke/kpz/
 
 1. Johansson: exponential last-passage percolation, point to point (TW-GUE) and point to
    line (2**(-2/3) TW-GOE), and geometric weights (exact in integers), on the tilted
@@ -13,13 +13,17 @@ cannot reach.
    (W = L, periodic), extrapolated to infinite size with e(L) = e_inf + a L**(-2/3)
    + b / L.
 
-Writes docs/kpz.json, docs/kpz.png and docs/kpz.md.
+Writes docs/kpz.json, docs/kpz.png and docs/kpz.md (or into --out). The quick run (one
+size per section, two for the exponents: a check that every section runs, not a
+validation) writes into out/smoke/kpz/ at the repository's root (git-ignored) or the
+folder given by --out, never into docs/: it refuses that.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -34,6 +38,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from jaxshear.analysis import bootstrap  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from scenes import scratch_output  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent.parent
 GUE = (-1.7710868, 0.8131948)
@@ -228,12 +235,22 @@ def energy_table(lengths, samples):
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--quick", action="store_true")
-    p.add_argument("--out", type=Path, default=ROOT / "docs")
+    p.add_argument("--quick", action="store_true", help="small sizes, into scratch")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: docs/; with --quick, out/smoke/kpz/ at the "
+        "repository's root)",
+    )
     p.add_argument(
         "--report-only", action="store_true", help="rewrite kpz.md and kpz.png from kpz.json"
     )
     args = p.parse_args(argv)
+    if args.quick:
+        args.out = scratch_output(args.out, "kpz", "--quick")
+    elif args.out is None:
+        args.out = ROOT / "docs"
     args.out.mkdir(parents=True, exist_ok=True)
     if args.report_only:
         result = json.loads((args.out / "kpz.json").read_text())
@@ -244,7 +261,8 @@ def main(argv=None) -> int:
         print(f"wrote {args.out / 'kpz.md'} and kpz.png")
         return 0
     if args.quick:
-        ns, s_tw, lengths, s_kpz, tl, ts = [8, 16], 500, [8, 16, 32], 200, [8, 16], [100, 100]
+        # every distinct shape costs a compilation (a second or two), samples almost nothing
+        ns, s_tw, lengths, s_kpz, tl, ts = [8], 400, [8, 16], 200, [8], [100]
     else:
         ns, s_tw = [16, 32, 64, 128, 256], 10_000
         lengths, s_kpz = [16, 32, 64, 128, 256, 512], 2000

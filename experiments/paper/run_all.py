@@ -2,11 +2,17 @@
 
     python experiments/paper/run_all.py              # every scene, into results/ beside it
     python experiments/paper/run_all.py --only fig4  # one scene
-    python experiments/paper/run_all.py --smoke      # tiny sizes, seconds (the tests run it)
+    python experiments/paper/run_all.py --smoke      # tiny sizes, into out/smoke/paper/
+
+A smoke run (tiny sizes, seconds; the tests run it) writes into out/smoke/paper/ at the
+repository's root (git-ignored) or the folder given by --out, never into results/ or
+docs/: it refuses those.
 
 Each scene checkpoints beside its output every few minutes; killed or stopped, a rerun
-resumes it where it stopped (bit-for-bit), and a finished scene is not run again. The
-wall time of every run is appended to ``timings.json`` in the output folder.
+resumes it where it stopped (bit-for-bit), and a finished scene is not run again; a scene
+whose output has beside it the checkpoint of another scene is not run (one line says
+which folder to delete). The wall time of every run is appended to ``timings.json`` in
+the output folder.
 """
 
 from __future__ import annotations
@@ -17,7 +23,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
-from scenes import run_scenes  # noqa: E402
+from scenes import run_scenes, scratch_output  # noqa: E402
 
 SCENES = ["fig2_fig3", "fig4", "variant_square_bond", "variant_tilted_site", "variant_tilted_bond"]
 
@@ -37,12 +43,21 @@ def smoke(scene):
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--only", nargs="+", choices=SCENES, default=SCENES)
-    p.add_argument("--smoke", action="store_true", help="tiny sizes (seconds)")
-    p.add_argument("--out", type=Path, default=HERE / "results")
+    p.add_argument("--smoke", action="store_true", help="tiny sizes (seconds), into scratch")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: results/ beside this script; with --smoke, "
+        "out/smoke/paper/ at the repository's root)",
+    )
     p.add_argument("--checkpoint-minutes", type=float, default=5.0)
     args = p.parse_args(argv)
-    run_scenes(HERE, args.only, args.out, smoke if args.smoke else None, args.checkpoint_minutes)
-    return 0
+    if args.smoke:
+        out = scratch_output(args.out, "paper")
+    else:
+        out = HERE / "results" if args.out is None else args.out
+    return run_scenes(HERE, args.only, out, smoke if args.smoke else None, args.checkpoint_minutes)
 
 
 if __name__ == "__main__":
