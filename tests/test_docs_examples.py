@@ -1,0 +1,67 @@
+"""Every TOML and Python example in README.md and docs/ runs, read from the files
+themselves so that the examples cannot drift from the code."""
+
+import re
+import textwrap
+from pathlib import Path
+
+import pytest
+
+import jaxshear
+from jaxshear import scene as scene_module
+
+ROOT = Path(__file__).resolve().parent.parent
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+FENCE = re.compile(r"^```(\w+)[^\n]*\n(.*?)^```", re.M | re.S)
+
+
+def blocks(language: str):
+    """(file, line, text) of every fenced block of ``language`` in the documents."""
+    out = []
+    for path in DOCS:
+        text = path.read_text()
+        for m in FENCE.finditer(text):
+            if m.group(1) == language:
+                line = text[: m.start()].count("\n") + 1
+                out.append((path.relative_to(ROOT), line, m.group(2)))
+    return out
+
+
+def test_the_documents_hold_examples():
+    """The extraction finds the README's examples (so the tests below cannot pass empty)."""
+    assert len(blocks("toml")) >= 1
+    assert len(blocks("python")) >= 2
+
+
+@pytest.mark.parametrize(("path", "line", "text"), blocks("toml"), ids=lambda v: str(v))
+def test_every_toml_example_is_a_valid_scene(path, line, text):
+    scene = jaxshear.Scene.from_toml_string(text)
+    # every key in the example is the scene's, at the level it was written for
+    import tomllib
+
+    data = tomllib.loads(text)
+    for key, value in data.items():
+        if not isinstance(value, dict):
+            got = getattr(scene, key)
+            assert got == value or list(got) == value or got == tuple(value), (path, line, key)
+
+
+def test_the_scene_module_docstring_example_is_a_valid_scene():
+    doc = scene_module.__doc__
+    example = doc[doc.index("::\n") + 3 : doc.index("Rounding rule")]
+    jaxshear.Scene.from_toml_string(textwrap.dedent(example))
+
+
+def test_every_python_example_runs(tmp_path, monkeypatch):
+    """The Python examples run in order in a fresh folder that holds the TOML examples
+    as ``<name>.toml`` (the API example reads the scene file shown above it)."""
+    monkeypatch.chdir(tmp_path)
+    for _, _, text in blocks("toml"):
+        name = jaxshear.Scene.from_toml_string(text).name
+        (tmp_path / f"{name}.toml").write_text(text)
+    for path, line, text in blocks("python"):
+        namespace = {"__name__": f"example_{path}_{line}"}
+        try:
+            exec(compile(text, f"{path}:{line}", "exec"), namespace)
+        except Exception as e:
+            pytest.fail(f"the example at {path}:{line} fails: {type(e).__name__}: {e}")
