@@ -255,3 +255,18 @@ def test_sighup_checkpoints_and_exits_129(tmp_path):
     assert "continue with --resume" in err
     assert jaxshear.open_result(tmp_path / "re.nc").attrs["partial"] == 1
     assert not (tmp_path / ".re.nc.lock").exists()
+
+
+def test_a_resumed_run_keeps_showing_every_size_in_its_partial_output(tmp_path, monkeypatch):
+    out = tmp_path / "re.nc"
+    ck = Checkpointing(every_chunks=1)
+    # size 8 runs 3 batches of 8 chunks: the 27th poll stops the run inside size 12
+    part = run(scene(), output=out, checkpoint=ck, stop=StopAfter(26), **KW)
+    assert list(part["size"].values) == [8, 12]
+    written = []
+    real = runner.write_netcdf
+    monkeypatch.setattr(
+        runner, "write_netcdf", lambda ds, path: (written.append(list(ds["size"].values)), real(ds, path))
+    )
+    run(scene(), output=out, checkpoint=ck, resume=True, **KW)
+    assert written and all(sizes == [8, 12] for sizes in written), written
