@@ -1,7 +1,10 @@
 """Analysis of ensemble results: data-collapse quality, crossing times, bootstrap.
 
 NumPy only (no xarray), so it works on arrays from :func:`jaxshear.simulate` or from a
-result file alike.
+result file alike. A size's series from a file (``ds.sel(size=N)``, dimension ``point``)
+may end in padding (t = -1, NaN values; see :mod:`jaxshear.io`): every helper here skips
+points with a negative or non-finite t or no finite value, so such arrays can be passed
+as they are.
 """
 
 from __future__ import annotations
@@ -56,9 +59,11 @@ def crossing_time(t, y, level: float, log: bool = True) -> float:
     """First t at which y falls to ``level`` or below, interpolated between the grid points
     that bracket it (linearly in log t and log y when ``log``); nan if it never does.
 
-    y[0] must lie above ``level``; non-finite entries are skipped."""
+    y[0] must lie above ``level``; non-finite entries and t < 0 (padding) are skipped."""
     t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
-    keep = np.isfinite(t) & np.isfinite(y) & ((t > 0) & (y > 0) if log else True)
+    keep = np.isfinite(t) & np.isfinite(y) & (t >= 0)
+    if log:
+        keep &= (t > 0) & (y > 0)
     t, y = t[keep], y[keep]
     below = np.flatnonzero(y <= level)
     if below.size == 0 or below[0] == 0:
@@ -99,13 +104,29 @@ def crossing_time_bootstrap(
 ) -> tuple[float, float]:
     """Crossing time of the ensemble mean of ``per_sample`` (samples x times) through
     ``level`` (see :func:`crossing_time`), with its bootstrap standard error over samples.
-    Replicates that never cross are dropped from the error."""
+    Replicates that never cross are dropped from the error. Points with a negative or
+    non-finite t (padding) or no finite sample are left out; the mean at each point is
+    over the samples recorded there (NaN entries skipped)."""
+    t = np.asarray(t, dtype=float)
+    per_sample = np.asarray(per_sample, dtype=float)
+    keep = np.isfinite(t) & (t >= 0) & np.any(np.isfinite(per_sample), axis=0)
+    t, per_sample = t[keep], per_sample[:, keep]
 
     def stat(x):
-        return crossing_time(t, np.nanmean(x, axis=0), level, log=log)
+        return crossing_time(t, _mean_recorded(x), level, log=log)
 
     value, err, _ = bootstrap(per_sample, stat, n_boot=n_boot, seed=seed)
     return value, err
+
+
+def _mean_recorded(x: np.ndarray) -> np.ndarray:
+    """Mean over axis 0 of the finite entries (NaN where there is none), as np.nanmean
+    computes it but without its warning for a column with no finite entry."""
+    missing = np.isnan(x)
+    total = np.sum(np.where(missing, 0.0, x), axis=0)
+    count = np.sum(~missing, axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, total / count, np.nan)
 
 
 def band_profile(field: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

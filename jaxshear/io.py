@@ -1,24 +1,63 @@
 """xarray Datasets and netCDF files: the schema, provenance, atomic writes, reading back.
 
-Schema of a result (one Dataset for all sizes of a scene):
+This docstring is the one place the result schema is documented (format 2; the README's
+"Output format" section summarises it).
 
-dimensions ``size`` (the scene's sizes N), ``sample`` (0 .. the largest sample count - 1)
-and ``t`` (the union of the sizes' recording steps). For every observable NAME:
+**Dimensions.** ``size`` (the scene's sizes N, in the scene's order), ``point`` (the index
+of a recording step in each size's own time grid, :func:`jaxshear.time_grid`), ``sample``
+(the global sample indices of all sizes together) and, per size N with snapshots,
+``snapshot_sample_N{N}``, ``snapshot_t_N{N}``, ``x_N{N}``, ``y_N{N}`` (and ``bond_step``
+for bond fields off the hierarchical lattice).
 
-- ``NAME`` (size, t): ensemble mean; ``NAME_sem`` (size, t): its standard error;
-- ``NAME_per_sample`` (size, sample, t): the value of every sample;
+**Coordinates.** ``size`` (size) and ``sample`` (sample); ``t`` (size, point), int64: the
+step of each point, each size's grid from point 0 on; a size with fewer grid points is
+padded after its last point only, with ``t`` = -1 (:data:`T_FILL`, written as its
+``_FillValue``); ``t_over_N`` (size, point): t / N, NaN in the padding.
+``ds.sel(size=N)`` is one series without holes (its padding, if any, at the end);
+:func:`series` drops the padding too.
+
+**Data variables.** For every observable NAME of the scene:
+
+- ``NAME`` (size, point): the ensemble mean; ``NAME_sem`` (size, point): its standard
+  error (sample standard deviation / sqrt(n), ddof = 1; NaN with fewer than 2 samples);
+- ``NAME_per_sample`` (size, sample, point): the value of every sample;
 - ``NAME_window``, ``NAME_window_sem``, ``NAME_window_per_sample``: the same for the
-  average over the steps since the previous grid point.
+  average over the steps since the previous grid point (t_prev, t].
 
-Entries that a size did not record (t beyond its run, samples beyond its count, the
-Hamming distance at t = 0) are NaN. Coordinates: ``size``, ``t`` (steps), ``sample`` (global sample
-indices), ``t_over_N`` (size, t); variables ``n_samples``, ``first_sample`` and ``steps``
-(size). Snapshots of size N are ``snapshots_N{N}`` with dimensions
-(``snapshot_sample_N{N}``, ``snapshot_t_N{N}``, ``x_N{N}``, ``y_N{N}``), plus
-``bond_step`` for bond fields (the public layouts of :mod:`jaxshear.lattice`; NaN off
-the tilted lattice). A partial result (a run in progress or stopped) has the attribute
-``partial = 1`` and ``step_reached``; entries not yet recorded are NaN and the ensemble
-statistics at each t use the samples recorded there.
+Derived from the scene's law and objective (when the observable is recorded):
+``mean_density_deficit`` = sup - <rho> (minimising) or <rho> - inf (maximising) and
+``band_density_excess`` = mean - rho_SB (minimising) or rho_SB - mean (maximising), each
+with ``_sem`` (size, point); for the paper's uniform law and minimisation these are
+1 - <rho> and 0.5 - rho_SB. Per size: ``n_samples``, ``first_sample`` (the first global
+sample index) and ``steps`` (size). Snapshots of size N: ``snapshots_N{N}``
+(snapshot_sample_N{N}, snapshot_t_N{N}, x_N{N}, y_N{N}[, bond_step]), the field after t
+refreshes in the public layouts of :mod:`jaxshear.lattice` (bond [x, y, k] joins (x, y)
+to (x + 1, y + bond_step[k])), NaN off the tilted lattice; float32 where that is exact.
+
+Entries not recorded are NaN: the padding, samples beyond a size's count, the Hamming
+distance and band jump at t = 0, and in a partial result the points not reached yet.
+
+**Attributes.** Every variable and coordinate has ``long_name`` and ``units`` (valid
+UDUNITS: counts, positions and densities are "1", with the meaning in ``long_name``);
+observables also have ``paper`` (where the paper shows them). Global attributes follow
+CF-1.8 and ACDD-1.3 (``Conventions`` = "CF-1.8, ACDD-1.3"): ``title``, ``summary``,
+``keywords``, ``date_created``, ``product_version`` (the jaxshear version that made the
+data), ``history``, ``source``, ``references``, ``comment``, and ``creator_name``,
+``creator_email`` and ``institution`` when the environment variables
+``JAXSHEAR_CREATOR_NAME``, ``JAXSHEAR_CREATOR_EMAIL`` and ``JAXSHEAR_INSTITUTION`` give
+them. Provenance: ``jaxshear_version``, ``jaxshear_format_version`` (:data:`FORMAT_VERSION`),
+``git_commit``, ``jax_version``, ``jaxlib_version``, ``backend``, ``device_count``,
+``prng_impl``, ``seed``, ``created``, the scene as TOML text in ``scene`` and ``partial``
+(0, or 1 for a run in progress or stopped, with ``step_reached`` and ``size_reached``; its
+ensemble statistics at each point use the samples recorded there); ``sample_range`` for a
+part of a split run, ``merged_from`` for merged parts.
+
+**Format 1** (jaxshear 0.1.0 before this schema) had one ``t`` dimension for all sizes,
+the union of their grids, so each size's series had NaN holes at the other sizes' points.
+:func:`open_result` converts such a file in memory (:func:`upgrade`: each size's points
+are its own grid's points of the union; every value off them is checked to be NaN, so
+nothing is lost, and every value kept is checked bit for bit); :func:`migrate_file`
+rewrites one on disk.
 """
 
 from __future__ import annotations
@@ -41,7 +80,29 @@ from jaxshear.observables import OBSERVABLES
 from jaxshear.scene import Scene
 
 PAPER = "J. Torok, S. Krishnamurthy, J. Kertesz and S. Roux, Phys. Rev. Lett. 84, 3851 (2000)"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+CONVENTIONS = "CF-1.8, ACDD-1.3"
+T_FILL = -1  # t after a size's last grid point (the _FillValue of t)
+KEYWORDS = (
+    "shear band, granular materials, strain localization, aging, self-organization, "
+    "extremal dynamics, directed polymer in a random medium, minimal path, ensemble "
+    "simulation"
+)
+# ACDD attributes taken from the environment, when set: attribute -> variable
+CREATOR_ENV = {
+    "creator_name": "JAXSHEAR_CREATOR_NAME",
+    "creator_email": "JAXSHEAR_CREATOR_EMAIL",
+    "institution": "JAXSHEAR_INSTITUTION",
+}
+
+
+def _short(value, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 30]}... ({len(text)} characters)"
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 @functools.cache
@@ -68,12 +129,61 @@ def git_commit() -> str:
     return commit.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
 
 
-def provenance(scene: Scene) -> dict:
-    """Global attributes: CF conventions and what produced the result."""
-    created = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+def _listing(values) -> str:
+    values = [str(v) for v in values]
+    return values[0] if len(set(values)) == 1 else ", ".join(values)
+
+
+def description(scene: Scene) -> dict:
+    """The ACDD discovery attributes of a scene's result: title, summary, keywords."""
+    if scene.lattice == "hierarchical":
+        geometry = (
+            f"hierarchical (diamond) lattice with {scene.branches} branches of "
+            f"{scene.segments} bonds, bond disorder"
+        )
+    else:
+        geometry = f"{scene.lattice} lattice, {scene.disorder} disorder"
+    law = "" if scene.refresh.name == "uniform" else f", refresh law {scene.refresh.name}"
+    if scene.initial.name != "uniform":
+        law += f", initial law {scene.initial.name}"
     return {
-        "Conventions": "CF-1.10",
         "title": f"jaxshear shear-band ensemble: scene {scene.name!r}",
+        "summary": (
+            "Ensemble simulation of the shear-band model of Torok, Krishnamurthy, Kertesz "
+            f"and Roux (PRL 84, 3851, 2000): {geometry}{law}, "
+            f"{'minimal' if scene.objective == 'min' else 'maximal'} paths, "
+            f"{scene.arithmetic} arithmetic with {scene.arithmetic_mode.bits} bits; "
+            f"sizes N = {_listing(scene.sizes)} with {_listing(scene.samples)} samples, "
+            f"run for {_listing(scene.steps_per_size)} steps. Ensemble means, standard "
+            "errors and per-sample values of "
+            f"{', '.join(scene.observables)} on each size's recording grid, at each step "
+            "and averaged over the steps since the previous one."
+        ),
+        "keywords": KEYWORDS,
+    }
+
+
+def creator() -> dict:
+    """creator_name, creator_email and institution from the environment, where set."""
+    out = {}
+    for attr, var in CREATOR_ENV.items():
+        value = os.environ.get(var, "").strip()
+        if value:
+            if any(ord(c) < 32 for c in value):
+                raise ValueError(f"{var} must be one line of printable text, got {_short(value)}")
+            out[attr] = value
+    return out
+
+
+def provenance(scene: Scene) -> dict:
+    """Global attributes: CF and ACDD conventions and what produced the result."""
+    created = _now()
+    attrs = {
+        "Conventions": CONVENTIONS,
+        **description(scene),
+        "date_created": created,
+        "product_version": __version__,
+        **creator(),
         "source": f"jaxshear {__version__} (JAX {jax.__version__})",
         "history": f"{created}: jaxshear run of scene {scene.name!r}",
         "references": PAPER,
@@ -94,6 +204,7 @@ def provenance(scene: Scene) -> dict:
         "created": created,
         "partial": 0,
     }
+    return attrs
 
 
 def _attrs(name: str, kind: str) -> dict:
@@ -159,29 +270,43 @@ def _derived(scene: Scene, data: dict) -> dict:
     return out
 
 
+def _size_long_name(scene: Scene) -> str:
+    if scene.lattice == "hierarchical":
+        return (
+            f"size N = {scene.segments}**n: bonds on a spanning path of the lattice of n "
+            "generations (its columns)"
+        )
+    return "linear size N: columns L and rows W of the lattice (L = W = N)"
+
+
 def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> xr.Dataset:
     """Gather the per-size :class:`EnsembleResult` objects of a scene into one Dataset
-    (the sizes present in ``results``, in the scene's order)."""
+    (the sizes present in ``results``, in the scene's order; the schema is in this
+    module's docstring)."""
     sizes = [n for n in scene.sizes if n in results]
-    t = np.unique(np.concatenate([results[n].t for n in sizes]))
+    grids = [np.asarray(results[n].t, dtype=np.int64) for n in sizes]
+    points = max(g.size for g in grids)
+    t = np.full((len(sizes), points), T_FILL, dtype=np.int64)
+    for i, g in enumerate(grids):
+        t[i, : g.size] = g
     sample_ids = np.unique(np.concatenate([results[n].samples for n in sizes]))
     data = {}
     for name in scene.observables:
         for kind, window in (("", False), ("_window", True)):
-            mean = np.full((len(sizes), t.size), np.nan)
-            sem = np.full((len(sizes), t.size), np.nan)
-            per = np.full((len(sizes), sample_ids.size, t.size), np.nan)
+            mean = np.full((len(sizes), points), np.nan)
+            sem = np.full((len(sizes), points), np.nan)
+            per = np.full((len(sizes), sample_ids.size, points), np.nan)
             for i, n in enumerate(sizes):
                 r = results[n]
-                where = np.searchsorted(t, r.t)
+                g = grids[i].size
                 rows = np.searchsorted(sample_ids, r.samples)
-                mean[i, where] = r.mean(name, window)
-                sem[i, where] = r.sem(name, window)
-                per[i, rows[:, None], where[None, :]] = (r.window if window else r.values)[name]
-            data[f"{name}{kind}"] = (("size", "t"), mean, _attrs(name, kind))
-            data[f"{name}{kind}_sem"] = (("size", "t"), sem, _attrs(name, f"{kind}_sem"))
+                mean[i, :g] = r.mean(name, window)
+                sem[i, :g] = r.sem(name, window)
+                per[i, rows, :g] = (r.window if window else r.values)[name]
+            data[f"{name}{kind}"] = (("size", "point"), mean, _attrs(name, kind))
+            data[f"{name}{kind}_sem"] = (("size", "point"), sem, _attrs(name, f"{kind}_sem"))
             data[f"{name}{kind}_per_sample"] = (
-                ("size", "sample", "t"),
+                ("size", "sample", "point"),
                 per,
                 _attrs(name, f"{kind}_per_sample"),
             )
@@ -201,14 +326,30 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
         np.array([int(results[n].info["steps"]) for n in sizes]),
         {"long_name": "number of time steps run", "units": "1"},
     )
+    n_col = np.array(sizes)[:, None]
     coords = {
-        "size": ("size", np.array(sizes), {"long_name": "linear size N (L = W = N)", "units": "1"}),
-        "t": ("t", t, {"long_name": "time step: band refreshes so far", "units": "1"}),
+        "size": ("size", np.array(sizes), {"long_name": _size_long_name(scene), "units": "1"}),
+        "t": (
+            ("size", "point"),
+            t,
+            {
+                "long_name": (
+                    f"time step: band refreshes so far ({T_FILL} after the size's last grid point)"
+                ),
+                "units": "1",
+                "_FillValue": np.int64(T_FILL),
+            },
+        ),
         "sample": ("sample", sample_ids, {"long_name": "sample index", "units": "1"}),
         "t_over_N": (
-            ("size", "t"),
-            t[None, :] / np.array(sizes)[:, None],
-            {"long_name": "time in units of the linear size, t / N", "units": "1"},
+            ("size", "point"),
+            np.where(t >= 0, t / n_col, np.nan),
+            {
+                "long_name": (
+                    "time in units of the size, t / N (NaN after the size's last grid point)"
+                ),
+                "units": "1",
+            },
         ),
     }
     ds = xr.Dataset(data, coords=coords)
@@ -244,7 +385,7 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
             snap_coords["bond_step"] = (
                 "bond_step",
                 np.array(STEPS[scene.lattice]),
-                {"long_name": "y-increment of the bond", "units": "1"},
+                {"long_name": "y-increment of the bond, in rows", "units": "1"},
             )
         ds[f"snapshots_N{n}"] = xr.DataArray(
             r.snapshots.astype(np.float32 if _float32_exact(scene) else np.float64),
@@ -261,20 +402,47 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
     return ds
 
 
+def series(ds: xr.Dataset, size: int) -> xr.Dataset:
+    """The Dataset of one size without its padding: its own grid points only (``t`` >= 0).
+    ``series(ds, N).swap_dims(point="t")`` indexes it by step."""
+    if size not in ds["size"].values:
+        raise ValueError(
+            f"size must be one of the result's sizes {ds['size'].values.tolist()}, "
+            f"got {_short(size)}"
+        )
+    one = ds.sel(size=size)
+    return one.isel(point=np.flatnonzero(one["t"].values >= 0))
+
+
 def from_dataset(ds: xr.Dataset, scene: Scene, n: int):
     """The :class:`EnsembleResult` of size n held in a Dataset (None if it holds none)."""
-    from jaxshear.ensemble import EnsembleResult
-
     if n not in ds["size"].values:
         return None
     sel = ds.sel(size=n)
     first, count = int(sel["first_sample"]), int(sel["n_samples"])
     ids = np.arange(first, first + count)
     grid = scene.time_grid(n)
+    t = sel["t"].values
+    if not (
+        t.size >= grid.size
+        and np.array_equal(t[: grid.size], grid)
+        and np.all(t[grid.size :] == T_FILL)
+    ):
+        raise ValueError(
+            f"t of size {n} must be the scene's time grid {_short(grid.tolist())} padded "
+            f"with {T_FILL}, got {_short(t.tolist())}"
+        )
+    points = slice(0, grid.size)
     values, window = {}, {}
     for name in scene.observables:
-        values[name] = sel[f"{name}_per_sample"].sel(sample=ids, t=grid).values
-        window[name] = sel[f"{name}_window_per_sample"].sel(sample=ids, t=grid).values
+        values[name] = sel[f"{name}_per_sample"].sel(sample=ids).isel(point=points).values
+        window[name] = sel[f"{name}_window_per_sample"].sel(sample=ids).isel(point=points).values
+    return _result(ds, n, grid, values, window, ids, int(sel["steps"]))
+
+
+def _result(ds, n, grid, values, window, ids, steps):
+    from jaxshear.ensemble import EnsembleResult
+
     snaps = ds.get(f"snapshots_N{n}")
     return EnsembleResult(
         t=grid,
@@ -288,8 +456,135 @@ def from_dataset(ds: xr.Dataset, scene: Scene, n: int):
         if snaps is not None
         else ids[:0],
         snapshots=None if snaps is None else snaps.values.astype(np.float64),
-        info={"steps": int(sel["steps"])},
+        info={"steps": steps},
     )
+
+
+# --- format 1 -----------------------------------------------------------------------
+
+
+def _from_format1(ds: xr.Dataset, scene: Scene, n: int):
+    """The EnsembleResult of size n of a format-1 Dataset (one union ``t`` dimension)."""
+    sel = ds.sel(size=n)
+    first, count = int(sel["first_sample"]), int(sel["n_samples"])
+    ids = np.arange(first, first + count)
+    grid = scene.time_grid(n)
+    missing = np.setdiff1d(grid, ds["t"].values)
+    if missing.size:
+        raise ValueError(
+            f"t of the format-1 file must hold size {n}'s time grid, but lacks "
+            f"{_short(missing.tolist())}"
+        )
+    values, window = {}, {}
+    for name in scene.observables:
+        values[name] = sel[f"{name}_per_sample"].sel(sample=ids, t=grid).values
+        window[name] = sel[f"{name}_window_per_sample"].sel(sample=ids, t=grid).values
+    return _result(ds, n, grid, values, window, ids, int(sel["steps"]))
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal shapes, dtypes and values bit for bit, NaN where NaN (any NaN payload)."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape != b.shape or a.dtype != b.dtype:
+        return False
+    if np.issubdtype(a.dtype, np.floating):
+        nan = np.isnan(a)
+        if not np.array_equal(nan, np.isnan(b)):
+            return False
+        return a[~nan].tobytes() == b[~nan].tobytes()
+    return np.array_equal(a, b)
+
+
+def check_upgrade(old: xr.Dataset, new: xr.Dataset) -> int:
+    """Check that the format-2 Dataset ``new`` holds every value of the format-1 Dataset
+    ``old`` at the same (size, t, sample), bit for bit, and that everything of ``old`` left
+    out (a size's entries at the other sizes' steps) is NaN (``t_over_N`` apart: format 1
+    held t / N there); its padding must be NaN.
+    Variables without ``t`` must be equal as they are. Returns the number of values
+    compared; raises ValueError naming the first variable that differs."""
+
+    def fail(var, rule):
+        raise ValueError(f"format-1 conversion: {var} {rule}")
+
+    for dim in ("size", "sample"):
+        if not _same_bits(old[dim].values, new[dim].values):
+            fail(dim, f"must be kept, got {_short(new[dim].values.tolist())}")
+    t_old, t_new = old["t"].values, new["t"].values
+    checked = 0
+    for name in old.variables:
+        if name == "t":
+            continue
+        if name not in new.variables:
+            fail(name, "is missing from the converted Dataset")
+        a, b = old[name], new[name]
+        if "t" not in a.dims:
+            if a.dims != b.dims or not _same_bits(a.values, b.values):
+                fail(name, "must be kept unchanged")
+            checked += a.size
+            continue
+        if b.dims != tuple("point" if d == "t" else d for d in a.dims):
+            fail(name, f"must have dimensions {a.dims} with t as point, got {b.dims}")
+        for i, n in enumerate(old["size"].values):
+            keep = t_new[i] >= 0
+            if not np.all(keep[: keep.sum()]):
+                fail("t", f"of size {n} must be padded after its last point only")
+            steps = t_new[i][keep]
+            where = np.searchsorted(t_old, steps)
+            if not (np.all(where < t_old.size) and np.array_equal(t_old[where], steps)):
+                fail("t", f"of size {n} must be a subset of the format-1 t")
+            off = np.setdiff1d(np.arange(t_old.size), where)
+            x = a.isel(size=i).transpose(..., "t").values
+            y = b.isel(size=i).transpose(..., "point").values
+            if not _same_bits(x[..., where], y[..., keep]):
+                fail(name, f"of size {n} must equal the format-1 values at the same t")
+            # format 1's t_over_N is t / N at every step of the union: not data
+            if name != "t_over_N" and not np.all(np.isnan(x[..., off])):
+                fail(name, f"of size {n} holds values at steps off its grid: they would be lost")
+            if not np.all(np.isnan(y[..., ~keep])):
+                fail(name, f"of size {n} must be NaN in the padding")
+            checked += x.size
+    return checked
+
+
+def upgrade(old: xr.Dataset) -> xr.Dataset:
+    """A format-1 Dataset in the format-2 schema (see the module docstring): the same
+    variables (format 1's units and long names brought to the current ones), the same
+    values at the same (size, t, sample), checked with :func:`check_upgrade`; the original
+    provenance is kept, with a line in ``history``."""
+    version = old.attrs.get("jaxshear_format_version")
+    if version != 1 or "t" not in old.dims:
+        raise ValueError(
+            f"jaxshear_format_version must be 1 (with a t dimension) to upgrade, got "
+            f"{_short(version)}"
+        )
+    scene = scene_of(old)
+    results = {int(n): _from_format1(old, scene, int(n)) for n in old["size"].values}
+    new = to_dataset(scene, results)
+    new = new.drop_vars([v for v in new.data_vars if v not in old.data_vars])
+    attrs = dict(old.attrs)
+    attrs["Conventions"] = CONVENTIONS
+    attrs["jaxshear_format_version"] = FORMAT_VERSION
+    attrs.update(description(scene))
+    created = old.attrs.get("created", "")
+    if created:
+        attrs.setdefault("date_created", created)
+    attrs.setdefault("product_version", old.attrs.get("jaxshear_version", __version__))
+    now = _now()
+    attrs["date_modified"] = now
+    line = (
+        f"{now}: converted from jaxshear format 1 to {FORMAT_VERSION} by jaxshear "
+        f"{__version__} (dimensions (size, point); values unchanged)"
+    )
+    attrs["history"] = f"{old.attrs['history']}\n{line}" if old.attrs.get("history") else line
+    first = ("Conventions", "title", "summary", "keywords", "date_created", "date_modified")
+    new.attrs = {k: attrs[k] for k in first if k in attrs} | {
+        k: v for k, v in attrs.items() if k not in first
+    }
+    check_upgrade(old, new)
+    return new
+
+
+# --- files --------------------------------------------------------------------------
 
 
 def _umask() -> int:
@@ -329,16 +624,48 @@ def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
     return path
 
 
-def open_result(path: str | Path) -> xr.Dataset:
-    """Read a jaxshear netCDF file into memory (the file is closed afterwards)."""
-    path = Path(path)
+def _read(path: Path) -> xr.Dataset:
+    """The file as stored (format 1 or 2), in memory; t keeps its integer fill."""
     if not path.is_file():
         raise FileNotFoundError(f"result file {str(path)!r} does not exist")
-    with xr.open_dataset(path, engine="netcdf4") as ds:
+    with xr.open_dataset(path, engine="netcdf4", mask_and_scale={"t": False}) as ds:
         ds = ds.load()
     if "scene" not in ds.attrs:
         raise ValueError(f"{str(path)!r} is not a jaxshear result (no 'scene' attribute)")
+    version = ds.attrs.get("jaxshear_format_version")
+    if version not in (1, FORMAT_VERSION):
+        raise ValueError(
+            f"{str(path)!r}: jaxshear_format_version must be 1 or {FORMAT_VERSION} for this "
+            f"jaxshear {__version__}, got {_short(version)}"
+        )
     return ds
+
+
+def open_result(path: str | Path) -> xr.Dataset:
+    """Read a jaxshear netCDF file into memory (the file is closed afterwards); a
+    format-1 file is converted to the current schema (:func:`upgrade`)."""
+    ds = _read(Path(path))
+    if ds.attrs.get("jaxshear_format_version") == 1:
+        return upgrade(ds)
+    return ds
+
+
+def migrate_file(path: str | Path) -> dict:
+    """Rewrite a format-1 result file in place in the current format (atomically), after
+    checking the conversion (:func:`check_upgrade`), then read the new file back and check
+    it again against the old one. A current file is left as it is. Returns what was done:
+    ``{"path", "from", "to", "values"}`` (values: the number of values compared)."""
+    path = Path(path)
+    old = _read(path)
+    version = int(old.attrs["jaxshear_format_version"])
+    if version == FORMAT_VERSION:
+        return {"path": str(path), "from": version, "to": version, "values": 0}
+    new = upgrade(old)
+    write_netcdf(new, path)
+    back = _read(path)
+    xr.testing.assert_identical(back, new)
+    checked = check_upgrade(old, back)
+    return {"path": str(path), "from": version, "to": FORMAT_VERSION, "values": checked}
 
 
 def scene_of(ds: xr.Dataset) -> Scene:

@@ -35,8 +35,8 @@ MISSING_AT_ZERO = ("hamming", "jump")  # records that compare with the previous 
 @dataclasses.dataclass(frozen=True)
 class Observable:
     name: str
-    long_name: str
-    units: str
+    long_name: str  # what it is, with what it counts or measures
+    units: str  # UDUNITS: "1" for densities, counts and positions (the meaning in long_name)
     record: str  # the raw record it is computed from
     paper: str  # where the paper shows it
 
@@ -53,8 +53,9 @@ OBSERVABLES = {
         ),
         Observable(
             "hamming_distance",
-            "Hamming distance between successive shear bands",
-            "cells",
+            "Hamming distance between successive shear bands: the number of positions "
+            "where they differ (columns for sites, bond positions for bonds)",
+            "1",
             "hamming",
             "Fig. 3a",
         ),
@@ -67,16 +68,17 @@ OBSERVABLES = {
         ),
         Observable(
             "band_jump",
-            "mean shortest periodic displacement between successive shear bands",
-            "rows",
+            "mean shortest periodic displacement between successive shear bands, in rows "
+            "(lattice spacings in y) per column",
+            "1",
             "jump",
             "text: jumps of the band get smaller as time grows",
         ),
         Observable(
             "band_displacement",
-            "transverse displacement of the shear band, unwrapped: y(L - 1) - y(0) summed "
-            "over its steps",
-            "rows",
+            "transverse displacement of the shear band in rows (lattice spacings in y), "
+            "unwrapped: y(L - 1) - y(0) summed over its steps",
+            "1",
             "displacement",
             "none (KPZ: its spread grows as L**(2/3) for the ground state)",
         ),

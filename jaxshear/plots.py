@@ -50,8 +50,29 @@ def panel(ds: xr.Dataset, name: str):
     return derived, (lambda m, n: m), label, scale
 
 
+def title(ds: xr.Dataset) -> str:
+    """The figure title of a result: its ``title``, and for a partial result (a run in
+    progress or stopped) "PARTIAL" with the size and step reached."""
+    text = str(ds.attrs.get("title", ""))
+    if ds.attrs.get("partial"):
+        where = []
+        if "size_reached" in ds.attrs:
+            where.append(f"size {int(ds.attrs['size_reached'])}")
+        if "step_reached" in ds.attrs:
+            where.append(f"step {int(ds.attrs['step_reached'])}")
+        text = f"PARTIAL ({' at '.join(where) or 'unfinished'}): {text}"
+    return text
+
+
 def plot_observables(ds: xr.Dataset, path: str | Path) -> Path:
     """Log-log panels of the observables against t/N, one curve per size, +- 1 SEM."""
+    return _save(observables_figure(ds), path)
+
+
+def observables_figure(ds: xr.Dataset):
+    """The figure of :func:`plot_observables` (a matplotlib Figure; close it after use)."""
+    from jaxshear.io import series
+
     names = [n for n in PANELS if n in ds.data_vars]
     if not names:
         raise ValueError("the result holds no observable to plot")
@@ -60,7 +81,7 @@ def plot_observables(ds: xr.Dataset, path: str | Path) -> Path:
         var, transform, label, scale = panel(ds, name)
         sems = []
         for n in ds["size"].values:
-            sel = ds.sel(size=n)
+            sel = series(ds, n)  # this size's grid points, without the padding
             x = sel["t_over_N"].values
             mean = sel[var].values
             sem = sel[f"{var}_sem"].values
@@ -84,10 +105,9 @@ def plot_observables(ds: xr.Dataset, path: str | Path) -> Path:
         ax.set_xlabel("t / N")
         ax.set_ylabel(label)
         ax.legend(fontsize=7)
-    scene_name = ds.attrs.get("title", "")
-    fig.suptitle(scene_name, fontsize=9)
+    fig.suptitle(title(ds), fontsize=9)
     fig.tight_layout()
-    return _save(fig, path)
+    return fig
 
 
 def _image(field: np.ndarray, disorder: str) -> np.ndarray:
@@ -106,7 +126,14 @@ def _image(field: np.ndarray, disorder: str) -> np.ndarray:
 
 
 def plot_snapshots(ds: xr.Dataset, path: str | Path) -> Path | None:
-    """Greyscale density maps (low density dark) of the first snapshot sample."""
+    """Greyscale density maps (low density dark) of the first snapshot sample (None if the
+    result holds no snapshot)."""
+    fig = snapshots_figure(ds)
+    return None if fig is None else _save(fig, path)
+
+
+def snapshots_figure(ds: xr.Dataset):
+    """The figure of :func:`plot_snapshots` (a matplotlib Figure, or None)."""
     from jaxshear.io import scene_of
 
     names = [v for v in ds.data_vars if v.startswith("snapshots_N")]
@@ -131,7 +158,8 @@ def plot_snapshots(ds: xr.Dataset, path: str | Path) -> Path | None:
             )
             ax.set_title(f"N = {n}, t = {t} ({t / n:g} N)", fontsize=8)
     fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.6, label="density")
-    return _save(fig, path)
+    fig.suptitle(title(ds), fontsize=9)
+    return fig
 
 
 def _save(fig, path) -> Path:

@@ -98,3 +98,33 @@ def test_fit_power_laws_recovers_known_exponents():
     mid, slope = local_slope(t, 2 * t**-0.3)
     np.testing.assert_allclose(slope, -0.3, rtol=1e-10)
     assert mid.size == t.size - 1
+
+
+def test_helpers_take_a_padded_series_of_a_result_as_it_is(tiny_result):
+    """ds.sel(size=N) of a size with fewer grid points ends in padding (t = -1, NaN):
+    the helpers skip it and give what they give on the size's own points."""
+    from jaxshear.analysis import crossing_time_bootstrap, fit_power_laws, local_slope
+    from jaxshear.io import series
+
+    one, own = tiny_result.sel(size=8), series(tiny_result, 8)
+    assert one["t"].values[-1] == -1
+    assert own.sizes["point"] == one.sizes["point"] - 1
+    for ds in (one, own):
+        assert np.isnan(ds["t_over_N"].values[-1]) == (ds is one)
+    per = 1 - one["mean_density_per_sample"].dropna("sample", how="all").values
+    per_own = 1 - own["mean_density_per_sample"].dropna("sample", how="all").values
+    level = float(np.nanmean(per[:, 3:5]))  # 1 - <rho> falls through it between t = 3, 4
+    for log in (True, False):
+        got = crossing_time_bootstrap(one["t"].values, per, level, n_boot=20, log=log)
+        want = crossing_time_bootstrap(own["t"].values, per_own, level, n_boot=20, log=log)
+        assert got == want
+        assert np.isfinite(got[0])
+        x = one["t"].values
+        y = 1 - one["mean_density"].values
+        assert crossing_time(x, y, y[2], log=log) == crossing_time(x[:-1], y[:-1], y[2], log=log)
+    y = 1 - one["mean_density"].values
+    np.testing.assert_array_equal(local_slope(one["t"], y)[1], local_slope(own["t"], y[:-1])[1])
+    e = np.geomspace(0.05, 1, 20)
+    fit = fit_power_laws(one["t"], y, np.full(y.shape, 0.01), exponents=e, n_terms=1)
+    fit_own = fit_power_laws(own["t"], y[:-1], np.full(y.size - 1, 0.01), exponents=e, n_terms=1)
+    assert fit[0] == fit_own[0]

@@ -10,6 +10,7 @@ from conftest import TINY_SCENE
 
 import jaxshear
 from jaxshear.cli import main
+from jaxshear.io import series
 
 
 def jaxshear_cli(*args, cwd):
@@ -44,7 +45,8 @@ def test_run_plot_info_end_to_end(tmp_path):
         assert (tmp_path / "out" / name).stat().st_size > 0, name
     ds = jaxshear.open_result(tmp_path / "out" / "tiny.nc")
     assert jaxshear.scene_of(ds) == jaxshear.Scene.from_toml_string(TINY_SCENE)
-    assert np.isfinite(ds["mean_density"].sel(size=12, t=48))
+    by_step = series(ds, 12).swap_dims(point="t")
+    assert np.isfinite(by_step["mean_density"].sel(t=48))
 
     (tmp_path / "out" / "tiny.png").unlink()
     assert main(["plot", str(tmp_path / "out" / "tiny.nc")]) == 0
@@ -56,7 +58,7 @@ def test_info_and_scene(tiny_result, tmp_path, capsys):
     assert main(["info", str(path)]) == 0
     out = capsys.readouterr().out
     assert "size N = 12: 2 samples, 48 steps (t/N up to 4)" in out
-    assert "mean_density_per_sample ('size', 'sample', 't')" in out
+    assert "mean_density_per_sample ('size', 'sample', 'point')" in out
     assert 'lattice = "tilted"' in out
     assert main(["scene"]) == 0
     text = capsys.readouterr().out

@@ -15,20 +15,26 @@ def test_schema_holds_means_sems_per_sample_and_windows(tiny_result, tiny_scene)
     assert list(ds["steps"].values) == [32, 48]
     for name in jaxshear.DEFAULT_OBSERVABLES:
         for v in (name, f"{name}_sem", f"{name}_window", f"{name}_window_sem"):
-            assert ds[v].dims == ("size", "t")
-        assert ds[f"{name}_per_sample"].dims == ("size", "sample", "t")
+            assert ds[v].dims == ("size", "point")
+        assert ds[f"{name}_per_sample"].dims == ("size", "sample", "point")
+    # each size on its own grid, from point 0 on; size 8 (one point fewer) padded at the end
+    assert ds["t"].dtype == np.int64
+    np.testing.assert_array_equal(ds["t"].sel(size=8), [*tiny_scene.time_grid(8), -1])
+    np.testing.assert_array_equal(ds["t"].sel(size=12), tiny_scene.time_grid(12))
+    np.testing.assert_array_equal(ds["t_over_N"].sel(size=12), tiny_scene.time_grid(12) / 12)
+    assert np.isnan(ds["t_over_N"].sel(size=8)[-1])
     # the size-12 run has 2 samples and records up to t = 48; size 8 stops at 32
     per = ds["mean_density_per_sample"]
     assert np.isnan(per.sel(size=12, sample=2)).all()
-    assert np.isnan(ds["mean_density"].sel(size=8, t=48))
-    assert np.isfinite(ds["mean_density"].sel(size=8, t=32))
-    assert np.isnan(ds["hamming_distance"].sel(t=0)).all()
-    np.testing.assert_allclose(ds["t_over_N"].sel(size=12, t=48), 4.0)
+    assert np.isnan(ds["mean_density"].sel(size=8)[-1])
+    assert np.isfinite(ds["mean_density"].sel(size=8)[:-1]).all()  # no holes
+    assert np.isfinite(ds["mean_density"].sel(size=12)).all()
+    assert np.isnan(ds["hamming_distance"].isel(point=0)).all()
     # the mean and SEM are those of the per-sample values
-    sel = per.sel(size=8).dropna("t", how="all")
-    np.testing.assert_array_equal(ds["mean_density"].sel(size=8, t=sel.t), sel.mean("sample"))
+    sel = per.sel(size=8).isel(point=slice(0, -1))
+    np.testing.assert_array_equal(ds["mean_density"].sel(size=8)[:-1], sel.mean("sample"))
     np.testing.assert_allclose(
-        ds["mean_density_sem"].sel(size=8, t=sel.t),
+        ds["mean_density_sem"].sel(size=8)[:-1],
         sel.std("sample", ddof=1) / np.sqrt(3),
         rtol=1e-12,
     )

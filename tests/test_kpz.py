@@ -106,7 +106,7 @@ def test_statics_scene_is_the_ground_states_of_independent_fields(tmp_path):
     ds = jaxshear.run(small, write=False)
     for n in (8, 16):
         g = jaxshear.ground_states("square", "site", n, samples=20, seed=scene.seed)
-        per_site = ds["band_density_per_sample"].sel(size=n).isel(t=0).values
+        per_site = ds["band_density_per_sample"].sel(size=n).isel(point=0).values
         np.testing.assert_allclose(per_site * n, g.energy, rtol=1e-12)
-        disp = ds["band_displacement_per_sample"].sel(size=n).isel(t=0).values
+        disp = ds["band_displacement_per_sample"].sel(size=n).isel(point=0).values
         np.testing.assert_array_equal(disp, g.displacement)

@@ -37,7 +37,7 @@ steps = [40, 250]
 samples = [1, 2]
 """
 # attributes that describe when and where a run was made, not its results
-TIMESTAMPS = {"created", "history", "source", "git_commit", "device_count"}
+TIMESTAMPS = {"created", "date_created", "history", "source", "git_commit", "device_count"}
 
 
 def scene(**changes):
@@ -118,9 +118,9 @@ def test_partial_results_have_statistics_over_the_samples_recorded(tmp_path):
     assert counts.max() == 4
     assert counts.min() == 2
     assert per.sel(sample=4).isnull().all()
-    t = int(per["t"][counts.values == 4][-1])
+    k = int(np.flatnonzero(counts.values == 4)[-1])  # the last point all 4 recorded
     np.testing.assert_allclose(
-        ds["band_density"].sel(size=8, t=t), per.sel(t=t).mean("sample"), rtol=1e-15
+        ds["band_density"].sel(size=8).isel(point=k), per.isel(point=k).mean("sample"), rtol=1e-15
     )
 
 
