@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import jax
 import jax.numpy as jnp
@@ -19,7 +20,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from jaxshear import dynamics, rng
+from jaxshear import dynamics, memory, rng
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.distributions import UNIFORM, Family
 from jaxshear.dynamics import Model
@@ -393,10 +394,11 @@ def simulate(
 CACHE_TARGET = 4 * 2**20  # bytes of working set per device for the default batch size
 
 
-def bytes_per_sample(model: Model, chunk: int = 256) -> int:
-    """Device memory one sample of a batch needs while a chunk runs (an upper estimate):
-    the field (stored densities), the int8 choices of one sweep, the front with its ghost
-    cells, and the per-step record buffers of a chunk."""
+def working_set_bytes(model: Model, chunk: int = 256) -> int:
+    """Bytes one sample of a batch touches at every step (what :func:`auto_batch` keeps
+    near the cores' caches): the field (stored densities), the int8 choices of one
+    sweep, the front with its ghost cells, and the per-step record buffers of a chunk.
+    Not the memory a batch needs: see :func:`bytes_per_sample`."""
     lat = model.lattice
     item = np.dtype(model.dtype).itemsize
     field = lat.n_cells * item
@@ -408,19 +410,35 @@ def bytes_per_sample(model: Model, chunk: int = 256) -> int:
     return field + choices + small
 
 
+def bytes_per_sample(model: Model, chunk: int = 256) -> int:
+    """Device memory one sample adds to a batch at its peak (the larger of the initial
+    state's and a chunk's allocations, with the safety factor; see
+    :func:`jaxshear.memory.device_bytes`, which also counts a batch's fixed part)."""
+    return math.ceil(memory.DEVICE_SAFETY * max(memory.device_parts(model, chunk).values()))
+
+
 MIN_COLUMN_WORK = 4096  # sites per device in one column kernel, to amortise its launch
 
 
-def auto_batch(model: Model, samples: int, n_devices: int, chunk: int = 256) -> int:
+def auto_batch(
+    model: Model, samples: int, n_devices: int, chunk: int = 256, memory_budget=None
+) -> int:
     """Default samples per batch. Per device, the larger of: as many samples as keep the
-    working set within ``CACHE_TARGET`` (about twice a core's L2: large batches stream the
-    field from memory at every step), and as many as give each column kernel
-    ``MIN_COLUMN_WORK`` sites (small ones are dominated by per-kernel costs). Measured on
-    2 devices at N = 256: batches of 16 samples ran at 2.5e9 cell-updates/s, of 64 at
-    1.8e9, of 256 at 0.8e9; at N = 512, batches of 16 at 2.3-2.9e9, of 6 at 0.7e9."""
-    by_cache = CACHE_TARGET // bytes_per_sample(model, chunk)
+    working set (:func:`working_set_bytes`) within ``CACHE_TARGET`` (about twice a core's
+    L2: large batches stream the field from memory at every step), and as many as give
+    each column kernel ``MIN_COLUMN_WORK`` sites (small ones are dominated by per-kernel
+    costs). Measured on 2 devices at N = 256: batches of 16 samples ran at 2.5e9
+    cell-updates/s, of 64 at 1.8e9, of 256 at 0.8e9; at N = 512, batches of 16 at
+    2.3-2.9e9, of 6 at 0.7e9. With ``memory_budget`` (device bytes, per device), at most
+    the largest batch that fits it (:func:`jaxshear.memory.largest_batch`; at least one).
+    """
+    by_cache = CACHE_TARGET // working_set_bytes(model, chunk)
     by_work = -(-MIN_COLUMN_WORK // model.lattice.compact_width)
-    return min(samples, max(1, by_cache, by_work) * n_devices)
+    batch = min(samples, max(1, by_cache, by_work) * n_devices)
+    if memory_budget is not None:
+        fits = memory.largest_batch(model, memory_budget, chunk, n_devices)
+        batch = min(batch, max(fits, 1))
+    return batch
 
 
 class Ensemble:

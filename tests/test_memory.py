@@ -1,0 +1,194 @@
+"""Memory estimates against what XLA allocates and what the host allocates."""
+
+import math
+import tracemalloc
+
+import jax
+import jax.numpy as jnp
+import pytest
+
+from jaxshear import memory
+from jaxshear.arithmetic import Arithmetic
+from jaxshear.dynamics import Model
+from jaxshear.ensemble import Ensemble, _kernels, auto_batch, bytes_per_sample
+from jaxshear.lattice import lattice_of
+from jaxshear.recording import time_grid
+
+DEVICE_FACTOR = 2.25  # measured <= estimate <= DEVICE_FACTOR x measured (docs: jaxshear.memory)
+HOST_FACTOR = 2.0
+
+
+def _allocated(compiled) -> int:
+    m = compiled.memory_analysis()
+    return (
+        m.argument_size_in_bytes
+        + m.output_size_in_bytes
+        + m.temp_size_in_bytes
+        - m.alias_size_in_bytes
+    )
+
+
+@pytest.mark.parametrize(
+    ("lattice", "disorder", "size", "arithmetic", "bits", "batch", "chunk"),
+    [
+        ("square", "site", 32, "exact", None, 4, 16),  # int32 sums
+        ("square", "bond", 16, "exact", 32, 3, 64),  # int64 sums
+        ("tilted", "site", 32, "float32", None, 2, 16),
+        ("hierarchical", "bond", 64, "float64", None, 4, 32),
+    ],
+)
+def test_device_estimate_bounds_the_compiled_kernels(
+    lattice, disorder, size, arithmetic, bits, batch, chunk
+):
+    ens = Ensemble(
+        lattice,
+        disorder,
+        size,
+        samples=batch,
+        arithmetic=arithmetic,
+        bits=bits,
+        batch_size=batch,
+        chunk=chunk,
+        devices=jax.devices()[:1],
+    )
+    model = ens.model
+    with jax.enable_x64(True):
+        k = _kernels(model, chunk, ens.devices)
+        ids, seed = jnp.arange(batch), jnp.int64(0)
+        state = jax.eval_shape(k["initial"], seed, ids)
+        initial = _allocated(k["initial"].lower(seed, ids).compile())
+        step = _allocated(
+            k["chunk"].lower(state, seed, ids, jnp.int64(0), jnp.int64(chunk)).compile()
+        )
+    state_bytes = sum(math.prod(x.shape) * x.dtype.itemsize for x in jax.tree.leaves(state))
+    assert memory.state_bytes(model) * batch == state_bytes
+    peak = max(initial, step)
+    estimate = memory.device_bytes(model, batch, chunk)
+    assert peak <= estimate <= DEVICE_FACTOR * peak, (initial, step, estimate)
+    # what the runner multiplies by the batch size bounds the peak too
+    assert bytes_per_sample(model, chunk) * batch >= peak
+    # a budget of the estimate admits the batch, one byte less does not
+    assert memory.largest_batch(model, estimate, chunk) == batch
+    assert memory.largest_batch(model, estimate - 1, chunk) == batch - 1
+
+
+def test_host_estimate_bounds_the_traced_peak_of_many_samples_on_a_dense_grid():
+    steps, samples = 200, 160
+    kw = {"samples": samples, "steps": steps, "linear_until": steps, "seed": 3}
+    kw.update(keep_states=False, snapshot_steps=[0, 100], snapshot_samples=[0, 1, 2])
+    ens = Ensemble("square", "site", 8, **kw)
+    warm = {**kw, "steps": 2, "linear_until": 2, "snapshot_steps": [0, 1]}
+    Ensemble("square", "site", 8, **warm).run()  # compile the same shapes outside the trace
+    points = memory.grid_points(steps, steps)
+    assert points == ens.grid.size == steps + 1
+    tracemalloc.start()
+    try:
+        ens.run()
+        result = ens.result()
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert result.values["mean_density"].shape == (samples, points)
+    estimate = memory.host_bytes(
+        ens.model, samples, ens.batch, points, snapshot_times=2, snapshot_samples=3
+    )
+    assert peak <= estimate <= HOST_FACTOR * peak, (peak, estimate)
+
+
+@pytest.mark.parametrize(
+    ("steps", "linear_until", "per_decade"),
+    [
+        *[(0, 10, 10), (5, 10, 10), (10, 10, 10), (11, 10, 10), (12800, 10, 10)],
+        *[(4000, 0, 3), (10**6, 100, 10), (2**32 - 1, 10, 10), (777, 20, 57)],
+    ],
+)
+def test_grid_points_counts_the_time_grid(steps, linear_until, per_decade):
+    expected = time_grid(steps, linear_until, per_decade).size
+    assert memory.grid_points(steps, linear_until, per_decade) == expected
+
+
+def test_grid_points_bounds_a_grid_of_very_many_points_per_decade():
+    expected = time_grid(10**6, 10, 20000).size
+    got = memory.grid_points(10**6, 10, 20000)
+    assert expected <= got <= expected + 3  # counted, not built: 6 * 20000 log indices
+
+
+def test_huge_scenes_are_estimated_without_allocating():
+    big = Model(lattice_of("square", "site", 100000), Arithmetic("exact"))
+    dense = Model(lattice_of("square", "site", 64), Arithmetic("exact"))
+    tracemalloc.start()
+    try:
+        device = memory.device_bytes(big, 1)
+        points = memory.grid_points(2**32 - 1, 10**12, 10)
+        host = memory.host_bytes(dense, 64, 32, points)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 2**20
+    assert device > 24 * 10**10  # at least 24 bytes per cell while the field is drawn
+    assert points == 2**32
+    assert host > 80 * 64 * 2**32
+
+
+@pytest.mark.parametrize(
+    ("lattice", "disorder", "size", "mode", "samples", "n_devices", "batch"),
+    [  # the choices of the cache and column-work rules before memory was estimated
+        ("square", "site", 64, "exact", 1000, 2, 292),
+        ("square", "site", 64, "float64", 1000, 1, 90),
+        ("square", "site", 256, "exact", 1000, 2, 32),
+        ("tilted", "bond", 128, "exact", 1000, 2, 128),
+        ("square", "site", 8, "exact", 1000, 1, 621),
+    ],
+)
+def test_auto_batch_is_unchanged_unless_memory_limits_it(
+    lattice, disorder, size, mode, samples, n_devices, batch
+):
+    model = Model(lattice_of(lattice, disorder, size), Arithmetic(mode))
+    assert auto_batch(model, samples, n_devices) == batch
+    assert auto_batch(model, samples, n_devices, memory_budget=2**40) == batch
+    fits = memory.device_bytes(model, 6, 256, 2)
+    assert auto_batch(model, samples, 2, memory_budget=fits) == min(6, batch)
+    assert auto_batch(model, samples, 2, memory_budget=fits - 1) == min(4, batch)
+    assert auto_batch(model, samples, n_devices, memory_budget=1) == 1
+
+
+def _cgroup(root, limit, current):
+    root.mkdir()
+    (root / "memory.max").write_text(f"{limit}\n")
+    (root / "memory.current").write_text(f"{current}\n")
+    return root
+
+
+def test_available_bytes_reads_meminfo_and_a_lower_cgroup_limit(tmp_path):
+    meminfo = tmp_path / "meminfo"
+    meminfo.write_text("MemTotal:  4000000 kB\nMemFree:  1000 kB\nMemAvailable:  2000000 kB\n")
+    none = tmp_path / "none"
+    none.mkdir()
+    assert memory.available_bytes(meminfo, none) == 2000000 * 1024
+    low = _cgroup(tmp_path / "low", 2**30, 2**28)
+    assert memory.available_bytes(meminfo, low) == 2**30 - 2**28
+    unlimited = _cgroup(tmp_path / "unlimited", "max", 2**28)
+    assert memory.available_bytes(meminfo, unlimited) == 2000000 * 1024
+    v1 = tmp_path / "v1"
+    (v1 / "memory").mkdir(parents=True)
+    (v1 / "memory" / "memory.limit_in_bytes").write_text(str(2**29))
+    (v1 / "memory" / "memory.usage_in_bytes").write_text(str(2**27))
+    assert memory.available_bytes(meminfo, v1) == 2**29 - 2**27
+    assert memory.default_budget(10**9) == 8 * 10**8
+    assert memory.default_budget(None) is None
+    assert memory.available_bytes() > 0  # this machine
+
+
+class _Device:
+    def __init__(self, stats):
+        self.stats = stats
+
+    def memory_stats(self):
+        return self.stats
+
+
+def test_device_available_bytes_is_the_smallest_free_accelerator_memory():
+    gpus = [_Device({"bytes_limit": 80, "bytes_in_use": 30}), _Device({"bytes_limit": 60})]
+    assert memory.device_available_bytes(gpus) == 50
+    assert memory.device_available_bytes([*gpus, _Device(None)]) is None
+    assert memory.device_available_bytes(jax.devices("cpu")) is None  # the host's memory
