@@ -1,5 +1,8 @@
-"""The hierarchical experiment scripts end to end at smoke sizes (seconds)."""
+"""The hierarchical experiment scripts end to end at smoke sizes (seconds), and what keeps
+a smoke run away from the committed results."""
 
+import hashlib
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -8,36 +11,65 @@ import pytest
 
 import jaxshear
 
-EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments" / "hierarchical"
+ROOT = Path(__file__).resolve().parent.parent
+EXPERIMENTS = ROOT / "experiments" / "hierarchical"
+SCENES = ("hier_b2s2", "hier_b3s2", "hier_b2s3")
+
+
+def copy_of_repository(tmp_path: Path) -> Path:
+    """The experiment scripts, their committed results and docs/, in a folder of their own
+    (so that a script that writes where it should not damages only the copy)."""
+    repo = tmp_path / "repo"
+    leftovers = shutil.ignore_patterns("__pycache__", "*.ckpt", ".*.lock", "*.N*.nc", "*.log")
+    shutil.copytree(ROOT / "experiments", repo / "experiments", ignore=leftovers)
+    shutil.copytree(ROOT / "docs", repo / "docs", ignore=leftovers)
+    return repo
+
+
+def committed_hashes(repo: Path) -> dict:
+    """sha256 of every file under the copy's committed results and docs folders."""
+    folders = (repo / "experiments" / "hierarchical" / "results", repo / "docs")
+    return {
+        str(p.relative_to(repo)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for folder in folders
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+def script(path: Path, *args, timeout=300):
+    return subprocess.run(
+        [sys.executable, str(path), *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 @pytest.mark.slow
 def test_run_all_and_make_figures_at_smoke_sizes(tmp_path):
-    results, docs = tmp_path / "results", tmp_path / "docs"
-    proc = subprocess.run(
-        [sys.executable, str(EXPERIMENTS / "run_all.py"), "--smoke", "--out", str(results)],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+    repo = copy_of_repository(tmp_path)
+    before = committed_hashes(repo)
+    assert any(k.endswith("hier_b2s2.nc") for k in before)
+    assert any(k.startswith("docs/hierarchical/") for k in before)
+    # no --out: a smoke run writes into out/smoke/hierarchical/ of its repository
+    proc = script(repo / "experiments" / "hierarchical" / "run_all.py", "--smoke", timeout=900)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    for name in ("hier_b2s2", "hier_b3s2", "hier_b2s3"):
+    assert committed_hashes(repo) == before
+    results = repo / "out" / "smoke" / "hierarchical"
+    for name in SCENES:
         ds = jaxshear.open_result(results / f"{name}.nc")
         assert ds.attrs["partial"] == 0
         assert jaxshear.scene_of(ds).lattice == "hierarchical"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            str(EXPERIMENTS / "make_figures.py"),
-            "--results",
-            str(results),
-            "--docs",
-            str(docs),
-            "--boot",
-            "10",
-        ],
-        capture_output=True,
-        text=True,
+    docs = results / "docs"
+    proc = script(
+        repo / "experiments" / "hierarchical" / "make_figures.py",
+        "--results",
+        results,
+        "--docs",
+        docs,
+        "--boot",
+        "10",
         timeout=600,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -46,6 +78,20 @@ def test_run_all_and_make_figures_at_smoke_sizes(tmp_path):
     claims = (docs / "claims.md").read_text()
     for claim in ("t/N^(1/ln 2)", "a1 t^-e1 + a2 t^-e2", "effective exponent", "(b s)^n"):
         assert claim in claims, claim
+    assert committed_hashes(repo) == before
+
+
+def test_smoke_run_into_committed_docs_is_refused(tmp_path):
+    repo = copy_of_repository(tmp_path)
+    before = committed_hashes(repo)
+    docs = repo / "docs" / "hierarchical"
+    proc = script(repo / "experiments" / "hierarchical" / "run_all.py", "--smoke", "--out", docs)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "--out" in proc.stderr, proc.stderr
+    assert "committed results" in proc.stderr, proc.stderr
+    assert "starting" not in proc.stdout
+    assert committed_hashes(repo) == before
 
 
 def test_every_scene_file_is_valid():

@@ -57,6 +57,7 @@ def test_run_all_and_make_figures_at_smoke_sizes(tmp_path):
     # no --out: a smoke run writes into out/smoke/paper/ of the repository it belongs to
     proc = script(run_all, "--smoke", timeout=900)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert committed_hashes(repo) == before
     results = repo / "out" / "smoke" / "paper"
     for name in SCENES:
         ds = jaxshear.open_result(results / f"{name}.nc")
@@ -65,7 +66,6 @@ def test_run_all_and_make_figures_at_smoke_sizes(tmp_path):
             jaxshear.scene_of(ds).sizes
             != jaxshear.Scene.from_toml(EXPERIMENTS / f"{name}.toml").sizes
         )
-    assert committed_hashes(repo) == before
     # a second call finds every scene done and runs nothing
     again = script(run_all, "--smoke")
     assert again.returncode == 0, again.stdout + again.stderr

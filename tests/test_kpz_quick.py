@@ -1,0 +1,63 @@
+"""experiments/kpz/validate.py --quick keeps away from the committed docs/kpz.* files."""
+
+import hashlib
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def copy_of_repository(tmp_path: Path) -> Path:
+    """The experiment scripts and docs/ in a folder of their own (so that a script that
+    writes where it should not damages only the copy)."""
+    repo = tmp_path / "repo"
+    leftovers = shutil.ignore_patterns("__pycache__", "*.ckpt", ".*.lock", "*.N*.nc", "*.log")
+    shutil.copytree(ROOT / "experiments", repo / "experiments", ignore=leftovers)
+    shutil.copytree(ROOT / "docs", repo / "docs", ignore=leftovers)
+    return repo
+
+
+def docs_hashes(repo: Path) -> dict:
+    return {
+        str(p.relative_to(repo)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted((repo / "docs").rglob("*"))
+        if p.is_file()
+    }
+
+
+def validate(repo: Path, *args):
+    return subprocess.run(
+        [sys.executable, str(repo / "experiments" / "kpz" / "validate.py"), *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_quick_run_writes_into_scratch(tmp_path):
+    """--quick without --out works in out/smoke/kpz/ (here: rewrites the report of a
+    result placed there), never in docs/."""
+    repo = copy_of_repository(tmp_path)
+    before = docs_hashes(repo)
+    assert "docs/kpz.json" in before
+    scratch = repo / "out" / "smoke" / "kpz"
+    scratch.mkdir(parents=True)
+    shutil.copy(repo / "docs" / "kpz.json", scratch / "kpz.json")
+    proc = validate(repo, "--quick", "--report-only")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert docs_hashes(repo) == before
+    assert (scratch / "kpz.png").stat().st_size > 10_000
+    assert "Johansson" in (scratch / "kpz.md").read_text()
+
+
+def test_quick_run_into_docs_is_refused(tmp_path):
+    repo = copy_of_repository(tmp_path)
+    before = docs_hashes(repo)
+    proc = validate(repo, "--quick", "--out", repo / "docs")
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "--out" in proc.stderr, proc.stderr
+    assert "committed results" in proc.stderr, proc.stderr
+    assert docs_hashes(repo) == before
