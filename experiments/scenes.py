@@ -16,13 +16,8 @@ from pathlib import Path
 from typing import NoReturn
 
 import jaxshear
-
-jaxshear.use_cpu_cores()
-
-import jax  # noqa: E402
-
-from jaxshear.checkpoint import CheckpointError  # noqa: E402
-from jaxshear.runner import Checkpointing, RunError, run  # noqa: E402
+from jaxshear.checkpoint import CheckpointError
+from jaxshear.runner import Checkpointing, RunError, run
 
 ROOT = Path(__file__).resolve().parent.parent
 SCRATCH = ROOT / "out" / "smoke"
@@ -56,6 +51,10 @@ def committed_folder(path: Path) -> Path | None:
     return None
 
 
+def _relative(folder: Path) -> str:
+    return shown(folder.resolve().relative_to(ROOT.resolve()))
+
+
 def scratch_output(out: Path | None, name: str, mode: str = "--smoke") -> Path:
     """The output folder of a smoke or quick run: ``out`` if given, else
     ``out/smoke/NAME``; refuses (exit 2) a folder of committed results."""
@@ -64,11 +63,30 @@ def scratch_output(out: Path | None, name: str, mode: str = "--smoke") -> Path:
     folder = committed_folder(out)
     if folder is not None:
         refuse(
-            f"--out {shown(out)}: a {mode} run may not write into "
-            f"{shown(folder.relative_to(ROOT.resolve()))}/ (committed results); "
-            f"leave --out out to write into out/smoke/{name}/"
+            f"--out {shown(out)}: a {mode} run may not write into {_relative(folder)}/ "
+            f"(committed results); leave --out out to write into out/smoke/{name}/"
         )
     return Path(out)
+
+
+def figures_output(results: Path, docs: Path | None, name: str) -> Path:
+    """Where the figures of ``results`` go (``make_figures.py --docs``): ``docs`` if
+    given, else ``docs/NAME/`` for the committed ``experiments/NAME/results/`` and
+    ``RESULTS/docs/`` for any other results (a smoke run's figures stay beside it).
+    Refuses (exit 2) a committed folder for the figures of any other results."""
+    own = (
+        Path(results).expanduser().resolve() == (ROOT / "experiments" / name / "results").resolve()
+    )
+    if docs is None:
+        return ROOT / "docs" / name if own else Path(results) / "docs"
+    folder = committed_folder(docs)
+    if folder is not None and not own:
+        refuse(
+            f"--docs {shown(docs)}: the figures of {shown(results)} may not go into "
+            f"{_relative(folder)}/ (committed results are made from experiments/{name}/"
+            "results/ only); leave --docs out to write beside the results"
+        )
+    return Path(docs)
 
 
 def finished(out: Path, scene: jaxshear.Scene) -> bool:
@@ -86,6 +104,9 @@ def run_scenes(folder: Path, names, out: Path, smoke=None, checkpoint_minutes=5.
     that shrinks a scene to seconds, for the tests). A scene that cannot run (a checkpoint
     of another scene beside its output, a run of it already going) gets a one-line error
     and the others still run; returns 2 if any could not, else 0."""
+    jaxshear.use_cpu_cores()
+    import jax
+
     out.mkdir(parents=True, exist_ok=True)
     timings = out / "timings.json"
     log = json.loads(timings.read_text()) if timings.exists() else []

@@ -2,6 +2,7 @@
 smoke run away from the committed results."""
 
 import hashlib
+import importlib.util
 import shutil
 import subprocess
 import sys
@@ -119,6 +120,29 @@ def test_checkpoint_of_another_scene_is_one_line_error(tmp_path, tiny_scene):
     assert "fig4" in lines[0], proc.stderr
     assert str(out / "fig4.nc.ckpt") in lines[0]
     assert manifest.read_bytes() == kept
+
+
+def test_figures_of_other_results_stay_out_of_committed_docs(tmp_path, capsys):
+    """make_figures' output folder: docs/paper/ for the committed results only; the
+    figures of any other results (a smoke run's) go beside them, and never into docs/."""
+    spec = importlib.util.spec_from_file_location(
+        "experiment_scenes", ROOT / "experiments" / "scenes.py"
+    )
+    scenes = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(scenes)
+    committed = ROOT / "experiments" / "paper" / "results"
+    assert scenes.figures_output(committed, None, "paper") == ROOT / "docs" / "paper"
+    smoke = tmp_path / "out" / "smoke" / "paper"
+    assert scenes.figures_output(smoke, None, "paper") == smoke / "docs"
+    assert scenes.figures_output(smoke, tmp_path / "figures", "paper") == tmp_path / "figures"
+    for docs in (ROOT / "docs" / "paper", ROOT / "docs", committed):
+        with pytest.raises(SystemExit) as refused:
+            scenes.figures_output(smoke, docs, "paper")
+        assert refused.value.code == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1, err
+        assert "--docs" in err, err
+        assert "committed results" in err, err
 
 
 def test_every_scene_file_is_valid():
