@@ -3,9 +3,9 @@
 python experiments/hierarchical/run_all.py          # every scene, into results/ beside it
 python experiments/hierarchical/run_all.py --smoke  # tiny sizes, into out/smoke/hierarchical/
 
-A smoke run (tiny sizes, seconds; the tests run it) writes into out/smoke/hierarchical/ at
-the repository's root (git-ignored) or the folder given by --out, never into results/ or
-docs/: it refuses those.
+A smoke run (tiny sizes, about half a minute on 2 cores; the tests run it) writes into
+out/smoke/hierarchical/ at the repository's root (git-ignored) or the folder given by
+--out, never into results/ or docs/: it refuses those.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ def smoke(scene):
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--only", nargs="+", choices=SCENES, default=SCENES)
-    p.add_argument("--smoke", action="store_true", help="tiny sizes (seconds), into scratch")
+    p.add_argument("--smoke", action="store_true", help="tiny sizes (half a minute), into scratch")
     p.add_argument(
         "--out",
         type=Path,

@@ -2,7 +2,7 @@
 cannot reach.
 
     python experiments/kpz/validate.py            # about 10 minutes on 2 cores, into docs/
-    python experiments/kpz/validate.py --quick    # small sizes, into out/smoke/kpz/
+    python experiments/kpz/validate.py --quick    # small sizes (10-20 s), into out/smoke/kpz/
 
 1. Johansson: exponential last-passage percolation, point to point (TW-GUE) and point to
    line (2**(-2/3) TW-GOE), and geometric weights (exact in integers), on the tilted
@@ -40,7 +40,7 @@ import numpy as np  # noqa: E402
 from jaxshear.analysis import bootstrap  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from scenes import scratch_output  # noqa: E402
+from scenes import refuse, scratch_output, shown  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent.parent
 GUE = (-1.7710868, 0.8131948)
@@ -253,6 +253,8 @@ def main(argv=None) -> int:
         args.out = ROOT / "docs"
     args.out.mkdir(parents=True, exist_ok=True)
     if args.report_only:
+        if not (args.out / "kpz.json").exists():
+            refuse(f"--report-only: no {shown(args.out / 'kpz.json')}: run without it first")
         result = json.loads((args.out / "kpz.json").read_text())
         derive(result)
         (args.out / "kpz.json").write_text(json.dumps(result, indent=1, default=float))

@@ -4,9 +4,9 @@
     python experiments/paper/run_all.py --only fig4  # one scene
     python experiments/paper/run_all.py --smoke      # tiny sizes, into out/smoke/paper/
 
-A smoke run (tiny sizes, seconds; the tests run it) writes into out/smoke/paper/ at the
-repository's root (git-ignored) or the folder given by --out, never into results/ or
-docs/: it refuses those.
+A smoke run (tiny sizes, about half a minute on 2 cores; the tests run it) writes into
+out/smoke/paper/ at the repository's root (git-ignored) or the folder given by --out,
+never into results/ or docs/: it refuses those.
 
 Each scene checkpoints beside its output every few minutes; killed or stopped, a rerun
 resumes it where it stopped (bit-for-bit), and a finished scene is not run again; a scene
@@ -29,7 +29,7 @@ SCENES = ["fig2_fig3", "fig4", "variant_square_bond", "variant_tilted_site", "va
 
 
 def smoke(scene):
-    """The same scene at tiny sizes and lengths (seconds), for the test suite."""
+    """The same scene at tiny sizes and lengths (a few seconds), for the test suite."""
     sizes = (16,) if len(scene.sizes) == 1 else (8, 12)
     snaps, samples = {}, 3
     if scene.snapshots.steps:
@@ -43,7 +43,7 @@ def smoke(scene):
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--only", nargs="+", choices=SCENES, default=SCENES)
-    p.add_argument("--smoke", action="store_true", help="tiny sizes (seconds), into scratch")
+    p.add_argument("--smoke", action="store_true", help="tiny sizes (half a minute), into scratch")
     p.add_argument(
         "--out",
         type=Path,
