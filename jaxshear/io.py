@@ -422,11 +422,12 @@ def from_dataset(ds: xr.Dataset, scene: Scene, n: int):
     first, count = int(sel["first_sample"]), int(sel["n_samples"])
     ids = np.arange(first, first + count)
     grid = scene.time_grid(n)
-    t = sel["t"].values
+    t = sel["t"].values  # int64 with T_FILL, or float with NaN if CF-decoded by xarray
+    pad = t[grid.size :]
     if not (
         t.size >= grid.size
         and np.array_equal(t[: grid.size], grid)
-        and np.all(t[grid.size :] == T_FILL)
+        and np.all((pad == T_FILL) | np.isnan(pad))
     ):
         raise ValueError(
             f"t of size {n} must be the scene's time grid {_short(grid.tolist())} padded "

@@ -50,18 +50,24 @@ def panel(ds: xr.Dataset, name: str):
     return derived, (lambda m, n: m), label, scale
 
 
+def partial_note(ds: xr.Dataset) -> str:
+    """The note "PARTIAL (size N at step S)" for a partial result (a run in progress or
+    stopped), "" for a finished one."""
+    if not ds.attrs.get("partial"):
+        return ""
+    where = []
+    if "size_reached" in ds.attrs:
+        where.append(f"size {int(ds.attrs['size_reached'])}")
+    if "step_reached" in ds.attrs:
+        where.append(f"step {int(ds.attrs['step_reached'])}")
+    return f"PARTIAL ({' at '.join(where) or 'unfinished'})"
+
+
 def title(ds: xr.Dataset) -> str:
-    """The figure title of a result: its ``title``, and for a partial result (a run in
-    progress or stopped) "PARTIAL" with the size and step reached."""
+    """The figure title of a result: its ``title``, after :func:`partial_note`."""
     text = str(ds.attrs.get("title", ""))
-    if ds.attrs.get("partial"):
-        where = []
-        if "size_reached" in ds.attrs:
-            where.append(f"size {int(ds.attrs['size_reached'])}")
-        if "step_reached" in ds.attrs:
-            where.append(f"step {int(ds.attrs['step_reached'])}")
-        text = f"PARTIAL ({' at '.join(where) or 'unfinished'}): {text}"
-    return text
+    note = partial_note(ds)
+    return f"{note}: {text}" if note else text
 
 
 def plot_observables(ds: xr.Dataset, path: str | Path) -> Path:

@@ -30,6 +30,7 @@ from jaxshear.analysis import (
     local_slope,
 )
 from jaxshear.io import from_dataset, scene_of
+from jaxshear.plots import partial_note
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
@@ -42,7 +43,8 @@ def load(results: Path, name: str):
         return None
     ds = jaxshear.open_result(path)
     scene = scene_of(ds)
-    return scene, {int(n): from_dataset(ds, scene, int(n)) for n in ds["size"].values}
+    runs = {int(n): from_dataset(ds, scene, int(n)) for n in ds["size"].values}
+    return scene, runs, partial_note(ds)  # "" for a finished run
 
 
 def curve(r):
@@ -122,7 +124,7 @@ def main(argv=None) -> int:
     main_run = load(args.results, "hier_b2s2")
     if main_run is None:
         raise SystemExit(f"no {args.results / 'hier_b2s2.nc'}: run run_all.py first")
-    scene, runs = main_run
+    scene, runs, partial = main_run
     s = scene.segments
 
     fig, axes = plt.subplots(2, 2, figsize=(12, 9))
@@ -147,12 +149,18 @@ def main(argv=None) -> int:
     ax.set_xlabel("t / N")
     ax.set_ylabel(r"local slope $d \ln(1 - \langle\rho\rangle) / d \ln t$")
     ax.axhline(0, color="k", lw=0.5)
-    fig.suptitle(f"hierarchical lattice b = {scene.branches}, s = {s}", fontsize=10)
+    fig.suptitle(
+        f"hierarchical lattice b = {scene.branches}, s = {s}"
+        + (f" ({partial})" if partial else ""),
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(args.docs / "hierarchical.png", dpi=120)
     plt.close(fig)
 
     lines = ["# The hierarchical lattice: the paper's claims against the runs", ""]
+    if partial:
+        lines += [f"hier_b2s2.nc is {partial}: its run has not finished.", ""]
     lines.append(
         f"Diamond lattice, b = {scene.branches} branches of s = {s} bonds, N = s^n, "
         f"to t = {scene.t_over_N:g} N; errors are standard errors (bootstrap over "
@@ -218,7 +226,7 @@ def main(argv=None) -> int:
         strict=True,
     ):
         curves = []
-        for sc, rs in geoms.values():
+        for sc, rs, _ in geoms.values():
             for n, r in rs.items():
                 t, y, e = curve(r)
                 x = t / x_of(sc, n)

@@ -28,6 +28,7 @@ from jaxshear.analysis import (
     crossing_time_bootstrap,
 )
 from jaxshear.io import from_dataset, scene_of
+from jaxshear.plots import partial_note
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
@@ -150,12 +151,12 @@ def mechanisms(main, snaps_ds, path):
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
     ax = axes[0]
     for n, r in main.items():
-        jump = r.window["band_jump"]
+        keep = r.t > 0  # no jump at t = 0
+        jump = r.window["band_jump"][:, keep]
         med = np.nanmedian(jump, axis=0)
         lo, hi = np.nanpercentile(jump, [10, 90], axis=0)
-        keep = r.t > 0
-        (line,) = ax.plot(r.t[keep] / n, med[keep], label=f"N = {n}")
-        ax.fill_between(r.t[keep] / n, lo[keep], hi[keep], color=line.get_color(), alpha=0.2)
+        (line,) = ax.plot(r.t[keep] / n, med, label=f"N = {n}")
+        ax.fill_between(r.t[keep] / n, lo, hi, color=line.get_color(), alpha=0.2)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("t / N")
@@ -376,7 +377,7 @@ def main(argv=None) -> int:
         raise SystemExit(f"no {args.results / 'fig2_fig3.nc'}: run run_all.py first")
     ds, scene = main_run
     results = per_size(ds, scene)
-    partial = " (partial run)" if ds.attrs.get("partial") else ""
+    partial = f" ({partial_note(ds)})" if ds.attrs.get("partial") else ""
     fig_observable(
         results,
         "mean_density",
