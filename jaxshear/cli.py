@@ -92,7 +92,7 @@ def _parser() -> argparse.ArgumentParser:
         "--memory-budget",
         type=_memory,
         metavar="SIZE",
-        help="memory a batch of samples may use, e.g. 2G (default: no limit)",
+        help="memory the run may use, e.g. 2G (default: 80%% of the memory available)",
     )
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--no-plot", action="store_true", help="do not write the PNG figures")

@@ -22,20 +22,15 @@ from pathlib import Path
 import xarray as xr
 
 from jaxshear.checkpoint import CheckpointError, Store, output_lock
-from jaxshear.ensemble import Ensemble, auto_batch, bytes_per_sample
+from jaxshear import memory
+from jaxshear.ensemble import Ensemble, auto_batch
 from jaxshear.io import to_dataset, write_netcdf
 from jaxshear.scene import Scene, short_repr
 
 LENGTH_FIELDS = ("steps", "t_over_N")
 
 
-def human_bytes(n: float) -> str:
-    """1536 -> '1.5 KiB'."""
-    for unit in ("B", "KiB", "MiB", "GiB"):
-        if n < 1024 or unit == "GiB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1024
-    return f"{n:.1f} GiB"
+human_bytes = memory.human_bytes
 
 
 class RunError(Exception):
@@ -90,21 +85,92 @@ def _part_samples(scene: Scene, samples) -> list[tuple[int, int]]:
     return [(min(start, s), min(stop, s)) for s in scene.samples]
 
 
+PENDING_BYTES = 64 * 2**20  # finished batches' states wait at most this long to be saved
+
+
+def _waiting(model, others: int) -> int:
+    """How many finished samples' states can wait on the devices to be saved (the runner
+    saves and frees them before they exceed :data:`PENDING_BYTES`)."""
+    return min(others, PENDING_BYTES // max(1, memory.state_bytes(model)) + 1)
+
+
+HINT = "use smaller sizes, fewer samples or grid points, or --memory-budget"
+
+
+def _budgets(memory_budget, devices):
+    """(host budget, device budget per device or None when the devices use the host's
+    memory, runtime bytes to count, the budgets in words)."""
+    dev_free = memory.device_available_bytes(devices)  # None on CPU
+    if memory_budget is not None:
+        b = float(memory_budget)
+        words = f"the memory budget of {human_bytes(b)}"
+        return b, None if dev_free is None else b, 0, words, words
+    host_free = memory.available_bytes()
+    host = memory.default_budget(host_free)
+    pct = round(100 * memory.BUDGET_FRACTION)
+    words = (
+        "no memory budget"
+        if host is None
+        else f"the memory budget of {human_bytes(host)} ({pct}% of the "
+        f"{human_bytes(host_free)} available)"
+    )
+    dev = dev_words = None
+    if dev_free is not None:
+        dev = memory.default_budget(dev_free)
+        dev_words = (
+            f"the device memory budget of {human_bytes(dev)} ({pct}% of the "
+            f"{human_bytes(dev_free)} free on a device)"
+        )
+    return host, dev, memory.RUNTIME_BYTES, words, dev_words or words
+
+
+def _accumulate(acc, model, count, points, kept, transient, snap_t, snap_q) -> dict:
+    """The host memory of the sizes planned so far, with one more size."""
+    return {
+        "kept": acc["kept"] + kept,
+        "transient": max(acc["transient"], transient),
+        "samples": max(acc["samples"], count),
+        "points": max(acc["points"], points),
+        "snapshots": acc["snapshots"] + memory.snapshot_bytes(model, snap_t, snap_q),
+        "sizes": acc["sizes"] + 1,
+    }
+
+
+def _host_estimate(acc, model, count, batch, points, chunk, snap_t, snap_q, n_obs):
+    """(kept, transient, total) host bytes of this size, the total for the run so far
+    with this size: every size's records and results stay until the Dataset is built."""
+    kept, transient = memory.host_parts(
+        model, count, batch, points, chunk=chunk, snapshot_times=snap_t, snapshot_samples=snap_q
+    )
+    new = _accumulate(acc, model, count, points, kept, transient, snap_t, snap_q)
+    data = memory.dataset_bytes(
+        new["sizes"], new["samples"], new["points"], n_obs, new["snapshots"]
+    )
+    return kept, transient, memory.HOST_SAFETY * (new["kept"] + new["transient"]) + data
+
+
 def plan(
-    scene: Scene, *, batch_size=None, chunk=256, samples=None, memory_budget=None, devices=None
+    scene, *, batch_size=None, chunk=256, samples=None, memory_budget=None, devices=None
 ) -> list[dict]:
-    """Per size: samples, batch size and memory estimate, checked against the budget
-    before anything runs. Raises RunError if even one sample does not fit."""
+    """Per size: samples, batch size and memory estimates (device per batch, host for the
+    run so far), checked against the budget (default: 80% of the memory available, see
+    jaxshear.memory) before anything is compiled. Raises RunError, one line naming the
+    size, the estimate and the budget, for a size that does not fit."""
     import jax
 
-    n_dev = len(devices if devices is not None else jax.devices())
+    devices = tuple(devices if devices is not None else jax.devices())
+    n_dev = len(devices)
+    host_budget, dev_budget, runtime, words, dev_words = _budgets(memory_budget, devices)
+    shared = dev_budget is None  # CPU: the devices' memory is the host's
     out = []
+    kept_states = 0  # finished batches' states are freed once saved (see _Run): none kept
+    acc = {"kept": 0, "transient": 0, "samples": 0, "points": 0, "snapshots": 0, "sizes": 0}
     for n, steps, (a, b) in zip(
         scene.sizes, scene.steps_per_size, _part_samples(scene, samples), strict=True
     ):
         if b <= a:
             continue
-        ens_model = Ensemble(
+        model = Ensemble(
             scene.lattice,
             scene.disorder,
             n,
@@ -121,26 +187,83 @@ def plan(
             objective=scene.objective,
             start_row=scene.start_row,
             end_row=scene.end_row,
+            devices=devices,
         ).model
-        per = bytes_per_sample(ens_model, chunk)
-        batch = batch_size or auto_batch(ens_model, b - a, n_dev, chunk)
-        if memory_budget is not None:
-            if per > memory_budget:
+        count = b - a
+        points = memory.grid_points(steps, scene.grid.linear_until, scene.grid.points_per_decade)
+        snap_t = len(scene.snapshots.steps_for(n))
+        snap_q = sum(a <= i < b for i in scene.snapshots.samples) if snap_t else 0
+        compiled = runtime and runtime + memory.COMPILE_BYTES * (len(out) + 1)
+
+        batch = min(batch_size or auto_batch(model, count, n_dev, chunk), count)
+        host = _host_estimate(
+            acc, model, count, batch, points, chunk, snap_t, snap_q, len(scene.observables)
+        )[2]
+        if host_budget is not None and host + compiled > host_budget:
+            raise RunError(
+                f"size {n} needs about {human_bytes(host + compiled)} of host memory "
+                f"({count} samples x {points} grid points), more than {words}; {HINT}"
+            )
+        one = memory.device_bytes(model, 1, chunk, 1)
+        if host_budget is not None:
+            if shared:  # what the host part leaves, shared by the devices
+                room = (host_budget - host - compiled - kept_states) / n_dev
+            else:
+                room = dev_budget - kept_states / n_dev
+            fits = memory.largest_batch(model, room, chunk, 1)
+            if fits < 1:
+                need = f"size {n} needs about {human_bytes(one)} of"
+                if not shared:
+                    msg = f"{need} device memory per sample, more than {dev_words}"
+                elif one > host_budget:
+                    msg = f"{need} memory per sample, more than {words}"
+                else:
+                    msg = (
+                        f"{need} memory per sample, more than the {human_bytes(max(room, 0))} "
+                        f"left of {words} beside {human_bytes(host + compiled)} for the host"
+                    )
+                raise RunError(f"{msg}; {HINT}")
+            if batch_size is None:  # with the finished states waiting to be saved
+                while (
+                    batch > 1
+                    and memory.device_bytes(
+                        model, batch, chunk, min(n_dev, batch), _waiting(model, count - batch)
+                    )
+                    > room
+                ):
+                    batch -= min(n_dev, batch)
+        batch = max(1, -(-count // -(-count // batch)))  # the Ensemble evens its batches
+        n_used = min(n_dev, batch)
+        device = memory.device_bytes(
+            model, batch, chunk, n_used, kept_samples=_waiting(model, count - batch)
+        )
+        kept, transient, host = _host_estimate(
+            acc, model, count, batch, points, chunk, snap_t, snap_q, len(scene.observables)
+        )
+        if host_budget is not None:
+            need = host + compiled + (n_used * device + kept_states if shared else 0)
+            if shared and need > host_budget:
                 raise RunError(
-                    f"size {n} needs about {human_bytes(per)} per sample, more than the "
-                    f"memory budget of {human_bytes(memory_budget)}"
+                    f"size {n} needs about {human_bytes(need)} of memory (batches of {batch}, "
+                    f"{human_bytes(host)} of it on the host), more than {words}; {HINT}"
                 )
-            batch = min(batch, max(1, int(memory_budget // per)))
-        batch = min(batch, b - a)
+            if not shared and device + kept_states / n_dev > dev_budget:
+                raise RunError(
+                    f"size {n} needs about {human_bytes(device)} of device memory per device "
+                    f"(batches of {batch}), more than {dev_words}; {HINT}"
+                )
+        acc = _accumulate(acc, model, count, points, kept, transient, snap_t, snap_q)
         out.append(
             {
                 "size": n,
                 "steps": steps,
                 "first_sample": a,
-                "samples": b - a,
+                "samples": count,
                 "batch": batch,
-                "bytes_per_sample": per,
-                "bytes_per_batch": per * batch,
+                "points": points,
+                "bytes_per_sample": one,
+                "bytes_per_batch": n_used * device,  # on all devices, kept states included
+                "host_bytes": host,  # host memory of the run up to this size, Dataset included
             }
         )
     if not out:
@@ -535,6 +658,7 @@ class _Run:
             objective=s.objective,
             start_row=s.start_row,
             end_row=s.end_row,
+            keep_states=self.store is not None,  # until saved (then freed), for checkpoints
         )
 
     def go(self) -> xr.Dataset:
@@ -616,12 +740,16 @@ class _Run:
         if self.store is None:
             return
         self.pending[(p["size"], i)] = ens
-        if self.ckpt.every_chunks is not None or self._due():
+        waiting = sum(memory.state_bytes(e.model) * e.batch for e in self.pending.values())
+        if self.ckpt.every_chunks is not None or self._due() or waiting > PENDING_BYTES:
             self._save(p, ens)
 
     def _save_pending(self) -> None:
+        """Save the finished batches not saved yet, then free their states (their records
+        and snapshots are all the result needs)."""
         for (n, i), ens in sorted(self.pending.items()):
             self.store.save_batch(self.manifest, n, i, ens.export_batch(i), True)
+            ens.runs[i].state = None
         self.pending.clear()
 
     def _save(self, p, ens, running: int | None = None) -> None:

@@ -245,17 +245,20 @@ def test_split_runs_merge_into_the_whole(tmp_path, reference):
 
 
 def test_memory_budget_sizes_batches_and_refuses_what_cannot_fit():
-    s = scene()
-    p = plan(s, memory_budget=None)
-    per = p[0]["bytes_per_sample"]
-    small = plan(s, memory_budget=2.5 * per)
-    assert [q["batch"] for q in small] == [2, 2]
-    with pytest.raises(
-        RunError,
-        match=r"size 8 needs about .* per sample, more than the "
-        r"memory budget",
-    ):
-        plan(s, memory_budget=per / 2)
+    s = scene(samples=[16, 12])
+    p = plan(s, memory_budget=2**40)
+    assert [q["batch"] for q in p] == [16, 12]  # the cache rule, when memory is ample
+    host = max(q["host_bytes"] for q in p)
+    per = max(q["bytes_per_sample"] for q in p)
+    budget = host + 5.5 * per
+    small = plan(s, memory_budget=budget)
+    assert 1 < small[1]["batch"] < 12, small  # size 12 no longer fits in one batch
+    assert all(q["host_bytes"] + q["bytes_per_batch"] <= budget for q in small)
+    with pytest.raises(RunError, match=r"size 12 needs about .* of memory per sample, more than the .* left of the memory budget"):
+        plan(s, memory_budget=host + per / 2)
+    with pytest.raises(RunError, match=r"size 8 needs about .* of host memory \(16 samples x 17 "
+                       r"grid points\), more than the memory budget of"):
+        plan(s, memory_budget=host / 2)
 
 
 @pytest.mark.parametrize(("where", "code"), [("checkpoint", errno.ENOSPC), ("netcdf", errno.EROFS)])

@@ -192,3 +192,36 @@ def test_device_available_bytes_is_the_smallest_free_accelerator_memory():
     assert memory.device_available_bytes(gpus) == 50
     assert memory.device_available_bytes([*gpus, _Device(None)]) is None
     assert memory.device_available_bytes(jax.devices("cpu")) is None  # the host's memory
+
+
+# --- the runner refuses, before compiling anything, what does not fit the default budget ---
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"sizes": [100000], "steps": 10}, r"size 100000 needs about .* GiB of memory per sample"),
+        (
+            {"sizes": [8], "samples": 20000, "steps": 20000, "grid": {"linear_until": 20000}},
+            r"size 8 needs about .* GiB of host memory \(20000 samples x 20001 grid points\)",
+        ),
+        (
+            {"sizes": [8], "steps": 4 * 10**9, "grid": {"linear_until": 10**12}},
+            r"size 8 needs about .* of host memory \(16 samples x 4000000001 grid points\)",
+        ),
+    ],
+)
+def test_what_cannot_fit_the_default_budget_is_refused_before_compiling(
+    tmp_path, monkeypatch, changes, message
+):
+    import jaxshear
+    from jaxshear import cli, runner
+
+    monkeypatch.setattr(memory, "available_bytes", lambda *a, **k: 16 * 2**30)
+    compiled = []
+    monkeypatch.setattr(runner._Run, "go", lambda self: compiled.append(1))
+    scene = jaxshear.Scene(name="big", **changes)
+    full = message + r", more than the memory budget of 12\.8 GiB \(80% of the 16\.0 GiB available\)"
+    with pytest.raises(runner.RunError, match=full):
+        jaxshear.run(scene, output=tmp_path / "big.nc")
+    assert not compiled and not list(tmp_path.iterdir())
+    (tmp_path / "big.toml").write_text(scene.to_toml())
+    assert cli.main(["run", str(tmp_path / "big.toml"), "-o", str(tmp_path / "big.nc")]) == 2
