@@ -319,8 +319,9 @@ HASH_BASE = 16807
 
 def band_hash(lat: Lattice, band: transfer.Band) -> jax.Array:
     """sum over positions x of (c_x + 1) * 16807**x mod 2**31 - 1 (int64), where c_x is
-    the band's cell at x: its compact site for sites, site and step for bonds."""
-    if lat.is_bond:
+    the band's cell at x: its compact site for sites, site and step for bonds, the bond's
+    row in column x on the hierarchical lattice (a band is given by its rows there)."""
+    if lat.is_bond and not lat.is_hierarchical:
         cells = band.j[1:].astype(jnp.int64) * lat.n_steps + band.k.astype(jnp.int64)
     else:
         cells = band.j.astype(jnp.int64)

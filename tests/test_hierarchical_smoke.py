@@ -66,8 +66,6 @@ def test_run_all_and_make_figures_at_smoke_sizes(tmp_path):
         repo / "experiments" / "hierarchical" / "make_figures.py",
         "--results",
         results,
-        "--docs",
-        docs,
         "--boot",
         "10",
         timeout=600,

@@ -72,9 +72,7 @@ def test_run_all_and_make_figures_at_smoke_sizes(tmp_path):
     assert again.returncode == 0, again.stdout + again.stderr
     assert again.stdout.count("done already") == 5
     docs = results / "docs"
-    proc = script(
-        repo / "experiments" / "paper" / "make_figures.py", "--results", results, "--docs", docs
-    )
+    proc = script(repo / "experiments" / "paper" / "make_figures.py", "--results", results)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     for png in ("fig2", "fig3a", "fig3b", "fig4", "variants", "mechanisms"):
         assert (docs / f"{png}.png").stat().st_size > 10_000, png

@@ -2,6 +2,7 @@
 
     python experiments/hierarchical/make_figures.py            # results/ -> docs/hierarchical/
     python experiments/hierarchical/make_figures.py --results R --docs D
+    python experiments/hierarchical/make_figures.py --results out/smoke/hierarchical  # into out/smoke/hierarchical/docs/
 
 The paper's claims on the hierarchical lattice: (1) the slow density increase and the
 strong size dependence are seen there too; (2) 1 - <rho> decreases as a sum of power laws
@@ -13,6 +14,7 @@ alpha = 1/log(2). Writes hierarchical.png, time_scale.png and claims.md.
 from __future__ import annotations
 
 import argparse
+import sys
 import math
 from pathlib import Path
 
@@ -34,6 +36,8 @@ from jaxshear.plots import partial_note
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
+sys.path.insert(0, str(HERE.parent))
+from scenes import figures_output  # noqa: E402
 ALPHAS = {"t/N": 1.0, "t/N^(1/ln 2)": 1 / math.log(2), "t/N^(1/log10 2)": 1 / math.log10(2)}
 
 
@@ -117,9 +121,16 @@ def late_slope(r, n, lo=100.0, hi=1000.0, n_boot=100):
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--results", type=Path, default=HERE / "results")
-    p.add_argument("--docs", type=Path, default=ROOT / "docs" / "hierarchical")
+    p.add_argument(
+        "--docs",
+        type=Path,
+        default=None,
+        help="output folder (default: docs/hierarchical/ for the results beside this script, "
+        "RESULTS/docs/ for any other results)",
+    )
     p.add_argument("--boot", type=int, default=100)
     args = p.parse_args(argv)
+    args.docs = figures_output(args.results, args.docs, "hierarchical")
     args.docs.mkdir(parents=True, exist_ok=True)
     main_run = load(args.results, "hier_b2s2")
     if main_run is None:

@@ -2,6 +2,7 @@
 
     python experiments/paper/make_figures.py                    # results/ -> docs/paper/
     python experiments/paper/make_figures.py --results R --docs D
+    python experiments/paper/make_figures.py --results out/smoke/paper  # into out/smoke/paper/docs/
 
 Writes fig2.png, fig3a.png, fig3b.png, fig4.png, variants.png, mechanisms.png and
 claims.md (each claim of the paper next to what the runs measured, with bootstrap or
@@ -12,6 +13,7 @@ standard errors and the number of samples). Plotting only: the numbers come from
 from __future__ import annotations
 
 import argparse
+import sys
 import json
 from pathlib import Path
 
@@ -32,6 +34,8 @@ from jaxshear.plots import partial_note
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
+sys.path.insert(0, str(HERE.parent))
+from scenes import figures_output  # noqa: E402
 VARIANTS = [
     ("fig2_fig3", "square", "site"),
     ("variant_square_bond", "square", "bond"),
@@ -369,8 +373,15 @@ def _samples(main) -> str:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--results", type=Path, default=HERE / "results")
-    p.add_argument("--docs", type=Path, default=ROOT / "docs" / "paper")
+    p.add_argument(
+        "--docs",
+        type=Path,
+        default=None,
+        help="output folder (default: docs/paper/ for the results beside this script, "
+        "RESULTS/docs/ for any other results)",
+    )
     args = p.parse_args(argv)
+    args.docs = figures_output(args.results, args.docs, "paper")
     args.docs.mkdir(parents=True, exist_ok=True)
     main_run = load(args.results, "fig2_fig3")
     if main_run is None:
