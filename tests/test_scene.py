@@ -72,8 +72,13 @@ def scene(extra="", base=BASE):
         ),
         (
             "sizes = [65536]\nsteps = 1\nbits = 32\n",
-            r"sizes \(65536\): a lattice of 4294967296 cells at bits=32 could overflow the int64 "
-            r"running total .*use bits <= 31",
+            r"^a lattice of 4294967296 cells at bits=32 could overflow the int64 "
+            r"running total .*use bits <= 31, .*\(at size 65536\)$",
+        ),
+        (
+            BASE + '[initial]\nfamily = "exponential"\ncap = 1e12\n',
+            r"^initial.cap = 1000000000000.0 \(exponential\) puts the densities up to level "
+            r"\d+ at bits=20: a lattice of \d+ cells could overflow the int64 running total",
         ),
         (
             BASE + '[initial]\nfamily = "gauss"\n',
