@@ -94,7 +94,7 @@ def _waiting(model, others: int) -> int:
     return min(others, PENDING_BYTES // max(1, memory.state_bytes(model)) + 1)
 
 
-HINT = "use smaller sizes, fewer samples or grid points, or --memory-budget"
+HINT = "use smaller sizes, fewer samples, grid points or snapshots, or --memory-budget"
 
 
 def _budgets(memory_budget, devices):
@@ -202,7 +202,9 @@ def plan(
         if host_budget is not None and host + compiled > host_budget:
             raise RunError(
                 f"size {n} needs about {human_bytes(host + compiled)} of host memory "
-                f"({count} samples x {points} grid points), more than {words}; {HINT}"
+                f"({count} samples x {points} grid points"
+                + (f", {snap_t} snapshots of {snap_q} samples" if snap_q else "")
+                + f"), more than {words}; {HINT}"
             )
         one = memory.device_bytes(model, 1, chunk, 1)
         if host_budget is not None:

@@ -204,6 +204,11 @@ def test_device_available_bytes_is_the_smallest_free_accelerator_memory():
             r"size 8 needs about .* GiB of host memory \(20000 samples x 20001 grid points\)",
         ),
         (
+            {"sizes": [64], "steps": 10**6, "snapshots": {"steps": list(range(0, 10**6, 2))}},
+            r"size 64 needs about .* GiB of host memory \(16 samples x 61 grid points, 500000 "
+            r"snapshots of 1 samples\)",
+        ),
+        (
             {"sizes": [8], "steps": 4 * 10**9, "grid": {"linear_until": 10**12}},
             r"size 8 needs about .* of host memory \(16 samples x 4000000001 grid points\)",
         ),
