@@ -62,7 +62,9 @@ class Arithmetic:
         """Largest level of the uniform distribution at this bit depth."""
         return 2**self.bits - 1
 
-    def check_size(self, n_cells: int, max_level: int | None = None, law: str | None = None) -> None:
+    def check_size(
+        self, n_cells: int, max_level: int | None = None, law: str | None = None
+    ) -> None:
         """Refuse a lattice whose exact running total could overflow int64. ``max_level``:
         the largest level of the scene's laws; ``law``: which field sets it (e.g.
         "initial.cap = 1e+12"), named in the message instead of the bit depth when given."""

@@ -86,7 +86,9 @@ def _parser() -> argparse.ArgumentParser:
         "--resume and a longer scene",
     )
     r.add_argument(
-        "--force", action="store_true", help="recompute, replacing an existing output and checkpoint"
+        "--force",
+        action="store_true",
+        help="recompute, replacing an existing output and checkpoint",
     )
     r.add_argument(
         "--memory-budget",

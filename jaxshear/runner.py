@@ -21,8 +21,8 @@ from pathlib import Path
 
 import xarray as xr
 
-from jaxshear.checkpoint import CheckpointError, Store, output_lock
 from jaxshear import memory
+from jaxshear.checkpoint import CheckpointError, Store, output_lock
 from jaxshear.ensemble import Ensemble, auto_batch
 from jaxshear.io import to_dataset, write_netcdf
 from jaxshear.scene import Scene, short_repr
@@ -321,7 +321,9 @@ def run(
     if checkpoint is None or checkpoint is True:
         checkpoint = Checkpointing() if write else False
     if (checkpoint or resume or keep_state) and not write:
-        raise RunError("checkpoints, keep_state and resume need write=True (they live beside the output)")
+        raise RunError(
+            "checkpoints, keep_state and resume need write=True (they live beside the output)"
+        )
     if keep_state and not checkpoint:
         raise RunError("keep_state needs checkpoints (the final state is a checkpoint)")
     if resume and force:
@@ -345,8 +347,10 @@ def run(
             current = _up_to_date(out, scene, samples, store, keep_state)
             if current is not None:
                 if log is not None:
-                    log(f"{out} is up to date (the finished result of this scene): nothing to "
-                        "run; --force recomputes it")
+                    log(
+                        f"{out} is up to date (the finished result of this scene): nothing to "
+                        "run; --force recomputes it"
+                    )
                 return current
             if store.exists():
                 manifest = _checkpoint_to_resume(store, out, scene, samples, resume)
@@ -463,7 +467,9 @@ def _checkpoint_to_resume(store: Store, out: Path, scene: Scene, samples, resume
     old = Scene.from_toml_string(manifest["scene"])
     if not resume:
         if _scene_key(old) == _scene_key(scene):
-            what = "the final state of a finished run" if manifest.get("finished") else "a checkpoint"
+            what = (
+                "the final state of a finished run" if manifest.get("finished") else "a checkpoint"
+            )
             raise RunError(
                 f"{what} of this scene is kept at {str(store.folder)!r}: continue or extend "
                 "it with --resume, or --force to start afresh"
@@ -759,7 +765,9 @@ class _Run:
         then the partial output."""
         self._save_pending()
         if running is not None and not ens.runs[running].finished:
-            self.store.save_batch(self.manifest, p["size"], running, ens.export_batch(running), False)
+            self.store.save_batch(
+                self.manifest, p["size"], running, ens.export_batch(running), False
+            )
         self._last_save, self._chunks = time.monotonic(), 0
         self.results[p["size"]] = ens.result(partial=True)
         self._write(partial=True, reached=ens)

@@ -48,7 +48,6 @@ from jaxshear.lattice import LATTICES, MIN_WIDTH, generations, lattice_of
 from jaxshear.observables import DEFAULT, NAMES
 from jaxshear.recording import time_grid
 
-
 MAX_NAME = 200  # bytes of a scene name: "<name>.nc" and its checkpoint names must fit a file name
 
 
@@ -394,7 +393,9 @@ class Scene:
                 f"at position {e.start}): TOML files are UTF-8"
             ) from None
         except OSError as e:
-            raise SceneError(f"scene file {_short(str(path))} cannot be read ({e.strerror})") from None
+            raise SceneError(
+                f"scene file {_short(str(path))} cannot be read ({e.strerror})"
+            ) from None
         return cls.from_toml_string(text)
 
     @classmethod

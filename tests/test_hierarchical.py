@@ -145,9 +145,15 @@ def test_bad_hierarchical_input_is_refused():
 def test_band_hash_is_defined_on_the_hierarchical_lattice():
     """The hash changes exactly when the band moves (Hamming distance > 0)."""
     r = jaxshear.simulate(
-        "hierarchical", "bond", size=8, samples=4, steps=10, observables=("band_hash", "hamming_distance")
+        "hierarchical",
+        "bond",
+        size=8,
+        samples=4,
+        steps=10,
+        observables=("band_hash", "hamming_distance"),
     )
     moved = r.values["hamming_distance"][:, 1:] > 0
     changed = np.diff(r.values["band_hash"], axis=1) != 0
     np.testing.assert_array_equal(changed, moved)
-    assert moved.any() and (~moved).any()
+    assert moved.any()
+    assert (~moved).any()

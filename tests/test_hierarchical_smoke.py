@@ -1,13 +1,11 @@
 """The hierarchical experiment scripts end to end at smoke sizes (seconds), and what keeps
 a smoke run away from the committed results."""
 
-import hashlib
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from repo_copy import committed_hashes as _hashes
+from repo_copy import copy_of_repository, script
 
 import jaxshear
 
@@ -16,34 +14,9 @@ EXPERIMENTS = ROOT / "experiments" / "hierarchical"
 SCENES = ("hier_b2s2", "hier_b3s2", "hier_b2s3")
 
 
-def copy_of_repository(tmp_path: Path) -> Path:
-    """The experiment scripts, their committed results and docs/, in a folder of their own
-    (so that a script that writes where it should not damages only the copy)."""
-    repo = tmp_path / "repo"
-    leftovers = shutil.ignore_patterns("__pycache__", "*.ckpt", ".*.lock", "*.N*.nc", "*.log")
-    shutil.copytree(ROOT / "experiments", repo / "experiments", ignore=leftovers)
-    shutil.copytree(ROOT / "docs", repo / "docs", ignore=leftovers)
-    return repo
-
-
 def committed_hashes(repo: Path) -> dict:
     """sha256 of every file under the copy's committed results and docs folders."""
-    folders = (repo / "experiments" / "hierarchical" / "results", repo / "docs")
-    return {
-        str(p.relative_to(repo)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for folder in folders
-        for p in sorted(folder.rglob("*"))
-        if p.is_file()
-    }
-
-
-def script(path: Path, *args, timeout=300):
-    return subprocess.run(
-        [sys.executable, str(path), *map(str, args)],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
+    return _hashes(repo, "experiments/hierarchical/results", "docs")
 
 
 @pytest.mark.slow

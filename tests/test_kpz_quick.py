@@ -1,30 +1,17 @@
 """experiments/kpz/validate.py --quick keeps away from the committed docs/kpz.* files."""
 
-import hashlib
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+from repo_copy import committed_hashes, copy_of_repository
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def copy_of_repository(tmp_path: Path) -> Path:
-    """The experiment scripts and docs/ in a folder of their own (so that a script that
-    writes where it should not damages only the copy)."""
-    repo = tmp_path / "repo"
-    leftovers = shutil.ignore_patterns("__pycache__", "*.ckpt", ".*.lock", "*.N*.nc", "*.log")
-    shutil.copytree(ROOT / "experiments", repo / "experiments", ignore=leftovers)
-    shutil.copytree(ROOT / "docs", repo / "docs", ignore=leftovers)
-    return repo
-
-
 def docs_hashes(repo: Path) -> dict:
-    return {
-        str(p.relative_to(repo)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted((repo / "docs").rglob("*"))
-        if p.is_file()
-    }
+    return committed_hashes(repo, "docs")
 
 
 def validate(repo: Path, *args):

@@ -203,7 +203,9 @@ def test_resume_refuses_a_corrupted_manifest_and_a_missing_checkpoint(tmp_path):
 
 def test_a_fresh_run_does_not_overwrite_a_checkpoint(tmp_path):
     out = refused(tmp_path)
-    with pytest.raises(RunError, match=r"a checkpoint of this scene is kept at .*--resume, or --force"):
+    with pytest.raises(
+        RunError, match=r"a checkpoint of this scene is kept at .*--resume, or --force"
+    ):
         run(scene(), output=out, progress=False, checkpoint=Checkpointing(), **KW)
 
 
@@ -254,10 +256,17 @@ def test_memory_budget_sizes_batches_and_refuses_what_cannot_fit():
     small = plan(s, memory_budget=budget)
     assert 1 < small[1]["batch"] < 12, small  # size 12 no longer fits in one batch
     assert all(q["host_bytes"] + q["bytes_per_batch"] <= budget for q in small)
-    with pytest.raises(RunError, match=r"size 12 needs about .* of memory per sample, more than the .* left of the memory budget"):
+    with pytest.raises(
+        RunError,
+        match=r"size 12 needs about .* of memory per sample, more than the .* left of the "
+        r"memory budget",
+    ):
         plan(s, memory_budget=host + per / 2)
-    with pytest.raises(RunError, match=r"size 8 needs about .* of host memory \(16 samples x 17 "
-                       r"grid points\), more than the memory budget of"):
+    with pytest.raises(
+        RunError,
+        match=r"size 8 needs about .* of host memory \(16 samples x 17 "
+        r"grid points\), more than the memory budget of",
+    ):
         plan(s, memory_budget=host / 2)
 
 

@@ -224,9 +224,12 @@ def test_what_cannot_fit_the_default_budget_is_refused_before_compiling(
     compiled = []
     monkeypatch.setattr(runner._Run, "go", lambda self: compiled.append(1))
     scene = jaxshear.Scene(name="big", **changes)
-    full = message + r", more than the memory budget of 12\.8 GiB \(80% of the 16\.0 GiB available\)"
+    full = (
+        message + r", more than the memory budget of 12\.8 GiB \(80% of the 16\.0 GiB available\)"
+    )
     with pytest.raises(runner.RunError, match=full):
         jaxshear.run(scene, output=tmp_path / "big.nc")
-    assert not compiled and not list(tmp_path.iterdir())
+    assert not compiled
+    assert not list(tmp_path.iterdir())
     (tmp_path / "big.toml").write_text(scene.to_toml())
     assert cli.main(["run", str(tmp_path / "big.toml"), "-o", str(tmp_path / "big.nc")]) == 2

@@ -4,8 +4,8 @@ way out, lock files go with their process, a refused resume changes nothing on d
 outputs are checked before any work, and Ctrl-C / SIGHUP checkpoint."""
 
 import json
-import re
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -78,8 +78,10 @@ def test_a_finished_run_leaves_only_its_result_and_a_rerun_is_up_to_date(tmp_pat
     lines = []
     ds = run(scene(), output=out, log=lines.append, **KW)
     assert ds.encoding["up_to_date"] is True
-    assert lines == [f"{out} is up to date (the finished result of this scene): nothing to run; "
-                     "--force recomputes it"]
+    assert lines == [
+        f"{out} is up to date (the finished result of this scene): nothing to run; "
+        "--force recomputes it"
+    ]
     assert out.read_bytes() == before
     assert leftovers(tmp_path) == []
 
@@ -87,8 +89,11 @@ def test_a_finished_run_leaves_only_its_result_and_a_rerun_is_up_to_date(tmp_pat
 def test_force_recomputes_and_keep_state_keeps_the_final_state(tmp_path, reference):
     out = tmp_path / "re.nc"
     run(scene(seed=4), output=out, **KW)
-    with pytest.raises(RunError, match=r"another scene \(it differs in seed\): write elsewhere "
-                       r"with -o, or --force to replace it"):
+    with pytest.raises(
+        RunError,
+        match=r"another scene \(it differs in seed\): write elsewhere "
+        r"with -o, or --force to replace it",
+    ):
         run(scene(), output=out, **KW)
     assert leftovers(tmp_path) == []  # a refused run leaves no lock file either
     ds = run(scene(), output=out, force=True, keep_state=True, **KW)
@@ -107,8 +112,11 @@ def test_a_finished_result_without_state_cannot_be_extended(tmp_path):
     out = tmp_path / "re.nc"
     run(scene(), output=out, **KW)
     for resume in (False, True):
-        with pytest.raises(RunError, match=r"final state was not kept, so it cannot be extended: "
-                           r"--force recomputes it \(add --keep-state"):
+        with pytest.raises(
+            RunError,
+            match=r"final state was not kept, so it cannot be extended: "
+            r"--force recomputes it \(add --keep-state",
+        ):
             run(scene(steps=150), output=out, resume=resume, **KW)
 
 
@@ -156,8 +164,11 @@ def test_add_samples_then_resume_of_the_old_state_is_refused(tmp_path):
     add_samples(out, 12, 4, part=tmp_path / "extra.nc", **KW)
     grown = jaxshear.open_result(out)
     assert list(grown["n_samples"].values) == [5, 4]
-    with pytest.raises(RunError, match=r"replaced after its checkpoint was made .*differs from "
-                       r"the checkpoint's in samples"):
+    with pytest.raises(
+        RunError,
+        match=r"replaced after its checkpoint was made .*differs from "
+        r"the checkpoint's in samples",
+    ):
         run(scene(steps=150), output=out, resume=True, **KW)
     with pytest.raises(RunError, match=r"differs in samples"):
         run(jaxshear.scene_of(grown).replace(steps=150), output=out, resume=True, **KW)
@@ -194,7 +205,8 @@ def test_cli_bad_inputs_are_one_line(tmp_path, monkeypatch, capsys):
     for argv, message in cases:
         assert cli.main(argv) == 2
         err = capsys.readouterr().err
-        assert err.count("\n") == 1 and len(err) < 300, err
+        assert err.count("\n") == 1, err
+        assert len(err) < 300, err
         assert re.search(message, err), err
 
 
@@ -241,9 +253,25 @@ def test_sighup_checkpoints_and_exits_129(tmp_path):
     """A closed ssh session (SIGHUP) stops a run like SIGTERM: checkpoint, exit 129."""
     (tmp_path / "re.toml").write_text(SCENE.replace("steps = 120", "steps = 4000"))
     proc = subprocess.Popen(
-        [sys.executable, "-m", "jaxshear", "run", "re.toml", "--quiet", "--no-plot",
-         "--batch-size", "2", "--chunk", "16", "--checkpoint-chunks", "10"],
-        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [
+            sys.executable,
+            "-m",
+            "jaxshear",
+            "run",
+            "re.toml",
+            "--quiet",
+            "--no-plot",
+            "--batch-size",
+            "2",
+            "--chunk",
+            "16",
+            "--checkpoint-chunks",
+            "10",
+        ],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     manifest = tmp_path / "re.nc.ckpt" / "manifest.json"
     deadline = time.monotonic() + 240
@@ -266,7 +294,10 @@ def test_a_resumed_run_keeps_showing_every_size_in_its_partial_output(tmp_path, 
     written = []
     real = runner.write_netcdf
     monkeypatch.setattr(
-        runner, "write_netcdf", lambda ds, path: (written.append(list(ds["size"].values)), real(ds, path))
+        runner,
+        "write_netcdf",
+        lambda ds, path: (written.append(list(ds["size"].values)), real(ds, path)),
     )
     run(scene(), output=out, checkpoint=ck, resume=True, **KW)
-    assert written and all(sizes == [8, 12] for sizes in written), written
+    assert written
+    assert all(sizes == [8, 12] for sizes in written), written

@@ -2,7 +2,8 @@
 
     python experiments/hierarchical/make_figures.py            # results/ -> docs/hierarchical/
     python experiments/hierarchical/make_figures.py --results R --docs D
-    python experiments/hierarchical/make_figures.py --results out/smoke/hierarchical  # into out/smoke/hierarchical/docs/
+    python experiments/hierarchical/make_figures.py --results out/smoke/hierarchical
+        # (a smoke run's: into out/smoke/hierarchical/docs/)
 
 The paper's claims on the hierarchical lattice: (1) the slow density increase and the
 strong size dependence are seen there too; (2) 1 - <rho> decreases as a sum of power laws
@@ -14,8 +15,8 @@ alpha = 1/log(2). Writes hierarchical.png, time_scale.png and claims.md.
 from __future__ import annotations
 
 import argparse
-import sys
 import math
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -38,6 +39,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 sys.path.insert(0, str(HERE.parent))
 from scenes import figures_output  # noqa: E402
+
 ALPHAS = {"t/N": 1.0, "t/N^(1/ln 2)": 1 / math.log(2), "t/N^(1/log10 2)": 1 / math.log10(2)}
 
 

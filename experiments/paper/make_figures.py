@@ -13,8 +13,8 @@ standard errors and the number of samples). Plotting only: the numbers come from
 from __future__ import annotations
 
 import argparse
-import sys
 import json
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -36,6 +36,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 sys.path.insert(0, str(HERE.parent))
 from scenes import figures_output  # noqa: E402
+
 VARIANTS = [
     ("fig2_fig3", "square", "site"),
     ("variant_square_bond", "square", "bond"),
