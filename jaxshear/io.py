@@ -107,26 +107,49 @@ def _now() -> str:
 
 @functools.cache
 def git_commit() -> str:
-    """Commit of the jaxshear source tree, with '-dirty' if modified; 'unknown' if none."""
-    here = Path(__file__).resolve().parent
+    """Commit of jaxshear's own source tree, with '-dirty' if the package is modified.
+
+    Only the git repository whose top level holds this very package (the folder
+    ``jaxshear/`` beside a ``pyproject.toml`` whose project is jaxshear) counts; any other
+    installation (a wheel in site-packages, a copy of the package inside another
+    project's repository) or a machine without git gives 'unknown'.
+    """
+    import re
+    import tomllib
+
+    package = Path(__file__).resolve().parent
+    top = package.parent
     try:
-        commit = subprocess.run(
-            ["git", "-C", str(here), "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        )
-        dirty = subprocess.run(
-            ["git", "-C", str(here), "status", "--porcelain", "--", "."],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        )
-    except (OSError, subprocess.SubprocessError):
+        with open(top / "pyproject.toml", "rb") as f:
+            project = tomllib.load(f).get("project")
+    except (OSError, tomllib.TOMLDecodeError):
         return "unknown"
-    return commit.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    name = project.get("name") if isinstance(project, dict) else None
+    if package.name != "jaxshear" or not isinstance(name, str):
+        return "unknown"
+    if re.sub(r"[-_.]+", "-", name).lower() != "jaxshear":
+        return "unknown"
+    try:
+        found = subprocess.run(
+            ["git", "-C", str(top), "rev-parse", "--show-toplevel", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        )
+        toplevel, commit = found.stdout.splitlines()
+        if Path(toplevel).resolve() != top or not re.fullmatch(r"[0-9a-f]{40,64}", commit):
+            return "unknown"
+        dirty = subprocess.run(
+            ["git", "-C", str(top), "status", "--porcelain", "--", package.name],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        )
+    except (OSError, subprocess.SubprocessError, ValueError):
+        return "unknown"
+    return commit + ("-dirty" if dirty.stdout.strip() else "")
 
 
 def _listing(values) -> str:

@@ -1,11 +1,21 @@
 """The Dataset schema, netCDF round trip, atomic writes, provenance."""
 
+import importlib.util
+import re
+import shutil
+import subprocess
+import uuid
+from pathlib import Path
+
 import numpy as np
 import pytest
 import xarray as xr
 
 import jaxshear
+import jaxshear.io
 from jaxshear.io import write_netcdf
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_schema_holds_means_sems_per_sample_and_windows(tiny_result, tiny_scene):
@@ -107,3 +117,88 @@ def test_open_result_refuses_other_files(tmp_path):
     xr.Dataset({"a": ("x", [1.0])}).to_netcdf(tmp_path / "other.nc", engine="netcdf4")
     with pytest.raises(ValueError, match="is not a jaxshear result"):
         jaxshear.open_result(tmp_path / "other.nc")
+
+
+# --- git_commit: jaxshear's own commit, never another repository's --------------------
+def git(folder, *args):
+    return subprocess.run(
+        ["git", "-c", "user.name=t", "-c", "user.email=t@example.org", "-C", str(folder), *args],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
+
+
+def new_repository(folder):
+    """A git repository at ``folder`` with one commit of a file of its own."""
+    folder.mkdir(parents=True, exist_ok=True)
+    git(folder, "init", "-q")
+    (folder / "README").write_text("another project\n")
+    git(folder, "add", ".")
+    git(folder, "commit", "-q", "-m", "start")
+
+
+def copy_package(top, pyproject):
+    """A copy of the jaxshear package in ``top``, beside ``pyproject`` (text, or none)."""
+    shutil.copytree(
+        ROOT / "jaxshear", top / "jaxshear", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    if pyproject is not None:
+        (top / "pyproject.toml").write_text(pyproject)
+
+
+def git_commit_of(package):
+    """git_commit() as the io module of the package at ``package`` reports it."""
+    spec = importlib.util.spec_from_file_location(f"io_copy_{uuid.uuid4().hex}", package / "io.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.git_commit()
+
+
+@pytest.mark.parametrize(
+    ("where", "pyproject"),
+    [
+        pytest.param(".", None, id="top-level-without-pyproject"),
+        pytest.param(".", '[project]\nname = "someone-else"\n', id="another-project"),
+        pytest.param(
+            "vendor/jaxshear-src", '[project]\nname = "jaxshear"\n', id="below-the-top-level"
+        ),
+        pytest.param("site-packages", None, id="installed-wheel"),
+    ],
+)
+def test_git_commit_of_a_copy_in_another_repository_is_unknown(tmp_path, where, pyproject):
+    repo = tmp_path / "other"
+    new_repository(repo)
+    copy_package(repo / where, pyproject)
+    git(repo, "add", ".")
+    git(repo, "commit", "-q", "-m", "vendored")
+    assert git_commit_of(repo / where / "jaxshear") == "unknown"
+
+
+def test_git_commit_of_a_jaxshear_repository_is_its_head(tmp_path):
+    repo = tmp_path / "jaxshear-clone"
+    new_repository(repo)
+    copy_package(repo, (ROOT / "pyproject.toml").read_text())
+    git(repo, "add", ".")
+    git(repo, "commit", "-q", "-m", "jaxshear")
+    head = git(repo, "rev-parse", "HEAD")
+    assert re.fullmatch(r"[0-9a-f]{40}", head)
+    assert git_commit_of(repo / "jaxshear") == head
+    (repo / "jaxshear" / "rng.py").write_text("# changed\n", encoding="utf-8")
+    assert git_commit_of(repo / "jaxshear") == head + "-dirty"
+    (repo / "README").write_text("changed outside the package\n")
+    git(repo, "checkout", "-q", "--", "jaxshear")
+    assert git_commit_of(repo / "jaxshear") == head
+
+
+def test_git_commit_of_this_checkout():
+    """The tests' own checkout (when it is a git checkout, as in CI) records its HEAD."""
+    try:
+        top = git(ROOT, "rev-parse", "--show-toplevel")
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("the tests do not run from a git checkout")
+    if Path(top).resolve() != ROOT:
+        pytest.skip("the tests do not run from a git checkout of jaxshear")
+    commit = jaxshear.io.git_commit()
+    assert re.fullmatch(r"[0-9a-f]{40}(-dirty)?", commit), commit
+    assert commit.removesuffix("-dirty") == git(ROOT, "rev-parse", "HEAD")
