@@ -65,3 +65,54 @@ def test_every_python_example_runs(tmp_path, monkeypatch):
             exec(compile(text, f"{path}:{line}", "exec"), namespace)
         except Exception as e:
             pytest.fail(f"the example at {path}:{line} fails: {type(e).__name__}: {e}")
+
+
+LINK = re.compile(r"!?\[[^\]]*\]\(\s*<?([^)\s>]+)>?(?:\s+\"[^\"]*\")?\s*\)")
+LINK_DEFINITION = re.compile(r"^\s*\[[^\]]+\]:\s*<?(\S+?)>?(?:\s|$)", re.M)
+CODE = re.compile(r"^```.*?^```|`[^`\n]*`", re.M | re.S)
+HEADING = re.compile(r"^#{1,6}\s+(.*?)\s*#*\s*$", re.M)
+
+
+def relative_links(path: Path) -> list[str]:
+    """The relative link targets of a markdown file (inline, image and reference links;
+    not inside code), without external ones (with a scheme)."""
+    text = CODE.sub("", path.read_text())
+    targets = LINK.findall(text) + LINK_DEFINITION.findall(text)
+    return [t for t in targets if not re.match(r"[A-Za-z][A-Za-z0-9+.-]*:", t)]
+
+
+def anchors(path: Path) -> set[str]:
+    """GitHub's anchors of a markdown file's headings: lower case, punctuation but - and _
+    dropped, spaces as -, repeats numbered."""
+    seen: dict[str, int] = {}
+    out = set()
+    for title in HEADING.findall(CODE.sub("", path.read_text())):
+        slug = re.sub(r"[^\w\- ]", "", title.strip().lower()).replace(" ", "-")
+        n = seen.get(slug, 0)
+        seen[slug] = n + 1
+        out.add(slug if n == 0 else f"{slug}-{n}")
+    return out
+
+
+def test_the_documents_hold_relative_links():
+    """The extraction finds the README's links to docs/ (so the test below cannot pass
+    empty)."""
+    links = relative_links(ROOT / "README.md")
+    assert "docs/paper/fig2.png" in links
+    assert sum(t.startswith("docs/") for t in links) >= 10
+
+
+def test_every_relative_link_resolves():
+    """Every relative link in README.md and docs/ names a file that exists, and an
+    anchor (#...) into a markdown file names one of its headings."""
+    broken = []
+    for path in DOCS:
+        for target in relative_links(path):
+            file, _, anchor = target.partition("#")
+            dest = (path.parent / file).resolve() if file else path
+            where = f"{path.relative_to(ROOT)} -> {target}"
+            if not dest.is_file():
+                broken.append(f"{where} (no such file)")
+            elif anchor and dest.suffix == ".md" and anchor not in anchors(dest):
+                broken.append(f"{where} (no such heading in {dest.name})")
+    assert not broken, "broken links:\n" + "\n".join(broken)
