@@ -1,16 +1,19 @@
 """Figures of a result Dataset: observables against t/N (PRL 84, 3851, Figs. 2-3) and
-density snapshots (Fig. 4)."""
+density snapshots (Fig. 4).
+
+The figures are plain :class:`matplotlib.figure.Figure` objects drawn by the Agg canvas:
+they need no display, and neither importing this module nor writing a figure changes
+matplotlib's backend or pyplot's list of open figures.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import xarray as xr
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 # What each panel shows: (variable, transform of the mean, y label, y scale). The density
 # panels show the variables derived from the scene's law and objective (see
@@ -76,13 +79,14 @@ def plot_observables(ds: xr.Dataset, path: str | Path) -> Path:
 
 
 def observables_figure(ds: xr.Dataset):
-    """The figure of :func:`plot_observables` (a matplotlib Figure; close it after use)."""
+    """The figure of :func:`plot_observables` (a matplotlib Figure, not managed by pyplot)."""
     from jaxshear.io import series
 
     names = [n for n in PANELS if n in ds.data_vars]
     if not names:
         raise ValueError("the result holds no observable to plot")
-    fig, axes = plt.subplots(1, len(names), figsize=(4.6 * len(names), 3.8), squeeze=False)
+    fig = _figure(figsize=(4.6 * len(names), 3.8))
+    axes = fig.subplots(1, len(names), squeeze=False)
     for ax, name in zip(axes[0], names, strict=True):
         var, transform, label, scale = panel(ds, name)
         sems = []
@@ -139,7 +143,8 @@ def plot_snapshots(ds: xr.Dataset, path: str | Path) -> Path | None:
 
 
 def snapshots_figure(ds: xr.Dataset):
-    """The figure of :func:`plot_snapshots` (a matplotlib Figure, or None)."""
+    """The figure of :func:`plot_snapshots` (a matplotlib Figure, not managed by pyplot, or
+    None)."""
     from jaxshear.io import scene_of
 
     names = [v for v in ds.data_vars if v.startswith("snapshots_N")]
@@ -147,9 +152,8 @@ def snapshots_figure(ds: xr.Dataset):
         return None
     disorder = scene_of(ds).disorder
     n_cols = max(ds[v].shape[1] for v in names)
-    fig, axes = plt.subplots(
-        len(names), n_cols, figsize=(2.6 * n_cols, 2.7 * len(names)), squeeze=False
-    )
+    fig = _figure(figsize=(2.6 * n_cols, 2.7 * len(names)))
+    axes = fig.subplots(len(names), n_cols, squeeze=False)
     for row, v in zip(axes, names, strict=True):
         da = ds[v].isel({ds[v].dims[0]: 0})
         tdim = da.dims[0]
@@ -168,11 +172,17 @@ def snapshots_figure(ds: xr.Dataset):
     return fig
 
 
+def _figure(figsize) -> Figure:
+    """A figure on its own Agg canvas (no pyplot, no backend switch)."""
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
 def _save(fig, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp.png")
     fig.savefig(tmp, dpi=120)
-    plt.close(fig)
     tmp.replace(path)
     return path

@@ -2,7 +2,10 @@
 format-1 files read and migrated exactly, partial results marked in plots."""
 
 import datetime
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import cf_units
@@ -238,3 +241,33 @@ def test_plots_of_a_partial_result_say_partial_with_the_step_reached(tiny_result
         fig = make(tiny_result)
         assert "PARTIAL" not in fig.get_suptitle()
         plt.close(fig)
+
+
+PLOT_IN_A_FRESH_PROCESS = """
+import sys
+import matplotlib
+import jaxshear, jaxshear.plots
+backends = [matplotlib.get_backend()]
+ds = jaxshear.open_result(sys.argv[1])
+jaxshear.plots.plot_observables(ds, sys.argv[2] + "/obs.png")
+jaxshear.plots.plot_snapshots(ds, sys.argv[2] + "/snap.png")
+backends.append(matplotlib.get_backend())
+print(backends, "matplotlib.pyplot" in sys.modules)
+"""
+
+
+def test_plotting_leaves_the_users_matplotlib_backend_alone(files, tmp_path):
+    """Importing jaxshear.plots and writing figures neither switches matplotlib's backend
+    (here svg, chosen by the user with MPLBACKEND) nor loads pyplot."""
+    result = files["tilted site"].encoding["source"]
+    proc = subprocess.run(
+        [sys.executable, "-c", PLOT_IN_A_FRESH_PROCESS, result, str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "MPLBACKEND": "svg"},
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "['svg', 'svg'] False", proc.stdout
+    for png in ("obs.png", "snap.png"):
+        assert (tmp_path / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png
