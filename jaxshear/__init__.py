@@ -14,6 +14,8 @@ Public API (everything else may change):
 - :func:`use_cpu_cores`: one JAX CPU device per core (call before JAX starts).
 - constants ``LATTICES``, ``DISORDERS``, ``STEPS``, ``MIN_LENGTH``, ``MIN_WIDTH``,
   ``MODES``, ``DEFAULT_BITS``, ``OBSERVABLES``.
+
+Documentation: README.md and docs/ (docs/api.md for this API).
 """
 
 __version__ = "0.1.0"

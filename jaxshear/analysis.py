@@ -2,7 +2,7 @@
 
 NumPy only (no xarray), so it works on arrays from :func:`jaxshear.simulate` or from a
 result file alike. A size's series from a file (``ds.sel(size=N)``, dimension ``point``)
-may end in padding (t = -1, NaN values; see :mod:`jaxshear.io`): every helper here skips
+may end in padding (t = -1, NaN values; see docs/output-format.md): every helper here skips
 points with a negative or non-finite t or no finite value, so such arrays can be passed
 as they are.
 """

@@ -1,27 +1,6 @@
-"""Arithmetic modes: how densities are stored and how path sums are computed.
-
-Every drawn density comes from one canonical 32-bit random word u (see
-:mod:`jaxshear.rng`) as an integer level m on a fixed-point grid of k bits,
-rho = (m + c) / 2**k (:mod:`jaxshear.distributions`). For the default uniform law
-m = u >> (32 - k) and c = 1/2, the midpoint of the k-bit bin,
-
-    rho = (2 m + 1) / 2**(k + 1),       0 <= m < 2**k,
-
-so that rho is uniform on the grid of bin midpoints in (0, 1) with mean exactly 1/2.
-Every mode uses these values; the modes differ in how path sums are formed:
-
-- ``exact`` (default, k = 20): densities are stored as the integers m and paths are
-  summed in integers, so every result is exact and independent of batching and device.
-  Because every band has the same number of cells, comparing sums of m compares
-  energies. Path sums are int32 when the largest possible sum, band_cells * (2**k - 1),
-  is at most 2**31 - 1, otherwise int64.
-- ``float32`` (default k = 23, at most 23 so that every value is a float32): paths
-  summed in float32, rounding once per column.
-- ``float64`` (default k = 32): paths summed in float64; exact while
-  L * 2**33 < 2**53, so its bands equal those of ``exact`` with the same k.
-
-Running totals (the sum of m over all cells, for the mean density) are exact int64 in
-every mode; they need n_cells * (2**k - 1) <= 2**63 - 1, which is checked.
+"""Arithmetic modes: how densities are stored and how path sums are computed
+(:class:`Arithmetic`: the mode, its bit depth, the path dtype, the int64 running-total
+check). The modes, bit depths, integer widths and when each is exact: docs/arithmetic.md.
 """
 
 from __future__ import annotations

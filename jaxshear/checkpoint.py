@@ -1,18 +1,7 @@
-"""Checkpoints: the full state of a run in a folder beside its output, written so that a
-run killed at any moment resumes bit-for-bit and no finished result is ever lost.
-
-Layout of ``OUT.nc.ckpt/``:
-
-- ``N{N}-b{i}.npz``: one batch of samples of size N (its state, records and snapshots,
-  from :meth:`jaxshear.ensemble.Ensemble.export_batch`), plain NumPy arrays, no pickle;
-- ``manifest.json``: the scene (TOML), the sample range, the state format version, the
-  package and JAX versions, and for every batch its file, SHA-256 and step reached; the
-  manifest carries a SHA-256 of its own content.
-
-Every file is written to a temporary name in the same folder, flushed, fsynced and renamed
-into place (then the folder is fsynced), batch files before the manifest that names
-them, so the previous checkpoint stays valid until the new one is complete. A file whose
-checksum does not match (corrupted or truncated) is refused.
+"""Checkpoints: the full state of a run in a folder beside its output (OUT.nc.ckpt/),
+written so that a run killed at any moment resumes bit-for-bit and no finished result is
+ever lost. The folder's layout (N{N}-b{i}-g{g}.npz batch files, manifest.json), how files
+are written and what resume refuses: docs/long-runs.md.
 """
 
 from __future__ import annotations

@@ -1,31 +1,6 @@
-"""Distributions of the densities: named families with parameters, drawn exactly from the
-canonical 32-bit random words (:mod:`jaxshear.rng`).
-
-Every family draws an integer *level* m from a word u and gives it the value
-
-    rho = (m + c) / 2**k      (one fixed-point grid per scene: k bits, offset c)
-
-so that sums of densities along a path are sums of integers (exact arithmetic) and all
-cells of a scene, initial or refreshed, share one grid.
-
-- ``uniform`` (no parameters): m = u >> (32 - k), on [0, 1); grid k bits, c = 1/2.
-- ``exponential`` (rate = 1, cap = 25): m = floor(2**k E), E = -ln(U) / rate,
-  U = (u + 1/2) / 2**32, at most the level of ``cap``; grid k bits, c = 1/2.
-- ``geometric`` (q, cap = 1000): G with P(G = g) = (1 - q) q**g, at most ``cap``;
-  integers (k = 0, c = 0).
-- ``bernoulli`` (p): 1 with probability p, else 0; integers.
-- ``discrete`` (values, probabilities): the value of the interval of u, by exact integer
-  thresholds; grid k bits, c = 0 (values rounded to the grid).
-- ``quantiles`` (values: the quantile function tabulated at equal probability steps, a
-  power of two of them): table[u >> (32 - log2 len)]; grid k bits, c = 0.
-
-Exactness: `uniform`, `bernoulli`, `discrete` and `quantiles` map words to levels with
-integer operations only (thresholds floor(2**32 F) computed once on the host), so they
-are exact on every platform; their probabilities are those of the 32-bit words, i.e.
-exact to 2**-32. `exponential` and `geometric` use a float64 logarithm: exact on one
-platform, but a word at a level boundary may round differently on another platform.
-Unbounded laws are capped: a draw beyond `cap` takes the cap's level; the truncation
-probability exp(-rate cap) or q**(cap + 1) is stated by :attr:`Family.truncation`.
+"""Distributions of the densities: the named families (:class:`Family`) with their
+parameters, fixed-point grids and exact word-to-level maps from the canonical 32-bit words
+(:mod:`jaxshear.rng`). The families, their grids, exactness and caps: docs/distributions.md.
 """
 
 from __future__ import annotations

@@ -1,9 +1,8 @@
-"""One time step of one sample, and chunks of steps.
-
-A step (PRL 84, 3851): find the band B_t of the current field, record the requested
-observables, give every cell of B_t a fresh draw. State is carried only for what the
-model asks for: the running total of density levels only for ``mean_density``, the
-previous band only for ``hamming_distance``.
+"""One time step of one sample, and chunks of steps. A step: find the band B_t, record the
+requested observables, refresh B_t. State is carried only for what the model asks for: the
+running total only for mean_density, the previous band only for hamming_distance or
+band_jump. Conventions: docs/model.md ("Time and observables"); only what is asked:
+docs/scenes.md.
 """
 
 from __future__ import annotations

@@ -339,7 +339,8 @@ def simulate(
     snapshot_samples : sample indices whose snapshots are kept (default: all).
     linear_until, points_per_decade : the time grid (:func:`jaxshear.time_grid`).
     batch_size : samples per compiled batch (default: :func:`auto_batch`, a working set
-        of about 16 MiB per device).
+        of about 4 MiB per device (CACHE_TARGET), or at least MIN_COLUMN_WORK sites per
+        column kernel).
     chunk : steps per compiled chunk of the time loop.
     return_final : also return the final field's levels and level sums.
     progress : optional callable, called with the number of steps each chunk advanced.

@@ -1,25 +1,7 @@
 """The diamond hierarchical lattice (PRL 84, 3851: "the same model on a hierarchical
-lattice"): exact recursion over generations, backtrack, incremental update.
-
-Generation 0 is one bond; generation k + 1 replaces every bond by ``b`` parallel branches
-of ``s`` bonds in series. Generation n has (b s)**n bonds and a spanning path has
-N = s**n of them. Bonds live in an (s**n, b**n) array: x has the segment digits
-(sigma_1 .. sigma_n, base s, the coarsest first) and y the branch digits
-(beta_1 .. beta_n, base b), so every spanning path takes one bond per column x and is
-given by its rows y(x), and snapshots are images.
-
-A block of level k (0 <= k <= n) is a generation-k bond: the X = (sigma_1..sigma_k),
-Y = (beta_1..beta_k) prefix, an (s**(n-k), b**(n-k)) tile of the bond array. Its cost
-E_k[X, Y] is the minimal cost of crossing it:
-
-    E_n = the bond costs,
-    E_k[X, Y] = min_beta sum_sigma E_{k+1}[X s + sigma, Y b + beta],
-
-with the choice C_k[X, Y] = the smallest minimising beta (the tie rule: among paths of
-minimal energy, the band takes the smallest branch in every block, coarse blocks first).
-The band starts from the single level-0 block and descends the choices. After its
-refresh only the band's blocks change, s**k of them at level k, so a step recomputes
-those alone: O(b N) work instead of O(b**n s**n).
+lattice"): exact recursion over generations, backtrack, and the incremental update of the
+band's blocks only (O(b N) per step). The lattice, its bond array, the recursion and its
+tie rule: docs/model.md ("Hierarchical (diamond) lattice").
 """
 
 from __future__ import annotations

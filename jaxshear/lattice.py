@@ -1,23 +1,6 @@
-"""Lattice geometry: steps, minimum sizes, and the public and internal array layouts.
-
-A sample has L columns (x = 0..L-1) and W rows (y = 0..W-1), periodic in y. A band is
-a directed path with one site per column; from column x to x + 1 it takes one of the
-lattice's steps, y -> (y + step) mod W, with the steps ordered as in ``STEPS``:
-
-- ``square``: axis-parallel lattice with first and second neighbours, steps (-1, 0, +1).
-- ``tilted``: the square lattice turned by 45 degrees with nearest neighbours only. Its
-  sites are the (x, y) with x + y even (W even), and the steps are (-1, +1).
-
-Densities live on sites (``site`` disorder; a band's energy is the sum over its L sites)
-or on bonds (``bond`` disorder; the sum over its L - 1 bonds).
-
-Public layouts (what users pass in and get back):
-
-- site field: shape (L, W). On the tilted lattice the entries with x + y odd are not
-  part of the lattice and are ignored.
-- bond field: shape (L - 1, W, S), S = len(STEPS): bond [x, y, k] joins (x, y) to
-  (x + 1, (y + STEPS[k]) mod W). On the tilted lattice the bonds leaving sites with
-  x + y odd are ignored.
+"""Lattice geometry: steps, minimum sizes, and the public and internal array layouts. The
+lattices, their steps and smallest sizes and the public layouts of site and bond fields:
+docs/model.md ("Lattices", "Disorder").
 
 Internal (compact) layout used by the kernels: each column holds only its Wc lattice
 sites, indexed by j, so that the predecessor of site j through step k is site

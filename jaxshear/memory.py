@@ -31,6 +31,8 @@ int64 words and back (measured about 100 bytes per entry, counted 128, for two b
 a time); the result holds float64 values and window averages per observable; snapshots
 are kept in the stored dtype per batch and assembled as float64 in the public layout; the
 Dataset holds (size, sample, point) float64 arrays per observable, value and window.
+
+The budget and the refusals: docs/long-runs.md ("Memory").
 """
 
 from __future__ import annotations

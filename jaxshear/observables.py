@@ -1,24 +1,7 @@
-"""The observables: what each one means, what raw per-step record it needs, its units.
-
-Conventions (PRL 84, 3851; the contract the tests check). Time t counts the refreshes
-done so far and B_t is the band of the field after t refreshes. At every recorded
-t >= 0, before B_t is refreshed:
-
-- ``mean_density``: mean density of the cells (sites or bonds) not on B_t (Fig. 2
-  plots 1 - <rho>); monotone non-decreasing in t in exact mode.
-- ``band_density``: mean density of the cells on B_t (Fig. 3b plots 0.5 - rho_SB).
-- ``hamming_distance``: for t >= 1, the number of positions where B_t differs from
-  B_{t-1}: columns for sites, bond positions for bonds (Fig. 3a); missing at t = 0.
-- ``band_displacement`` (not in the defaults): the band's unwrapped transverse
-  displacement y(L - 1) - y(0), the sum of its steps (rows are mod W; this is not).
-- ``band_hash`` (a diagnostic, not in the defaults): a hash of B_t's cells, equal for
-  equal bands (collisions have probability about 5e-10), to compare trajectories.
-- ``band_jump`` (not in the defaults): for t >= 1, the mean over columns of the
-  shortest periodic distance between the rows of B_t and B_{t-1} (the text's "jump" of
-  the band); missing at t = 0.
-
-The kernels emit exact integer records per step (sums of density levels m, see
-:mod:`jaxshear.arithmetic`); this module turns them into values on the host.
+"""The observables: the registry of what each one means, what raw per-step record it
+needs and its units; the kernels emit exact integer records per step, which this module
+turns into values on the host. What each observable is: docs/model.md ("Time and
+observables").
 """
 
 from __future__ import annotations

@@ -1,14 +1,8 @@
-"""The time grid and the host-side recorder that reduces per-step records onto it.
-
-The grid holds every step t = 0..``linear_until``, then ``points_per_decade`` points per
-decade, t = round(10**(i / points_per_decade)), and always the last step. For every grid
-point t_g the recorder keeps, per sample, the record r(t_g) and the cumulative sum
-C(t_g) = sum of r(s) over s <= t_g, in exact integers (Python ints where int64 could
-overflow). The sum over the window (t_{g-1}, t_g] is C(t_g) - C(t_{g-1}) with
-C(t_{-1}) = 0, so values and window averages do not depend on how time was chunked,
-interrupted or resumed, and a finished run can be extended on a longer grid: the grid
-of a longer run contains every point of a shorter one up to its end (except possibly
-the shorter run's last step).
+"""The time grid (:func:`time_grid`) and the host-side recorder that reduces per-step
+records onto it (per sample and grid point, the record and its cumulative sum in exact
+integers, so that values and window averages do not depend on chunking, interruption or
+resumption, and a finished run extends exactly on a longer grid). The grid and the window
+averages: docs/model.md ("Time grid").
 """
 
 from __future__ import annotations

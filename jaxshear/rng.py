@@ -1,13 +1,5 @@
-"""Randomness: every draw is a pure function of (seed, sample, purpose, step).
-
-Sample i's key is ``fold_in(key(seed), i)`` with JAX's default threefry2x32
-implementation; its initial field is drawn from ``fold_in(sample_key, INIT)`` and the
-refresh at step t from ``fold_in(fold_in(sample_key, REFRESH), t)``. Each drawn cell
-gets one canonical uint32 word (``jax.random.bits``), from which every arithmetic mode
-derives its value (:mod:`jaxshear.arithmetic`). Initial words are drawn in the public
-layout's shape (cells outside the tilted lattice get words that are not used), refresh
-words one per band cell in column order. A trajectory therefore does not depend on the
-number of samples, the batch split, the chunking of time or the device count.
+"""Randomness: every draw is a pure function of (seed, sample, purpose, step); the key
+derivation and the canonical uint32 words. See docs/randomness.md.
 """
 
 from __future__ import annotations

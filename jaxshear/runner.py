@@ -1,12 +1,6 @@
-"""``run(scene)``: the one entry point that scripts, the CLI and the experiments call.
-
-Long runs survive: with checkpoints on, the full state of every batch of samples is
-saved beside the output (:mod:`jaxshear.checkpoint`) every few chunks or minutes, when a
-batch finishes and when the run is asked to stop, and the netCDF output is rewritten
-each time with the observables so far (marked ``partial``). ``resume=True`` continues
-from the last checkpoint bit-for-bit; a scene that differs only in its length (``steps``
-or ``t_over_N``) extends a finished run. ``samples=(start, stop)`` runs one part of the
-ensemble (for a job array); :func:`merge` joins the parts.
+"""``run(scene)``: the one entry point that scripts, the CLI and the experiments call:
+checkpoints, reruns, resume and extension, split runs (:func:`merge`) and
+:func:`add_samples`. What a run does and refuses: docs/long-runs.md.
 """
 
 from __future__ import annotations

@@ -1,34 +1,17 @@
 """A scene: one declarative, validated experiment, built in Python or read from TOML.
 
-Example scene file (every key is optional; these are the defaults except where noted)::
+Every key is optional except the length (steps or t_over_N). An example::
 
     name = "demo"                 # output defaults to "<name>.nc"
-    lattice = "square"            # "square" or "tilted"
-    disorder = "site"             # "site" or "bond"
+    lattice = "square"            # "square", "tilted" or "hierarchical"
     sizes = [32, 64]              # N: L = W = N
     samples = [64, 16]            # one per size, or one number for all
-    seed = 0
     t_over_N = 100.0              # run length in units of t/N, or: steps = 3200
-    observables = ["mean_density", "hamming_distance", "band_density"]
-    arithmetic = "exact"          # "exact", "float32" or "float64"
-    bits = 20                     # bit depth of the densities (mode's default if absent)
-    output = "demo.nc"
-
-    [grid]
-    linear_until = 10             # every step up to here, then
-    points_per_decade = 10
 
     [snapshots]
     t_over_N = [1.0, 10.0]        # or steps = [...]; none by default
-    samples = [0]                 # which samples (indices) to keep
 
-    [initial]                     # distribution of the initial densities
-    family = "uniform"            # uniform on [0, 1), the paper's
-    [refresh]                     # distribution of the fresh draws
-    family = "uniform"
-
-Rounding rule: a time given in units of t/N becomes the step round(t_over_N * N), with
-halves rounded up; a run of t_over_N lasts that many steps for each size.
+Rounding rule, every key, its default and its rule: docs/scenes.md.
 """
 
 from __future__ import annotations

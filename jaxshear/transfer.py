@@ -1,22 +1,7 @@
-"""The min-plus transfer matrix: forward sweep and backtrack of one sample.
-
-The band is the ground state of a directed polymer (PRL 84, 3851: "the spanning
-directed path along which sum rho_i is minimal", found with the transfer matrix).
-With the internal layout of :mod:`jaxshear.lattice`, the cost front of column x is
-
-    site disorder:  F_x(j) = rho(x, j) + min_k F_{x-1}(j + o_k),   F_{-1} = 0
-    bond disorder:  F_{x+1}(j) = min_k [F_x(j + o_k) + b(x, k, j)],  F_0 = 0
-
-The forward sweep is a ``lax.scan`` over columns whose carry is the front and whose
-output is the predecessor choice k of every site (int8); the backtrack is a reverse
-``lax.scan`` over those choices.
-
-Tie rule (a total order on paths): among paths of minimal energy the band is the one
-with the smallest end row y_{L-1}; among those, the one whose step indices read
-backwards, (k_{L-1}, k_{L-2}, ..., k_1), are lexicographically smallest, where k_x is
-the index in ``lattice.STEPS`` of the step from column x - 1 to x. The sweep realises
-it by keeping, at every site, the smallest k among the minimal candidates.
-Energies are summed from left to right in the dtype of the costs.
+"""The min-plus transfer matrix: forward sweep (a lax.scan over columns whose output is
+the int8 predecessor choice of every site) and backtrack (a reverse lax.scan) of one
+sample, fixed ends, and :func:`find_band`. The recursion and the tie rule: docs/model.md;
+how find_band sums and its integer bounds: docs/arithmetic.md.
 """
 
 from __future__ import annotations
