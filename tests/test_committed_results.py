@@ -1,0 +1,163 @@
+"""The committed experiment results still follow from their scenes.
+
+Each committed result file is run again from its own scene (``jaxshear.scene_of``), in
+memory, one size at a time, for that size's first and last samples and a shorter time.
+Since sample i depends on (seed, i) only, and the short run's grid points below its last
+step are the first points of the full grid, every per-sample value (at t and over the
+window since the previous point) and every snapshot at a grid point or time the two
+share must be bitwise equal to the committed one. The last samples matter: samples
+added to a finished result later (``add_samples``) come from a run of their own.
+
+Compiling a size's kernels costs seconds, running them for a few thousand steps much
+less, so by default each file is checked at one size: the largest on the square and
+tilted lattices (the most costly to produce and the most likely to have been extended
+later; compiling costs about the same at every size there), the smallest on the
+hierarchical lattice (compiling its recursion takes longer with every generation, about
+7 s at N = 1024). Set JAXSHEAR_TEST_ALL_COMMITTED_SIZES=1 to check every other size too
+(30 more compilations: a few minutes).
+"""
+
+import functools
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import jaxshear
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = sorted(ROOT.glob("experiments/*/results/*.nc"))
+K = 2  # samples checked at each end of a size's range
+MAX_STEPS = 2048  # the short run's length, at most; and at most
+MAX_CELL_STEPS = 2**26  # cells x steps on the square and tilted lattices
+ALL_SIZES = os.environ.get("JAXSHEAR_TEST_ALL_COMMITTED_SIZES", "") == "1"
+
+
+def label(path: Path) -> str:
+    return str(path.relative_to(ROOT / "experiments"))
+
+
+@functools.cache
+def committed(path: Path):
+    ds = jaxshear.open_result(path)
+    return ds, jaxshear.scene_of(ds)
+
+
+def short_steps(scene, n: int) -> int:
+    full = scene.steps_per_size[scene.sizes.index(n)]
+    if scene.lattice == "hierarchical":  # a step recomputes O(branches N) bonds only
+        return min(full, MAX_STEPS)
+    cells = (
+        n * n if scene.disorder == "site" else (n - 1) * n * (3 if scene.lattice == "square" else 2)
+    )
+    return min(full, MAX_STEPS, max(64, MAX_CELL_STEPS // cells))
+
+
+def sample_ranges(count: int) -> list[tuple[int, int]]:
+    """The first K samples and the last K (those not among the first)."""
+    ranges = [(0, min(K, count))]
+    if count > K:
+        ranges.append((max(K, count - K), count))
+    return ranges
+
+
+def rerun(scene, n: int, steps: int, start: int, stop: int):
+    """The scene at size n alone, samples [start, stop) of its own count, `steps` steps,
+    with the snapshots that lie within that run and those samples."""
+    count = scene.samples[scene.sizes.index(n)]
+    snap_t = tuple(t for t in scene.snapshots.steps_for(n) if t <= steps)
+    snap_q = tuple(i for i in scene.snapshots.samples if start <= i < stop)
+    snapshots = (
+        jaxshear.Snapshots(steps=snap_t, samples=snap_q)
+        if snap_t and snap_q
+        else jaxshear.Snapshots()
+    )
+    short = scene.replace(
+        sizes=(n,), samples=(count,), steps=(steps,), t_over_N=None, snapshots=snapshots
+    )
+    return jaxshear.run(short, write=False, progress=False, samples=(start, stop))
+
+
+def check_size(path: Path, n: int, **changes) -> dict:
+    """Rerun size n of the committed file (its scene with ``changes``, for checking that
+    this can fail) and compare; returns what was compared."""
+    ds, scene = committed(path)
+    assert ds.attrs["partial"] == 0, f"{label(path)} is a partial result"
+    scene = scene.replace(**changes)
+    full = ds.sel(size=n)
+    full_t = full["t"].values
+    full_t = full_t[full_t >= 0]
+    per_sample = sorted(v for v in ds.data_vars if v.endswith("_per_sample"))
+    assert per_sample, f"{label(path)} has no per-sample variables"
+    steps = short_steps(scene, n)
+    count = int(ds["n_samples"].sel(size=n))
+    assert int(ds["first_sample"].sel(size=n)) == 0
+    assert count == scene.samples[scene.sizes.index(n)]
+    compared = {"points": 0, "samples": [], "snapshots": 0, "steps": steps}
+    for start, stop in sample_ranges(count):
+        got = rerun(scene, n, steps, start, stop).sel(size=n)
+        t = got["t"].values
+        assert t[-1] == steps
+        # the short grid below its last step is the start of the full grid
+        np.testing.assert_array_equal(t[:-1], full_t[: len(t) - 1])
+        shared, i_got, i_full = np.intersect1d(t, full_t, return_indices=True)
+        assert len(shared) >= len(t) - 1, (label(path), n, shared)
+        assert len(shared) > K, (label(path), n, shared)
+        ids = list(range(start, stop))
+        np.testing.assert_array_equal(got["sample"].values, ids)
+        assert sorted(v for v in got.data_vars if v.endswith("_per_sample")) == per_sample
+        for name in per_sample:
+            # windows too: a shared last point ends the same window (t_prev, t] in both
+            # grids, since the points below it are the same
+            np.testing.assert_array_equal(
+                got[name].values[:, i_got],
+                full[name].sel(sample=ids).values[:, i_full],
+                err_msg=f"{label(path)} N={n} samples {start}..{stop - 1} {name}",
+            )
+        snap = f"snapshots_N{n}"
+        if snap in got:
+            times, qs = f"snapshot_t_N{n}", f"snapshot_sample_N{n}"
+            when = got[times].values
+            assert set(when) <= set(full[times].values)
+            np.testing.assert_array_equal(
+                got[snap].values,
+                full[snap].sel({times: when, qs: got[qs].values}).values,
+                err_msg=f"{label(path)} N={n} {snap}",
+            )
+            compared["snapshots"] += got[snap].shape[0] * got[snap].shape[1]
+        compared["points"] += len(shared)
+        compared["samples"] += ids
+    return compared
+
+
+def default_size(path: Path) -> int:
+    scene = committed(path)[1]
+    return min(scene.sizes) if scene.lattice == "hierarchical" else max(scene.sizes)
+
+
+@pytest.mark.parametrize("path", RESULTS, ids=label)
+def test_committed_result_follows_from_its_scene(path):
+    check_size(path, default_size(path))
+
+
+@pytest.mark.skipif(not ALL_SIZES, reason="set JAXSHEAR_TEST_ALL_COMMITTED_SIZES=1")
+@pytest.mark.parametrize("path", RESULTS, ids=label)
+def test_committed_result_follows_from_its_scene_at_every_other_size(path):
+    for n in committed(path)[1].sizes:
+        if n != default_size(path):
+            check_size(path, n)
+
+
+def test_the_committed_results_are_all_there():
+    # the checks above are parametrized by the files found: none found would check nothing
+    assert {label(p) for p in RESULTS} >= {
+        "paper/results/fig2_fig3.nc",
+        "paper/results/fig4.nc",
+        "paper/results/variant_square_bond.nc",
+        "paper/results/variant_tilted_bond.nc",
+        "paper/results/variant_tilted_site.nc",
+        "hierarchical/results/hier_b2s2.nc",
+        "hierarchical/results/hier_b2s3.nc",
+        "hierarchical/results/hier_b3s2.nc",
+    }
