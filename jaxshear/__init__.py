@@ -18,8 +18,7 @@ Public API (everything else may change):
 Documentation: README.md and docs/ (docs/api.md for this API).
 """
 
-__version__ = "0.1.0"
-
+from jaxshear._version import __version__
 from jaxshear.arithmetic import DEFAULT_BITS, MODES
 from jaxshear.devices import use_cpu_cores
 from jaxshear.ensemble import EnsembleResult, GroundStates, ground_states, simulate

@@ -22,7 +22,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from jaxshear import __version__
+from jaxshear._version import __version__
 
 FORMAT = 1  # version of the state format; a checkpoint of another format is refused
 

@@ -17,7 +17,7 @@ import numpy as np
 from jaxshear import hierarchical, rng, transfer
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.distributions import UNIFORM, Family
-from jaxshear.lattice import Lattice
+from jaxshear.lattice import Lattice, check_ends
 from jaxshear.observables import DEFAULT, check_observables, records_for
 
 OBJECTIVES = ("min", "max")
@@ -60,39 +60,7 @@ class Model:
                 f"must share one fixed-point grid: {self.initial.grid(arith.bits)} against "
                 f"{self.refresh.grid(arith.bits)} (bits, offset)"
             )
-        for name, row, x in (
-            ("start_row", self.start_row, 0),
-            ("end_row", self.end_row, lat.length - 1),
-        ):
-            if row is None:
-                continue
-            if lat.is_hierarchical:
-                raise ValueError(
-                    f"{name}: the hierarchical lattice's band has fixed ends "
-                    "already (it spans the whole lattice)"
-                )
-            if isinstance(row, bool) or not isinstance(row, int) or not 0 <= row < lat.width:
-                raise ValueError(f"{name} must be a row in [0, {lat.width}), got {row!r}")
-            if lat.kind == "tilted" and (x + row) % 2:
-                raise ValueError(
-                    f"{name} must have x + y even on the tilted lattice (x = {x}), got {row}"
-                )
-        if self.end_row is not None and self.start_row is None:
-            raise ValueError(
-                "end_row needs start_row (point-to-point); for one fixed end use "
-                "start_row (point-to-line)"
-            )
-        if self.end_row is not None:
-            apart = min(
-                (self.end_row - self.start_row) % lat.width,
-                (self.start_row - self.end_row) % lat.width,
-            )
-            if apart > lat.length - 1:
-                raise ValueError(
-                    f"end_row must be reachable from start_row {self.start_row} in L - 1 = "
-                    f"{lat.length - 1} steps (at most L - 1 rows apart, periodic in W = "
-                    f"{lat.width}), got {self.end_row} ({apart} rows apart)"
-                )
+        check_ends(lat, self.start_row, self.end_row)
         if self.arithmetic.mode != "exact":
             limit = 2**24 if self.arithmetic.mode == "float32" else 2**53
             if 2 * self.max_level + 1 >= limit:

@@ -74,7 +74,8 @@ import jaxlib
 import numpy as np
 import xarray as xr
 
-from jaxshear import __version__, rng
+from jaxshear import rng
+from jaxshear._version import __version__
 from jaxshear.lattice import STEPS
 from jaxshear.observables import OBSERVABLES
 from jaxshear.scene import Scene

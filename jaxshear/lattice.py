@@ -240,3 +240,41 @@ def _index_maps(lat: Lattice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def end_order(lat: Lattice) -> np.ndarray:
     """Compact indices of the last column's sites sorted by public row."""
     return _index_maps(lat)[1]
+
+
+def check_ends(lat: Lattice, start_row: int | None, end_row: int | None) -> None:
+    """Refuse end rows the band cannot have: off the lattice, an end without a start, or
+    an end out of reach of the start (ValueError naming the field, the value and the rule)."""
+    for name, row, x in (
+        ("start_row", start_row, 0),
+        ("end_row", end_row, lat.length - 1),
+    ):
+        if row is None:
+            continue
+        if lat.is_hierarchical:
+            raise ValueError(
+                f"{name}: the hierarchical lattice's band has fixed ends "
+                "already (it spans the whole lattice)"
+            )
+        if isinstance(row, bool) or not isinstance(row, int) or not 0 <= row < lat.width:
+            raise ValueError(f"{name} must be a row in [0, {lat.width}), got {row!r}")
+        if lat.kind == "tilted" and (x + row) % 2:
+            raise ValueError(
+                f"{name} must have x + y even on the tilted lattice (x = {x}), got {row}"
+            )
+    if end_row is not None and start_row is None:
+        raise ValueError(
+            "end_row needs start_row (point-to-point); for one fixed end use "
+            "start_row (point-to-line)"
+        )
+    if end_row is not None:
+        apart = min(
+            (end_row - start_row) % lat.width,
+            (start_row - end_row) % lat.width,
+        )
+        if apart > lat.length - 1:
+            raise ValueError(
+                f"end_row must be reachable from start_row {start_row} in L - 1 = "
+                f"{lat.length - 1} steps (at most L - 1 rows apart, periodic in W = "
+                f"{lat.width}), got {end_row} ({apart} rows apart)"
+            )

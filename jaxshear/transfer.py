@@ -12,7 +12,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxshear.lattice import DISORDERS, LATTICES, MIN_LENGTH, MIN_WIDTH, Lattice, end_order
+from jaxshear.lattice import (
+    DISORDERS,
+    LATTICES,
+    MIN_LENGTH,
+    MIN_WIDTH,
+    Lattice,
+    check_ends,
+    end_order,
+)
 from jaxshear.lattice import STEPS as STEPS_OF
 
 CHOICE_DTYPE = jnp.int8
@@ -322,9 +330,8 @@ def find_band(
     lat = _lattice_of_field(arr, lattice, disorder, branches, segments)
     if objective not in ("min", "max"):
         raise ValueError(f"objective must be 'min' or 'max', got {_short(objective)}")
-    from jaxshear.dynamics import Model
 
-    Model(lat, start_row=start_row, end_row=end_row)  # validates the end rows
+    check_ends(lat, start_row, end_row)
     if end_row is not None:
         _check_reachable(lat, start_row, end_row)
     internal = lat.to_internal(arr)
