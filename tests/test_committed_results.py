@@ -12,9 +12,9 @@ Compiling a size's kernels costs seconds, running them for a few thousand steps 
 less, so by default each file is checked at one size: the largest on the square and
 tilted lattices (the most costly to produce and the most likely to have been extended
 later; compiling costs about the same at every size there), the smallest on the
-hierarchical lattice (compiling its recursion takes longer with every generation, about
-7 s at N = 1024). Set JAXSHEAR_TEST_ALL_COMMITTED_SIZES=1 to check every other size too
-(30 more compilations: a few minutes).
+hierarchical lattice (compiling its recursion takes longer with every generation, several
+seconds at N = 1024). Set JAXSHEAR_TEST_ALL_COMMITTED_SIZES=1 to check every other size too
+(31 more compilations: a few minutes).
 """
 
 import functools
@@ -35,7 +35,9 @@ ALL_SIZES = os.environ.get("JAXSHEAR_TEST_ALL_COMMITTED_SIZES", "") == "1"
 
 
 def label(path: Path) -> str:
-    return str(path.relative_to(ROOT / "experiments"))
+    path = Path(path).resolve()
+    experiments = ROOT / "experiments"
+    return str(path.relative_to(experiments) if path.is_relative_to(experiments) else path)
 
 
 @functools.cache
@@ -116,6 +118,10 @@ def check_size(path: Path, n: int, **changes) -> dict:
                 err_msg=f"{label(path)} N={n} samples {start}..{stop - 1} {name}",
             )
         snap = f"snapshots_N{n}"
+        wanted = len([t for t in scene.snapshots.steps_for(n) if t <= steps]) * len(
+            [i for i in scene.snapshots.samples if start <= i < stop]
+        )
+        assert (snap in got) == (wanted > 0), (label(path), n, snap)
         if snap in got:
             times, qs = f"snapshot_t_N{n}", f"snapshot_sample_N{n}"
             when = got[times].values
@@ -125,7 +131,8 @@ def check_size(path: Path, n: int, **changes) -> dict:
                 full[snap].sel({times: when, qs: got[qs].values}).values,
                 err_msg=f"{label(path)} N={n} {snap}",
             )
-            compared["snapshots"] += got[snap].shape[0] * got[snap].shape[1]
+            assert got[snap].shape[0] * got[snap].shape[1] == wanted
+            compared["snapshots"] += wanted
         compared["points"] += len(shared)
         compared["samples"] += ids
     return compared
@@ -141,12 +148,17 @@ def test_committed_result_follows_from_its_scene(path):
     check_size(path, default_size(path))
 
 
+OTHER_SIZES = [
+    (path, n) for path in RESULTS for n in committed(path)[1].sizes if n != default_size(path)
+]
+
+
 @pytest.mark.skipif(not ALL_SIZES, reason="set JAXSHEAR_TEST_ALL_COMMITTED_SIZES=1")
-@pytest.mark.parametrize("path", RESULTS, ids=label)
-def test_committed_result_follows_from_its_scene_at_every_other_size(path):
-    for n in committed(path)[1].sizes:
-        if n != default_size(path):
-            check_size(path, n)
+@pytest.mark.parametrize(
+    ("path", "n"), OTHER_SIZES, ids=lambda v: label(v) if isinstance(v, Path) else f"N{v}"
+)
+def test_committed_result_follows_from_its_scene_at_every_other_size(path, n):
+    check_size(path, n)
 
 
 def test_the_committed_results_are_all_there():
