@@ -1,4 +1,19 @@
+"""Shared fixtures and helpers of the tests (import them with ``from conftest import ...``):
+the tiny scene, the lattice variants, bitwise comparisons of results, a stop callback,
+and jaxshear processes that share the suite's compilation cache."""
+
+import atexit
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import zlib
+
+import numpy as np
 import pytest
+import reference as ref
+import xarray as xr
 
 import jaxshear
 
@@ -20,6 +35,12 @@ t_over_N = [1.0, 4.0]
 samples = [1]
 """
 
+# every lattice and disorder of the transfer-matrix lattices
+VARIANTS = [(lat, dis) for lat in ("square", "tilted") for dis in ("site", "bond")]
+
+# attributes that describe when and where a run was made, not its results
+TIMESTAMPS = {"created", "date_created", "history", "source", "git_commit", "device_count"}
+
 
 @pytest.fixture(scope="session")
 def tiny_scene():
@@ -29,3 +50,93 @@ def tiny_scene():
 @pytest.fixture(scope="session")
 def tiny_result(tiny_scene):
     return jaxshear.run(tiny_scene, write=False, progress=False)
+
+
+def seed_of(*names) -> int:
+    """A seed fixed by the names (the same in every process, unlike hash())."""
+    return zlib.crc32("/".join(map(str, names)).encode())
+
+
+def field_shape(lattice, disorder, length, width):
+    """The public field shape: (L, W) for site disorder, (L - 1, W, S) for bonds."""
+    return (length, width) if disorder == "site" else (length - 1, width, len(ref.STEPS[lattice]))
+
+
+def assert_same_dataset(a: xr.Dataset, b: xr.Dataset, attrs=True):
+    """Data variables and coordinates bitwise equal, and (attrs=True) the global
+    attributes apart from TIMESTAMPS."""
+    xr.testing.assert_equal(a, b)
+    for name in a.variables:
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+    if attrs:
+        for k in (set(a.attrs) | set(b.attrs)) - TIMESTAMPS:
+            assert a.attrs.get(k) == b.attrs.get(k), k
+
+
+def assert_same_simulation(a, b):
+    """Two jaxshear.simulate results bitwise equal: grid, samples, values, windows and
+    their statistics, final levels and snapshots."""
+    np.testing.assert_array_equal(a.t, b.t)
+    np.testing.assert_array_equal(a.samples, b.samples)
+    for name in a.values:
+        np.testing.assert_array_equal(a.values[name], b.values[name])
+        np.testing.assert_array_equal(a.window[name], b.window[name])
+        np.testing.assert_array_equal(a.mean(name), b.mean(name))
+        np.testing.assert_array_equal(a.sem(name, window=True), b.sem(name, window=True))
+    np.testing.assert_array_equal(a.final_levels, b.final_levels)
+    np.testing.assert_array_equal(a.snapshots, b.snapshots)
+
+
+class StopAfter:
+    """A run's stop callback: False for the first n polls, True from then on."""
+
+    def __init__(self, n):
+        self.n = n
+
+    def __call__(self):
+        self.n -= 1
+        return self.n < 0
+
+
+_SESSION_CACHE = []
+
+
+def subprocess_env(**changes) -> dict:
+    """The environment (with ``changes``) of the Python processes the tests start: they
+    share their compiled kernels on disk, every kernel however quick to compile, in the
+    cache of JAX_COMPILATION_CACHE_DIR (.ci/run sets it), else in one of this session.
+    The tests' own process keeps JAX's default rule (tests count its compilations)."""
+    env = dict(os.environ)
+    if not env.get("JAX_COMPILATION_CACHE_DIR"):
+        if not _SESSION_CACHE:
+            folder = tempfile.mkdtemp(prefix="jaxshear-tests-cache-")
+            atexit.register(shutil.rmtree, folder, ignore_errors=True)
+            _SESSION_CACHE.append(folder)
+        env["JAX_COMPILATION_CACHE_DIR"] = _SESSION_CACHE[0]
+    env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
+    return {**env, **changes}
+
+
+def python(*args, cwd=None, timeout=300, **changes) -> subprocess.CompletedProcess:
+    """``python ARGS`` run to its end in :func:`subprocess_env`, its output captured."""
+    return subprocess.run(
+        [sys.executable, *map(str, args)],
+        cwd=cwd,
+        env=subprocess_env(**changes),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def jaxshear_process(*args, cwd, **changes) -> subprocess.Popen:
+    """``python -m jaxshear ARGS`` started in cwd in :func:`subprocess_env`, its output
+    piped (text)."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "jaxshear", *map(str, args)],
+        cwd=cwd,
+        env=subprocess_env(**changes),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )

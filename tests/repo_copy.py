@@ -3,9 +3,9 @@ scripts in, hashes of its committed files, and running a script."""
 
 import hashlib
 import shutil
-import subprocess
-import sys
 from pathlib import Path
+
+from conftest import python
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -31,9 +31,5 @@ def committed_hashes(repo: Path, *folders: str) -> dict:
 
 
 def script(path: Path, *args, timeout=300):
-    return subprocess.run(
-        [sys.executable, str(path), *map(str, args)],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
+    """Run the script at path with args to its end (see conftest.python)."""
+    return python(path, *args, timeout=timeout)

@@ -1,12 +1,10 @@
 """The command line end to end: run, plot, info, scene, and bad input."""
 
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from conftest import TINY_SCENE
+from conftest import TINY_SCENE, python
 
 import jaxshear
 from jaxshear.cli import main
@@ -14,13 +12,7 @@ from jaxshear.io import series
 
 
 def jaxshear_cli(*args, cwd):
-    return subprocess.run(
-        [sys.executable, "-m", "jaxshear", *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    return python("-m", "jaxshear", *args, cwd=cwd)
 
 
 def test_run_plot_info_end_to_end(tmp_path):

@@ -1,18 +1,18 @@
 """Samples split over several devices give bit-identical results (2 virtual CPU devices)."""
 
-import json
-import subprocess
-import sys
 import textwrap
 
 import numpy as np
+from conftest import python
 
+# One process with 2 CPU devices runs every case on one device and split over both, and
+# saves the arrays of each (bitwise, NaN included) with the device counts.
 SCRIPT = textwrap.dedent("""
-    import json, sys
+    import sys
     import jaxshear
-    jaxshear.use_cpu_cores(int(sys.argv[1]))
+    jaxshear.use_cpu_cores(2)
     import jax, numpy as np
-    out = {"devices": jax.device_count()}
+    out = {"process/devices": np.array(jax.device_count())}
     two_level = np.random.default_rng(0).integers(0, 2, size=(5, 11, 8)) / 2 + 0.1
     for lattice, disorder, mode, field in [("square", "site", "exact", None),
                                            ("tilted", "bond", "exact", None),
@@ -20,54 +20,48 @@ SCRIPT = textwrap.dedent("""
                                            ("square", "site", "exact", two_level),
                                            ("hierarchical", "bond", "exact", None)]:
         length = 8 if lattice == "hierarchical" else 11
-        res = jaxshear.simulate(lattice, disorder, length=length, width=8, samples=5, steps=70,
-                                seed=3, arithmetic=mode, batch_size=3, snapshot_steps=[9],
-                                return_final=True, initial_field=field)
-        out[f"{lattice}-{disorder}-{mode}-{field is None}"] = {
-            "values": {k: np.nan_to_num(v, nan=-1).tolist() for k, v in res.values.items()},
-            "window": {k: np.nan_to_num(v, nan=-1).tolist() for k, v in res.window.items()},
-            "final": res.final_levels.tolist(),
-            "snap": np.nan_to_num(res.snapshots, nan=-1).tolist(),
-            "devices": res.info["devices"],
-        }
-    print(json.dumps(out))
+        for split, devices in [("one", jax.devices()[:1]), ("two", None)]:
+            res = jaxshear.simulate(lattice, disorder, length=length, width=8, samples=5,
+                                    steps=70, seed=3, arithmetic=mode, batch_size=3,
+                                    snapshot_steps=[9], return_final=True,
+                                    initial_field=field, devices=devices)
+            key = f"{split}/{lattice}-{disorder}-{mode}-{field is None}"
+            for part in ("values", "window"):
+                for name, v in getattr(res, part).items():
+                    out[f"{key}/{part}/{name}"] = v
+            out[f"{key}/final"] = res.final_levels
+            out[f"{key}/snap"] = res.snapshots
+            out[f"{key}/devices"] = np.array(res.info["devices"])
+    np.savez(sys.argv[1], **out)
 """)
 
 
-def run_with(devices):
-    proc = subprocess.run(
-        [sys.executable, "-c", SCRIPT, str(devices)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        check=True,
-    )
-    return json.loads(proc.stdout)
-
-
-def test_two_devices_are_bit_identical_to_one_with_uneven_samples():
-    one, two = run_with(1), run_with(2)
-    assert one.pop("devices") == 1
-    assert two.pop("devices") == 2
-    for key in one:
-        assert one[key].pop("devices") == 1
-        assert two[key].pop("devices") == 2
-        for part in ("values", "window"):
-            for name in one[key][part]:
-                np.testing.assert_array_equal(
-                    np.array(one[key][part][name]), np.array(two[key][part][name]), err_msg=key
-                )
-        np.testing.assert_array_equal(np.array(one[key]["final"]), np.array(two[key]["final"]))
-        np.testing.assert_array_equal(np.array(one[key]["snap"]), np.array(two[key]["snap"]))
+def test_two_devices_are_bit_identical_to_one_with_uneven_samples(tmp_path):
+    proc = python("-c", SCRIPT, tmp_path / "out.npz", timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    with np.load(tmp_path / "out.npz") as f:
+        arrays = dict(f)
+    assert arrays.pop("process/devices") == 2
+    one = {k.removeprefix("one/"): v for k, v in arrays.items() if k.startswith("one/")}
+    two = {k.removeprefix("two/"): v for k, v in arrays.items() if k.startswith("two/")}
+    assert len(one) + len(two) == len(arrays)
+    assert sorted(one) == sorted(two)
+    assert len([k for k in one if k.endswith("/devices")]) == 5
+    for key in sorted(one):
+        if key.endswith("/devices"):
+            assert one[key] == 1, key
+            assert two[key] == 2, key
+        else:
+            np.testing.assert_array_equal(one[key], two[key], err_msg=key)
 
 
 def test_the_numerical_core_imports_without_xarray_netcdf_or_plotting():
+    """... and a process that asks for one CPU core gets one device."""
     code = (
-        "import sys, jaxshear; jaxshear.simulate('square', 'site', 8, steps=3); "
-        "print(sorted(m for m in ('xarray', 'netCDF4', 'matplotlib', 'tomli_w') "
-        "if m in sys.modules))"
+        "import sys, jax, jaxshear; jaxshear.use_cpu_cores(1); "
+        "jaxshear.simulate('square', 'site', 8, steps=3); print(jax.device_count(), "
+        "sorted(m for m in ('xarray', 'netCDF4', 'matplotlib', 'tomli_w') if m in sys.modules))"
     )
-    proc = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True
-    )
-    assert proc.stdout.strip() == "[]"
+    proc = python("-c", code)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "1 []"

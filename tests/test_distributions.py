@@ -8,11 +8,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import reference as ref
+from conftest import VARIANTS
 
 import jaxshear
 from jaxshear.distributions import Family
-
-VARIANTS = [(lat, dis) for lat in ("square", "tilted") for dis in ("site", "bond")]
 
 
 def words(n, seed=0):

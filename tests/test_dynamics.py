@@ -5,14 +5,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import reference as ref
+from conftest import VARIANTS, assert_same_simulation
 
 import jaxshear
 from jaxshear import rng
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.dynamics import Model
 from jaxshear.lattice import Lattice
-
-VARIANTS = [(lat, dis) for lat in ("square", "tilted") for dis in ("site", "bond")]
 
 
 def words_of(seed, sample, shape=None, step=None, n=None):
@@ -93,24 +92,12 @@ def run(**kw):
     return jaxshear.simulate(**base)
 
 
-def assert_same_result(a, b):
-    np.testing.assert_array_equal(a.t, b.t)
-    np.testing.assert_array_equal(a.samples, b.samples)
-    for name in a.values:
-        np.testing.assert_array_equal(a.values[name], b.values[name])
-        np.testing.assert_array_equal(a.window[name], b.window[name])
-        np.testing.assert_array_equal(a.mean(name), b.mean(name))
-        np.testing.assert_array_equal(a.sem(name, window=True), b.sem(name, window=True))
-    np.testing.assert_array_equal(a.final_levels, b.final_levels)
-    np.testing.assert_array_equal(a.snapshots, b.snapshots)
-
-
 @pytest.mark.parametrize(("lattice", "disorder"), [("square", "site"), ("tilted", "bond")])
 def test_identical_for_any_batch_size_and_chunk_length(lattice, disorder):
     kw = {"lattice": lattice, "disorder": disorder, "width": 8}
     ref_run = run(**kw)
     for batch, chunk in [(1, 256), (3, 7), (8, 64)]:
-        assert_same_result(ref_run, run(batch_size=batch, chunk=chunk, **kw))
+        assert_same_simulation(ref_run, run(batch_size=batch, chunk=chunk, **kw))
 
 
 def test_vmapped_ensemble_equals_a_loop_over_samples():
@@ -140,11 +127,11 @@ def test_float_modes_follow_exact_on_the_same_stream():
     b = run(arithmetic="float64")
     assert b.info["bits"] == 32
     assert a.info["path_dtype"] == "int64"
-    assert_same_result(a, b)
+    assert_same_simulation(a, b)
     c = run(arithmetic="float32", bits=12)
     d = run(arithmetic="exact", bits=12)
     # Sums of 12 sites of 12-bit values are exact in float32: same bands.
-    assert_same_result(c, d)
+    assert_same_simulation(c, d)
 
 
 def test_new_seed_or_length_does_not_recompile():

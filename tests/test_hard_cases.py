@@ -6,15 +6,10 @@ from fractions import Fraction
 import numpy as np
 import pytest
 import reference as ref
+from conftest import VARIANTS
 
 import jaxshear
 from jaxshear.lattice import Lattice
-
-VARIANTS = [(lat, dis) for lat in ("square", "tilted") for dis in ("site", "bond")]
-
-
-def shape_of(lattice, disorder, length, width):
-    return (length, width) if disorder == "site" else (length - 1, width, len(ref.STEPS[lattice]))
 
 
 # --- ties -----------------------------------------------------------------------------

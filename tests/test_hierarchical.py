@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import reference as ref
-import xarray as xr
+from conftest import StopAfter, assert_same_dataset
 
 import jaxshear
 from jaxshear import hierarchical as H
@@ -113,19 +113,12 @@ def test_a_hierarchical_scene_runs_checkpoints_and_resumes(tmp_path):
     whole = run(scene, output=tmp_path / "whole.nc", progress=False, batch_size=2)
     out = tmp_path / "h.nc"
 
-    class Stop:
-        n = 4
-
-        def __call__(self):
-            self.n -= 1
-            return self.n < 0
-
     ck = Checkpointing(every_chunks=1, every_minutes=None)
-    run(scene, output=out, progress=False, batch_size=2, chunk=64, checkpoint=ck, stop=Stop())
+    run(scene, output=out, progress=False, batch_size=2, chunk=64, checkpoint=ck, stop=StopAfter(4))
     done = run(
         scene, output=out, progress=False, batch_size=2, chunk=64, checkpoint=ck, resume=True
     )
-    xr.testing.assert_equal(done, whole)
+    assert_same_dataset(done, whole)
     assert done["snapshots_N16"].dims == ("snapshot_sample_N16", "snapshot_t_N16", "x_N16", "y_N16")
 
 

@@ -1,11 +1,9 @@
 """experiments/kpz/validate.py --quick keeps away from the committed docs/kpz.* files."""
 
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
-from repo_copy import committed_hashes, copy_of_repository
+from repo_copy import committed_hashes, copy_of_repository, script
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -15,12 +13,7 @@ def docs_hashes(repo: Path) -> dict:
 
 
 def validate(repo: Path, *args):
-    return subprocess.run(
-        [sys.executable, str(repo / "experiments" / "kpz" / "validate.py"), *map(str, args)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    return script(repo / "experiments" / "kpz" / "validate.py", *args)
 
 
 def test_quick_run_writes_into_scratch(tmp_path):

@@ -12,7 +12,8 @@ import time
 
 import numpy as np
 import pytest
-import xarray as xr
+from conftest import StopAfter, jaxshear_process
+from conftest import assert_same_dataset as assert_same_result
 
 import jaxshear
 from jaxshear import checkpoint
@@ -36,31 +37,10 @@ points_per_decade = 6
 steps = [40, 250]
 samples = [1, 2]
 """
-# attributes that describe when and where a run was made, not its results
-TIMESTAMPS = {"created", "date_created", "history", "source", "git_commit", "device_count"}
 
 
 def scene(**changes):
     return jaxshear.Scene.from_toml_string(SCENE).replace(**changes)
-
-
-def assert_same_result(a: xr.Dataset, b: xr.Dataset):
-    """Data variables and coordinates bitwise equal, attributes apart from timestamps."""
-    xr.testing.assert_equal(a, b)
-    for name in a.variables:
-        np.testing.assert_array_equal(a[name].values, b[name].values)
-    keys = set(a.attrs) | set(b.attrs)
-    for k in keys - TIMESTAMPS:
-        assert a.attrs.get(k) == b.attrs.get(k), k
-
-
-class StopAfter:
-    def __init__(self, n):
-        self.n = n
-
-    def __call__(self):
-        self.n -= 1
-        return self.n < 0
 
 
 KW = {"batch_size": 2, "chunk": 32}
@@ -239,9 +219,7 @@ def test_split_runs_merge_into_the_whole(tmp_path, reference):
         run(scene(), output=path, progress=False, samples=(a, b), **KW)
         parts.append(path)
     merged = merge(parts[::-1], output=tmp_path / "merged.nc")
-    xr.testing.assert_equal(merged, reference)
-    for name in merged.variables:
-        np.testing.assert_array_equal(merged[name].values, reference[name].values)
+    assert_same_result(merged, reference, attrs=False)
     with pytest.raises(RunError, match=r"not each of 0..4 exactly once"):
         merge(parts[:2])
 
@@ -264,8 +242,8 @@ def test_memory_budget_sizes_batches_and_refuses_what_cannot_fit():
         plan(s, memory_budget=host + per / 2)
     with pytest.raises(
         RunError,
-        match=r"size 8 needs about .* of host memory \(16 samples x 17 "
-        r"grid points\), more than the memory budget of",
+        match=r"size 8 needs about .* of host memory \(16 samples x 17 grid points, "
+        r"2 snapshots of 2 samples\), more than the memory budget of",
     ):
         plan(s, memory_budget=host / 2)
 
@@ -300,27 +278,11 @@ def test_disk_faults_lose_nothing(tmp_path, monkeypatch, reference, where, code)
 
 
 # --- real processes, real signals ------------------------------------------------------
-def cli(tmp_path, *args, env=None):
-    return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "jaxshear",
-            "run",
-            "long.toml",
-            "--quiet",
-            "--no-plot",
-            "--batch-size",
-            "2",
-            "--chunk",
-            "32",
-            *args,
-        ],
+def cli(tmp_path, *args, **changes):
+    return jaxshear_process(
+        *("run", "long.toml", "--quiet", "--no-plot", "--batch-size", 2, "--chunk", 32, *args),
         cwd=tmp_path,
-        env={**os.environ, **(env or {})},
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+        **changes,
     )
 
 
@@ -331,23 +293,32 @@ def cli(tmp_path, *args, env=None):
 def test_sigkill_at_any_moment_then_resume_is_bitwise_equal(tmp_path, reference, point):
     (tmp_path / "long.toml").write_text(SCENE)
     if point == "random":
+        # a random moment, from a seed printed (shown with a failure) and settable with
+        # JAXSHEAR_TEST_KILL_SEED to repeat it
+        seed = int(
+            os.environ.get("JAXSHEAR_TEST_KILL_SEED") or random.SystemRandom().getrandbits(32)
+        )
+        delay = random.Random(seed).uniform(2.0, 8.0)
+        point = f"random (JAXSHEAR_TEST_KILL_SEED={seed}: SIGKILL after {delay:.3f} s)"
+        print(point)
         proc = cli(tmp_path, "--checkpoint-chunks", "1")
-        time.sleep(random.Random().uniform(2.0, 8.0))
+        time.sleep(delay)
         proc.send_signal(signal.SIGKILL)
     else:
-        proc = cli(tmp_path, "--checkpoint-chunks", "1", env={"JAXSHEAR_TEST_KILL_AT": point})
+        proc = cli(tmp_path, "--checkpoint-chunks", "1", JAXSHEAR_TEST_KILL_AT=point)
     proc.communicate(timeout=300)
     if proc.returncode == 0:  # the random kill came after the end: nothing to resume
-        assert point == "random"
+        assert point.startswith("random"), point
     else:
-        assert proc.returncode == -signal.SIGKILL
-        # killed before its first checkpoint, a run is started again, else resumed
+        assert proc.returncode == -signal.SIGKILL, point
+        # killed before its first checkpoint, a run is started again, else resumed (with
+        # rare checkpoints: the kill and what it left are under test, not this run)
         again = ["--resume"] if (tmp_path / "long.nc.ckpt" / "manifest.json").exists() else []
-        done = cli(tmp_path, "--checkpoint-chunks", "1", *again)
+        done = cli(tmp_path, "--checkpoint-chunks", 1000, *again)
         _, err = done.communicate(timeout=300)
-        assert done.returncode == 0, err
+        assert done.returncode == 0, (point, err)
     assert_same_result(jaxshear.open_result(tmp_path / "long.nc"), reference)
-    assert not list(tmp_path.rglob("*.tmp"))
+    assert not list(tmp_path.rglob("*.tmp")), point
 
 
 @pytest.mark.slow
@@ -356,7 +327,7 @@ def test_sigterm_checkpoints_and_exits_then_resume_completes(tmp_path):
     writes its partial result, exits with 143; --resume completes it exactly."""
     long_scene = SCENE.replace("steps = 300", "steps = 3000")
     (tmp_path / "long.toml").write_text(long_scene)
-    proc = cli(tmp_path, "--checkpoint-minutes", "60", "--checkpoint-chunks", "20")
+    proc = cli(tmp_path, "--checkpoint-minutes", 60, "--checkpoint-chunks", 20)
     manifest = tmp_path / "long.nc.ckpt" / "manifest.json"
     deadline = time.monotonic() + 240
     while not manifest.exists() and proc.poll() is None and time.monotonic() < deadline:

@@ -8,12 +8,11 @@ import os
 import re
 import shutil
 import signal
-import subprocess
-import sys
 import time
 
-import numpy as np
 import pytest
+from conftest import StopAfter, jaxshear_process
+from conftest import assert_same_dataset as assert_same
 
 import jaxshear
 from jaxshear import cli, runner
@@ -49,23 +48,9 @@ def snapshot(folder):
     }
 
 
-class StopAfter:
-    def __init__(self, n):
-        self.n = n
-
-    def __call__(self):
-        self.n -= 1
-        return self.n < 0
-
-
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     return run(scene(), output=tmp_path_factory.mktemp("ref") / "re.nc", **KW)
-
-
-def assert_same(a, b):
-    for name in a.variables:
-        np.testing.assert_array_equal(a[name].values, b[name].values)
 
 
 def test_a_finished_run_leaves_only_its_result_and_a_rerun_is_up_to_date(tmp_path, monkeypatch):
@@ -252,26 +237,10 @@ def test_periodic_checkpoints_by_time_also_within_a_single_batch(tmp_path, monke
 def test_sighup_checkpoints_and_exits_129(tmp_path):
     """A closed ssh session (SIGHUP) stops a run like SIGTERM: checkpoint, exit 129."""
     (tmp_path / "re.toml").write_text(SCENE.replace("steps = 120", "steps = 4000"))
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "jaxshear",
-            "run",
-            "re.toml",
-            "--quiet",
-            "--no-plot",
-            "--batch-size",
-            "2",
-            "--chunk",
-            "16",
-            "--checkpoint-chunks",
-            "10",
-        ],
+    proc = jaxshear_process(
+        *("run", "re.toml", "--quiet", "--no-plot", "--batch-size", 2, "--chunk", 16),
+        *("--checkpoint-chunks", 10),
         cwd=tmp_path,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
     )
     manifest = tmp_path / "re.nc.ckpt" / "manifest.json"
     deadline = time.monotonic() + 240

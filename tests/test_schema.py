@@ -2,10 +2,7 @@
 format-1 files read and migrated exactly, partial results marked in plots."""
 
 import datetime
-import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import cf_units
@@ -14,6 +11,7 @@ import netCDF4
 import numpy as np
 import pytest
 import xarray as xr
+from conftest import python
 
 import jaxshear
 from jaxshear import io, plots
@@ -260,13 +258,7 @@ def test_plotting_leaves_the_users_matplotlib_backend_alone(files, tmp_path):
     """Importing jaxshear.plots and writing figures neither switches matplotlib's backend
     (here svg, chosen by the user with MPLBACKEND) nor loads pyplot."""
     result = files["tilted site"].encoding["source"]
-    proc = subprocess.run(
-        [sys.executable, "-c", PLOT_IN_A_FRESH_PROCESS, result, str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env={**os.environ, "MPLBACKEND": "svg"},
-    )
+    proc = python("-c", PLOT_IN_A_FRESH_PROCESS, result, tmp_path, MPLBACKEND="svg")
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "['svg', 'svg'] False", proc.stdout
     for png in ("obs.png", "snap.png"):

@@ -5,21 +5,17 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import reference as ref
+from conftest import VARIANTS, field_shape, seed_of
 
 import jaxshear
 from jaxshear import transfer
 from jaxshear.lattice import Lattice
 
-VARIANTS = [(lat, dis) for lat in ("square", "tilted") for dis in ("site", "bond")]
 # tiny sizes per lattice, the smallest allowed included
 TINY = {
     "square": [(2, 3), (3, 4), (5, 3), (4, 5), (6, 4)],
     "tilted": [(2, 4), (3, 4), (5, 6), (6, 4), (7, 8)],
 }
-
-
-def shape_of(lattice, disorder, length, width):
-    return (length, width) if disorder == "site" else (length - 1, width, len(ref.STEPS[lattice]))
 
 
 def fields(rng, shape, kind, n):
@@ -43,9 +39,9 @@ def assert_same_band(band, rows, ks, energy):
 @pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
 @pytest.mark.parametrize("kind", ["continuous", "binary", "three-level", "constant"])
 def test_band_is_brute_force_minimum_with_tie_rule(lattice, disorder, kind):
-    rng = np.random.default_rng(abs(hash((lattice, disorder, kind))) % 2**32)
+    rng = np.random.default_rng(seed_of(lattice, disorder, kind))
     for length, width in TINY[lattice]:
-        shape = shape_of(lattice, disorder, length, width)
+        shape = field_shape(lattice, disorder, length, width)
         for field in fields(rng, shape, kind, 6 if kind != "constant" else 1):
             rows, ks, energy = ref.brute_force_band(field, lattice, disorder)
             assert_same_band(jaxshear.find_band(field, lattice, disorder), rows, ks, energy)
@@ -55,7 +51,7 @@ def test_band_is_brute_force_minimum_with_tie_rule(lattice, disorder, kind):
 def test_band_equals_numpy_sweep_on_larger_fields(lattice, disorder):
     rng = np.random.default_rng(7)
     for length, width in [(40, 24), (17, 30)]:
-        shape = shape_of(lattice, disorder, length, width)
+        shape = field_shape(lattice, disorder, length, width)
         for field in [rng.random(shape), rng.integers(0, 4, size=shape).astype(np.float64)]:
             rows, ks, energy = ref.sweep_band(field, lattice, disorder)
             assert_same_band(jaxshear.find_band(field, lattice, disorder), rows, ks, energy)
@@ -65,7 +61,7 @@ def test_band_equals_numpy_sweep_on_larger_fields(lattice, disorder):
 def test_band_is_legal_path_and_energy_is_its_sum_and_the_forward_minimum(lattice, disorder):
     rng = np.random.default_rng(3)
     length, width = 23, 12
-    field = rng.random(shape_of(lattice, disorder, length, width))
+    field = rng.random(field_shape(lattice, disorder, length, width))
     band = jaxshear.find_band(field, lattice, disorder)
     steps = np.asarray(jaxshear.STEPS[lattice])
     assert band.rows.shape == (length,)
@@ -85,7 +81,7 @@ def test_band_is_legal_path_and_energy_is_its_sum_and_the_forward_minimum(lattic
 @pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
 def test_adding_a_constant_leaves_the_band_unchanged(lattice, disorder):
     rng = np.random.default_rng(11)
-    shape = shape_of(lattice, disorder, 19, 10)
+    shape = field_shape(lattice, disorder, 19, 10)
     cells = 19 - 1 if disorder == "bond" else 19
     for levels in (8, 2**20):  # tie-heavy and continuous-like integer fields
         field = rng.integers(0, levels, size=shape)
