@@ -330,13 +330,69 @@ def refresh_field(model: Model, field: jax.Array, index, new_levels) -> jax.Arra
     return field.at[index].set(model.encode(new_levels), unique_indices=True)
 
 
-def step(model: Model, state: State, key, t) -> tuple[State, dict]:
-    """One time step of one sample at time t: measure B_t, then refresh its cells.
+# --- the time step, defined once for a batch of samples -----------------------------
+# Batched layout: the sample axis of the field is axis 1, (L, B, Wc) for sites and
+# (L - 1, B, S, Wc) for bonds, so that the column scan of the vmapped per-sample sweep
+# slices its input without a transpose; every other state leaf has the sample axis first.
+# The refresh scatter is written at batch level with explicit sample indices: vmap of the
+# per-sample scatter moves the sample axis first and transposes the whole field every
+# step (measured: about 2x slower per step at N = 256, 64 samples). On the hierarchical
+# lattice the batch is a plain vmap of the one-sample step (sample axis first).
+FIELD_AXIS = 1
 
-    This is the definition; on the square and tilted lattices the ensemble runs the same
-    pieces on a batch (with the field scatter written at batch level, see
-    :mod:`jaxshear.ensemble`); on the hierarchical lattice it vmaps this function.
-    """
+
+def field_axis(model: Model) -> int:
+    """Sample axis of a batch's field: 1 on the square and tilted lattices, 0 on the
+    hierarchical lattice."""
+    return 0 if model.lattice.is_hierarchical else FIELD_AXIS
+
+
+def batch_axes(model: Model, state: State) -> State:
+    """vmap axes of a batched state (None for the leaves the model does not carry)."""
+    return State(
+        *(
+            None if leaf is None else (field_axis(model) if name == "field" else 0)
+            for name, leaf in zip(State._fields, state, strict=True)
+        )
+    )
+
+
+def _batch_index(index):
+    """Per-sample band indices, each (B, cells), as an index into the batched field."""
+    rows = jnp.broadcast_to(jnp.arange(index[0].shape[0])[:, None], index[0].shape)
+    return (*index[:FIELD_AXIS], rows, *index[FIELD_AXIS:])
+
+
+def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
+    """One time step at time t of every sample of a batch (``keys``: one per sample): find
+    each sample's band B_t, record the requested observables, refresh B_t's cells. This is
+    the one definition of the dynamics; :func:`step` runs it on a batch of one."""
+    lat = model.lattice
+    if lat.is_hierarchical:
+        return jax.vmap(lambda st, k: _step_hierarchical(model, st, k, t))(state, keys)
+    axes = batch_axes(model, state)
+    band = jax.vmap(model.solve, in_axes=FIELD_AXIS)(state.field)
+    index = _batch_index(jax.vmap(lambda b: band_index(lat, b))(band))
+    levels = None
+    if model.arithmetic.mode != "exact":
+        levels = band_levels(model, state.field, index)  # (B, cells)
+    band_sum = jax.vmap(lambda b, lv: band_sum_of(model, b, lv))(band, levels)
+    records = jax.vmap(lambda st, b, s: records_of(model, st, b, s), in_axes=(axes, 0, 0))(
+        state, band, band_sum
+    )
+    new_levels = jax.vmap(lambda k: draw(model, k, t))(keys)
+    new = jax.vmap(
+        lambda st, b, s, lv: advance(model, st, b, s, lv),
+        in_axes=(axes, 0, 0, 0),
+        out_axes=axes,
+    )(state, band, band_sum, new_levels)
+    field = refresh_field(model, state.field, index, new_levels)
+    return new._replace(field=field), records
+
+
+def _step_hierarchical(model: Model, state: State, key, t) -> tuple[State, dict]:
+    """One step of one sample on the hierarchical lattice (its band comes from the block
+    pyramid, which is updated incrementally after the refresh)."""
     lat = model.lattice
     band, block_rows = find(model, state)
     index = band_index(lat, band)
@@ -346,7 +402,17 @@ def step(model: Model, state: State, key, t) -> tuple[State, dict]:
     new_levels = draw(model, key, t)
     new = advance(model, state, band, band_sum, new_levels)
     field = refresh_field(model, state.field, index, new_levels)
-    pyramid = None
-    if lat.is_hierarchical:
-        pyramid = hierarchical.update(state.pyramid, field, block_rows, *_geometry(lat))
+    pyramid = hierarchical.update(state.pyramid, field, block_rows, *_geometry(lat))
     return new._replace(field=field, pyramid=pyramid), records
+
+
+def step(model: Model, state: State, key, t) -> tuple[State, dict]:
+    """One time step of one sample: :func:`step_batch` on a batch of one (on the
+    hierarchical lattice, whose batch is a vmap of it, the one-sample step itself)."""
+    if model.lattice.is_hierarchical:
+        return _step_hierarchical(model, state, key, t)
+    axes = batch_axes(model, state)
+    batch = jax.tree.map(lambda leaf, ax: jnp.expand_dims(leaf, ax), state, axes)
+    new, records = step_batch(model, batch, jnp.expand_dims(key, 0), t)
+    one = jax.tree.map(lambda leaf, ax: jnp.squeeze(leaf, ax), new, batch_axes(model, new))
+    return one, {k: v[0] for k, v in records.items()}

@@ -466,7 +466,7 @@ def from_dataset(ds: xr.Dataset, scene: Scene, n: int):
 
 
 def _result(ds, n, grid, values, window, ids, steps):
-    from jaxshear.ensemble import EnsembleResult
+    from jaxshear.results import EnsembleResult
 
     snaps = ds.get(f"snapshots_N{n}")
     return EnsembleResult(

@@ -342,3 +342,52 @@ def largest_batch(
     ):
         k -= 1
     return k * n_devices
+
+
+# --- default batch sizes ------------------------------------------------------------
+CACHE_TARGET = 4 * 2**20  # bytes of working set per device for the default batch size
+
+
+def working_set_bytes(model, chunk: int = 256) -> int:
+    """Bytes one sample of a batch touches at every step (what :func:`auto_batch` keeps
+    near the cores' caches): the field (stored densities), the int8 choices of one
+    sweep, the front with its ghost cells, and the per-step record buffers of a chunk.
+    Not the memory a batch needs: see :func:`bytes_per_sample`."""
+    lat = model.lattice
+    item = np.dtype(model.dtype).itemsize
+    field = lat.n_cells * item
+    choices = lat.length * lat.compact_width
+    if lat.is_hierarchical:  # the block pyramid: costs and int8 choices, levels 0..n-1
+        blocks = sum((lat.segments * lat.branches) ** k for k in range(lat.generations))
+        choices = blocks * (item + 1)
+    small = 4 * (lat.compact_width + 2) * item + 16 * lat.length + 8 * chunk * 3
+    return field + choices + small
+
+
+def bytes_per_sample(model, chunk: int = 256) -> int:
+    """Device memory one sample adds to a batch at its peak (the larger of the initial
+    state's and a chunk's allocations, with the safety factor; see
+    :func:`device_bytes`, which also counts a batch's fixed part)."""
+    return math.ceil(DEVICE_SAFETY * max(device_parts(model, chunk).values()))
+
+
+MIN_COLUMN_WORK = 4096  # sites per device in one column kernel, to amortise its launch
+
+
+def auto_batch(model, samples: int, n_devices: int, chunk: int = 256, memory_budget=None) -> int:
+    """Default samples per batch. Per device, the larger of: as many samples as keep the
+    working set (:func:`working_set_bytes`) within ``CACHE_TARGET`` (about twice a core's
+    L2: large batches stream the field from memory at every step), and as many as give
+    each column kernel ``MIN_COLUMN_WORK`` sites (small ones are dominated by per-kernel
+    costs). Measured on 2 devices at N = 256: batches of 16 samples ran at 2.5e9
+    cell-updates/s, of 64 at 1.8e9, of 256 at 0.8e9; at N = 512, batches of 16 at
+    2.3-2.9e9, of 6 at 0.7e9. With ``memory_budget`` (device bytes, per device), at most
+    the largest batch that fits it (:func:`jaxshear.largest_batch`; at least one).
+    """
+    by_cache = CACHE_TARGET // working_set_bytes(model, chunk)
+    by_work = -(-MIN_COLUMN_WORK // model.lattice.compact_width)
+    batch = min(samples, max(1, by_cache, by_work) * n_devices)
+    if memory_budget is not None:
+        fits = largest_batch(model, memory_budget, chunk, n_devices)
+        batch = min(batch, max(fits, 1))
+    return batch

@@ -17,8 +17,9 @@ import xarray as xr
 
 from jaxshear import memory
 from jaxshear.checkpoint import CheckpointError, Store, output_lock
-from jaxshear.ensemble import Ensemble, auto_batch
+from jaxshear.hostloop import Ensemble
 from jaxshear.io import to_dataset, write_netcdf
+from jaxshear.memory import auto_batch
 from jaxshear.scene import Scene, short_repr
 
 LENGTH_FIELDS = ("steps", "t_over_N")
