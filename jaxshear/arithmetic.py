@@ -37,6 +37,17 @@ class Arithmetic:
         object.__setattr__(self, "bits", int(bits))
 
     @property
+    def exact(self) -> bool:
+        """Integer levels and integer path sums (no rounding anywhere)."""
+        return self.mode == "exact"
+
+    @property
+    def exact_integers(self) -> int | None:
+        """Float modes: integers are exact below this (2**24 in float32, 2**53 in float64);
+        None in exact mode."""
+        return {"float32": 2**24, "float64": 2**53}.get(self.mode)
+
+    @property
     def max_level(self) -> int:
         """Largest level of the uniform distribution at this bit depth."""
         return 2**self.bits - 1

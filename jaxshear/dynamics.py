@@ -61,8 +61,8 @@ class Model:
                 f"{self.refresh.grid(arith.bits)} (bits, offset)"
             )
         check_ends(lat, self.start_row, self.end_row)
-        if self.arithmetic.mode != "exact":
-            limit = 2**24 if self.arithmetic.mode == "float32" else 2**53
+        if not self.arithmetic.exact:
+            limit = self.arithmetic.exact_integers
             if 2 * self.max_level + 1 >= limit:
                 raise ValueError(
                     f"the {self.refresh.name} levels up to {self.max_level} are not exact in "
@@ -118,7 +118,7 @@ class Model:
         exact mode; the density (negated when maximising) in float modes."""
         dtype = self.dtype if dtype is None else dtype
         k, c2 = self.grid
-        if self.arithmetic.mode == "exact":
+        if self.arithmetic.exact:
             lv = self.max_level - levels if self.objective == "max" else levels
             return lv.astype(dtype)
         value = (levels.astype(dtype) * 2 + c2) * jnp.asarray(2.0 ** -(k + 1), dtype)
@@ -128,7 +128,7 @@ class Model:
         """Levels m (int64) of stored numbers (exact in every mode; NumPy or JAX)."""
         xp = np if isinstance(stored, np.ndarray) else jnp
         k, c2 = self.grid
-        if self.arithmetic.mode == "exact":
+        if self.arithmetic.exact:
             lv = stored.astype(xp.int64)
             return self.max_level - lv if self.objective == "max" else lv
         v = -stored if self.objective == "max" else stored
@@ -155,7 +155,7 @@ class Model:
             inf = self.lattice.band_cells * self.max_level + 1
         if self.end_row is not None:
             end = transfer.compact_site(lat, lat.length - 1, self.end_row)
-        if self.arithmetic.mode != "exact":
+        if not self.arithmetic.exact:
             inf = None  # +inf
         return transfer.solve(lat, field, start, end, inf)
 
@@ -247,7 +247,7 @@ def band_levels(model: Model, field: jax.Array, index) -> jax.Array:
 def band_sum_of(model: Model, band: transfer.Band, levels) -> jax.Array:
     """Level sum of the band: from its energy in exact mode, else the sum of its
     ``levels``."""
-    if model.arithmetic.mode == "exact":
+    if model.arithmetic.exact:
         energy = band.energy.astype(jnp.int64)
         if model.objective == "max":  # the sweep summed max_level - m
             return model.lattice.band_cells * model.max_level - energy
@@ -304,7 +304,7 @@ def measure(model: Model, state: State):
     lat = model.lattice
     band, _ = find(model, state)
     levels = None
-    if model.arithmetic.mode != "exact":
+    if not model.arithmetic.exact:
         levels = band_levels(model, state.field, band_index(lat, band))
     band_sum = band_sum_of(model, band, levels)
     return band, band_sum, records_of(model, state, band, band_sum)
@@ -374,7 +374,7 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
     band = jax.vmap(model.solve, in_axes=FIELD_AXIS)(state.field)
     index = _batch_index(jax.vmap(lambda b: band_index(lat, b))(band))
     levels = None
-    if model.arithmetic.mode != "exact":
+    if not model.arithmetic.exact:
         levels = band_levels(model, state.field, index)  # (B, cells)
     band_sum = jax.vmap(lambda b, lv: band_sum_of(model, b, lv))(band, levels)
     records = jax.vmap(lambda st, b, s: records_of(model, st, b, s), in_axes=(axes, 0, 0))(
@@ -396,7 +396,7 @@ def _step_hierarchical(model: Model, state: State, key, t) -> tuple[State, dict]
     lat = model.lattice
     band, block_rows = find(model, state)
     index = band_index(lat, band)
-    levels = None if model.arithmetic.mode == "exact" else band_levels(model, state.field, index)
+    levels = None if model.arithmetic.exact else band_levels(model, state.field, index)
     band_sum = band_sum_of(model, band, levels)
     records = records_of(model, state, band, band_sum)
     new_levels = draw(model, key, t)

@@ -7,7 +7,7 @@ and default batch sizes) and :mod:`jaxshear.statics` (ground states)."""
 
 from __future__ import annotations
 
-from jaxshear.dynamics import field_axis
+from jaxshear.dynamics import Model, field_axis
 from jaxshear.hostloop import Ensemble, family_of
 from jaxshear.kernels import chunk_jaxpr, kernels
 from jaxshear.memory import auto_batch, bytes_per_sample, working_set_bytes
@@ -34,7 +34,7 @@ __all__ = [
 
 
 def simulate(
-    lattice: str = "square",
+    lattice: str | Model = "square",
     disorder: str = "site",
     size: int | None = None,
     *,
@@ -69,7 +69,10 @@ def simulate(
 
     Parameters
     ----------
-    lattice, disorder : see :mod:`jaxshear.lattice`.
+    lattice, disorder : see :mod:`jaxshear.lattice`; or, as the first argument, a validated
+        Model (for example a scene's ``scene.model(N)``), which then holds the lattice,
+        size, arithmetic, observables, distributions, objective and ends:
+        ``simulate(model, samples=..., steps=..., seed=...)``.
     size : N, meaning L = W = N; or give ``length`` (L) and ``width`` (W).
     samples : number of independent samples, with indices first_sample + 0..samples-1.
     steps : number of refreshes; observables are recorded at grid times 0..steps
@@ -102,6 +105,42 @@ def simulate(
     start_row, end_row : fixed ends of the band (point-to-line: start_row; point-to-point:
         both; default free).
     """
+    model = _model_argument(
+        lattice,
+        disorder=disorder,
+        size=size,
+        length=length,
+        width=width,
+        arithmetic=arithmetic,
+        bits=bits,
+        observables=observables,
+        branches=branches,
+        segments=segments,
+        initial=initial,
+        refresh=refresh,
+        objective=objective,
+        start_row=start_row,
+        end_row=end_row,
+    )
+    if model is not None:
+        ens = Ensemble(
+            model=model,
+            samples=samples,
+            steps=steps,
+            seed=seed,
+            initial_field=initial_field,
+            snapshot_steps=snapshot_steps,
+            snapshot_samples=snapshot_samples,
+            linear_until=linear_until,
+            points_per_decade=points_per_decade,
+            batch_size=batch_size,
+            chunk=chunk,
+            first_sample=first_sample,
+            devices=devices,
+            keep_states=return_final,
+        )
+        ens.run(progress=progress)
+        return ens.result(return_final=return_final)
     ens = Ensemble(
         lattice,
         disorder,
@@ -134,3 +173,37 @@ def simulate(
     )
     ens.run(progress=progress)
     return ens.result(return_final=return_final)
+
+
+_MODEL_DEFAULTS = {
+    "disorder": "site",
+    "size": None,
+    "length": None,
+    "width": None,
+    "arithmetic": "exact",
+    "bits": None,
+    "observables": DEFAULT,
+    "branches": 2,
+    "segments": 2,
+    "initial": None,
+    "refresh": None,
+    "objective": "min",
+    "start_row": None,
+    "end_row": None,
+}
+
+
+def _model_argument(first, **given) -> Model | None:
+    """The Model when ``simulate`` is called as ``simulate(model, samples=..., ...)`` (the
+    model's own parameters then may not be given again as keywords); None otherwise."""
+    if not isinstance(first, Model):
+        return None
+    clash = sorted(
+        k for k, v in given.items() if v is not _MODEL_DEFAULTS[k] and v != _MODEL_DEFAULTS[k]
+    )
+    if clash:
+        raise TypeError(
+            f"simulate(model, ...) takes the model's parameters from the model: remove "
+            f"{', '.join(clash)}"
+        )
+    return first

@@ -11,7 +11,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-CHOICE_DTYPE = jnp.int8
+from jaxshear.ties import first_minimum
 
 
 class Pyramid(NamedTuple):
@@ -28,13 +28,7 @@ def _reduce(child: jax.Array, s: int, b: int):
     # (s**k, b**k, b): every branch of every block, summed in the field's dtype (int32
     # while the whole path's sum fits, see jaxshear.arithmetic)
     sums = blocks.sum(axis=1, dtype=child.dtype)
-    best = sums[..., 0]
-    choice = jnp.zeros(best.shape, CHOICE_DTYPE)
-    for beta in range(1, b):
-        better = sums[..., beta] < best
-        choice = jnp.where(better, jnp.asarray(beta, CHOICE_DTYPE), choice)
-        best = jnp.minimum(best, sums[..., beta])
-    return best, choice
+    return first_minimum(sums[..., beta] for beta in range(b))
 
 
 def full_recursion(bonds: jax.Array, n: int, s: int, b: int) -> Pyramid:
@@ -73,12 +67,7 @@ def update(pyr: Pyramid, bonds: jax.Array, rows, n: int, s: int, b: int) -> Pyra
         x_child = xk[:, None, None] * s + jnp.arange(s)[None, :, None]  # (s**k, s, 1)
         y_child = yk[:, None, None] * b + jnp.arange(b)[None, None, :]  # (s**k, 1, b)
         sums = child[x_child, y_child].sum(axis=1, dtype=child.dtype)  # (s**k, b)
-        best = sums[:, 0]
-        choice = jnp.zeros(best.shape, CHOICE_DTYPE)
-        for beta in range(1, b):
-            better = sums[:, beta] < best
-            choice = jnp.where(better, jnp.asarray(beta, CHOICE_DTYPE), choice)
-            best = jnp.minimum(best, sums[:, beta])
+        best, choice = first_minimum(sums[:, beta] for beta in range(b))
         costs[k] = costs[k].at[xk, yk].set(best, unique_indices=True)
         choices[k] = choices[k].at[xk, yk].set(choice, unique_indices=True)
         child = costs[k]

@@ -80,7 +80,9 @@ class Ensemble:
     :func:`simulate` is ``Ensemble(...).run()`` then ``.result()``. The I/O layer uses the
     hooks of :meth:`run` to checkpoint: :meth:`export_batch` gives a batch's full state as
     plain NumPy arrays and :meth:`import_batch` restores it, possibly for a longer run.
-    Arguments as for :func:`simulate`; ``keep_states=False`` frees each batch's final
+    Arguments as for :func:`simulate`; ``model``: a validated Model (for example a scene's
+    ``scene.model(N)``) instead of the lattice, disorder, size, arithmetic, observables,
+    distributions, objective and ends. ``keep_states=False`` frees each batch's final
     state once it is measured (memory then stays that of one batch, whatever the number of
     samples; :meth:`export_batch` and ``result(return_final=True)`` need the states).
     """
@@ -116,19 +118,24 @@ class Ensemble:
         start_row=None,
         end_row=None,
         keep_states=True,
+        model: Model | None = None,
     ):
         self.keep_states = keep_states
-        lat = lattice_of(lattice, disorder, size, length, width, branches, segments)
-        self.model = model = Model(
-            lat,
-            Arithmetic(arithmetic, bits),
-            tuple(observables),
-            initial=family_of(initial, "initial"),
-            refresh=family_of(initial if refresh is None else refresh, "refresh"),
-            objective=objective,
-            start_row=start_row,
-            end_row=end_row,
-        )
+        if model is None:
+            lat = lattice_of(lattice, disorder, size, length, width, branches, segments)
+            model = Model(
+                lat,
+                Arithmetic(arithmetic, bits),
+                tuple(observables),
+                initial=family_of(initial, "initial"),
+                refresh=family_of(initial if refresh is None else refresh, "refresh"),
+                objective=objective,
+                start_row=start_row,
+                end_row=end_row,
+            )
+        elif not isinstance(model, Model):
+            raise TypeError(f"model must be a jaxshear Model, got {type(model).__name__}")
+        self.model = model
         samples = _check_int("samples", samples, 1)
         self.steps = steps = _check_int("steps", steps, 0)
         if steps > rng.MAX_STEP:

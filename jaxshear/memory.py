@@ -120,7 +120,7 @@ def device_parts(model, chunk: int = 256) -> dict:
     work = small
     if not lat.is_hierarchical:
         work += lat.length * lat.compact_width  # int8 choices of one sweep
-    if model.arithmetic.mode != "exact":
+    if not model.arithmetic.exact:
         work += lat.n_cells * item  # the field is copied for the band's levels
     records = 8 * chunk * len(model.records)
     chunk_bytes = state_bytes(model) + records + work

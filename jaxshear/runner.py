@@ -165,25 +165,7 @@ def plan(
     ):
         if b <= a:
             continue
-        model = Ensemble(
-            scene.lattice,
-            scene.disorder,
-            n,
-            samples=1,
-            steps=0,
-            arithmetic=scene.arithmetic,
-            bits=scene.bits,
-            observables=scene.observables,
-            chunk=chunk,
-            branches=scene.branches,
-            segments=scene.segments,
-            initial=scene.initial,
-            refresh=scene.refresh,
-            objective=scene.objective,
-            start_row=scene.start_row,
-            end_row=scene.end_row,
-            devices=devices,
-        ).model
+        model = scene.model(n)
         count = b - a
         points = memory.grid_points(steps, scene.grid.linear_until, scene.grid.points_per_decade)
         snap_t = len(scene.snapshots.steps_for(n))
@@ -634,15 +616,10 @@ class _Run:
         if self.manifest is not None:
             batch = self.manifest["batch_sizes"].get(str(p["size"]), batch)
         return Ensemble(
-            s.lattice,
-            s.disorder,
-            p["size"],
+            model=s.model(p["size"]),
             samples=p["samples"],
             steps=p["steps"],
             seed=s.seed,
-            arithmetic=s.arithmetic,
-            bits=s.bits,
-            observables=s.observables,
             snapshot_steps=s.snapshots.steps_for(p["size"]),
             snapshot_samples=[
                 i
@@ -654,13 +631,6 @@ class _Run:
             batch_size=batch,
             chunk=self.chunk,
             first_sample=p["first_sample"],
-            branches=s.branches,
-            segments=s.segments,
-            initial=s.initial,
-            refresh=s.refresh,
-            objective=s.objective,
-            start_row=s.start_row,
-            end_row=s.end_row,
             keep_states=self.store is not None,  # until saved (then freed), for checkpoints
         )
 

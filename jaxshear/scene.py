@@ -260,9 +260,10 @@ class Scene:
             arith = Arithmetic(self.arithmetic, self.bits)
         except (TypeError, ValueError) as e:
             raise SceneError(str(e)) from None
+        models = {}
         for n in self.sizes:
             try:
-                Model(
+                models[n] = Model(
                     lattice_of(
                         self.lattice,
                         self.disorder,
@@ -280,6 +281,7 @@ class Scene:
                 )
             except ValueError as e:
                 raise SceneError(f"{e} (at size {n})") from None
+        set_(self, "_models", models)
         for n, s in zip(self.sizes, self.steps_per_size, strict=True):
             for t in self.snapshots.steps_for(n):
                 if t > s:
@@ -312,6 +314,13 @@ class Scene:
     @property
     def arithmetic_mode(self) -> Arithmetic:
         return Arithmetic(self.arithmetic, self.bits)
+
+    def model(self, n: int) -> Model:
+        """The validated :class:`~jaxshear.dynamics.Model` of size ``n`` (the one currency
+        of the model's parameters: the runner and the ensemble take it as it is)."""
+        if n not in self._models:
+            raise SceneError(f"size must be one of the scene's sizes {list(self.sizes)}, got {n!r}")
+        return self._models[n]
 
     def time_grid(self, n: int) -> np.ndarray:
         steps = self.steps_per_size[self.sizes.index(n)]

@@ -22,8 +22,7 @@ from jaxshear.lattice import (
     end_order,
 )
 from jaxshear.lattice import STEPS as STEPS_OF
-
-CHOICE_DTYPE = jnp.int8
+from jaxshear.ties import CHOICE_DTYPE, first_minimum
 
 
 class Band(NamedTuple):
@@ -47,21 +46,13 @@ def _relax(ext: jax.Array, bond: jax.Array | None, offsets: tuple[int, ...]):
     ext[1 + o_k : 1 + o_k + Wc] (no concatenate per candidate: see the speed notes).
     """
     wc = ext.shape[0] - 2
-    best = choice = None
-    for k, o in enumerate(offsets):
-        cand = ext[1 + o : 1 + o + wc]  # cand[j] = front[(j + o) % Wc]
-        if bond is not None:
-            cand = cand + bond[k]
-        if best is None:
-            best, choice = cand, jnp.zeros(cand.shape, CHOICE_DTYPE)
-        else:
-            better = cand < best
-            choice = jnp.where(better, jnp.asarray(k, CHOICE_DTYPE), choice)
-            if jnp.issubdtype(cand.dtype, jnp.integer):
-                best = jnp.minimum(best, cand)  # one instruction on CPU
-            else:  # costs are finite: skip the NaN handling of a float minimum
-                best = jnp.where(better, cand, best)
-    return best, choice
+
+    def candidates():
+        for k, o in enumerate(offsets):
+            cand = ext[1 + o : 1 + o + wc]  # cand[j] = front[(j + o) % Wc]
+            yield cand if bond is None else cand + bond[k]
+
+    return first_minimum(candidates())
 
 
 def _ghost(front: jax.Array) -> jax.Array:

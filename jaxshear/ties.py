@@ -1,0 +1,30 @@
+"""The tie rule of every minimisation in jaxshear: the smallest index wins. The sweep's
+predecessor choice (:mod:`jaxshear.transfer`) and the hierarchical recursion's branch
+choice (:mod:`jaxshear.hierarchical`) both use :func:`first_minimum`; the whole tie rule
+of a band: docs/model.md ("Tie rule")."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+CHOICE_DTYPE = jnp.int8  # the index of the chosen candidate (steps, branches: a few)
+
+
+def first_minimum(candidates) -> tuple[jax.Array, jax.Array]:
+    """Elementwise minimum of ``candidates`` (arrays of one shape, in index order; any
+    iterable, so that each can be formed as it is needed) and the index of the first
+    candidate that attains it (int8): ties go to the smallest index. Costs are finite, so
+    floats skip the NaN handling of a float minimum."""
+    best = choice = None
+    for k, cand in enumerate(candidates):
+        if best is None:
+            best, choice = cand, jnp.zeros(cand.shape, CHOICE_DTYPE)
+            continue
+        better = cand < best
+        choice = jnp.where(better, jnp.asarray(k, CHOICE_DTYPE), choice)
+        if jnp.issubdtype(cand.dtype, jnp.integer):
+            best = jnp.minimum(best, cand)  # one instruction on CPU
+        else:
+            best = jnp.where(better, cand, best)
+    return best, choice
