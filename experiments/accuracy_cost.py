@@ -14,7 +14,7 @@
 3. Size: the wall time of reaching t = 1000 N against N (expected ~ N^3), and the
    distance of each size from the largest at fixed t/N.
 
-Writes docs/accuracy_cost.json, docs/accuracy_cost.png and docs/accuracy_cost.json and docs/accuracy_cost.png.
+Writes docs/accuracy_cost.json and docs/accuracy_cost.png.
 """
 
 from __future__ import annotations

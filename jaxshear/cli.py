@@ -190,7 +190,6 @@ def cmd_run(args) -> int:
     if args.checkpoint_minutes <= 0:
         raise BadInput(f"--checkpoint-minutes must be > 0, got {args.checkpoint_minutes}")
     from jaxshear.checkpoint import CheckpointError
-    from jaxshear.plots import plot_observables, plot_snapshots
     from jaxshear.runner import Checkpointing, RunError, run
 
     out = Path(args.output) if args.output else scene.output_path
@@ -236,6 +235,8 @@ def cmd_run(args) -> int:
         return 0
     print(f"wrote {out}")
     if not args.no_plot:
+        from jaxshear.plots import plot_observables, plot_snapshots  # matplotlib: only now
+
         print(f"wrote {plot_observables(ds, out.with_suffix('.png'))}")
         snap = plot_snapshots(ds, out.with_name(out.stem + "-snapshots.png"))
         if snap is not None:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import StopAfter
 
 import jaxshear
 from jaxshear.runner import Checkpointing, merge, run
@@ -56,15 +57,6 @@ def test_a_run_equals_its_golden_file(name):
 @pytest.mark.parametrize("name", ["square_site_exact", "tilted_bond_fixed_ends"])
 def test_other_batches_and_chunks_equal_the_golden_file(name):
     assert_golden(run(scene(name), write=False, progress=False, batch_size=1, chunk=7), name)
-
-
-class StopAfter:
-    def __init__(self, n):
-        self.n = n
-
-    def __call__(self):
-        self.n -= 1
-        return self.n < 0
 
 
 @pytest.mark.parametrize("name", ["square_site_exact", "hierarchical_b2s2"])
