@@ -8,7 +8,7 @@ and default batch sizes) and :mod:`jaxshear.statics` (ground states)."""
 from __future__ import annotations
 
 from jaxshear.dynamics import Model, field_axis
-from jaxshear.hostloop import Ensemble, family_of
+from jaxshear.hostloop import Ensemble, family_of, make_model
 from jaxshear.kernels import chunk_jaxpr, kernels
 from jaxshear.memory import auto_batch, bytes_per_sample, working_set_bytes
 from jaxshear.observables import DEFAULT
@@ -28,6 +28,7 @@ __all__ = [
     "field_axis",
     "ground_states",
     "kernels",
+    "make_model",
     "simulate",
     "working_set_bytes",
 ]
@@ -105,54 +106,30 @@ def simulate(
     start_row, end_row : fixed ends of the band (point-to-line: start_row; point-to-point:
         both; default free).
     """
-    model = _model_argument(
-        lattice,
-        disorder=disorder,
-        size=size,
-        length=length,
-        width=width,
-        arithmetic=arithmetic,
-        bits=bits,
-        observables=observables,
-        branches=branches,
-        segments=segments,
-        initial=initial,
-        refresh=refresh,
-        objective=objective,
-        start_row=start_row,
-        end_row=end_row,
-    )
-    if model is not None:
-        ens = Ensemble(
-            model=model,
-            samples=samples,
-            steps=steps,
-            seed=seed,
-            initial_field=initial_field,
-            snapshot_steps=snapshot_steps,
-            snapshot_samples=snapshot_samples,
-            linear_until=linear_until,
-            points_per_decade=points_per_decade,
-            batch_size=batch_size,
-            chunk=chunk,
-            first_sample=first_sample,
-            devices=devices,
-            keep_states=return_final,
-        )
-        ens.run(progress=progress)
-        return ens.result(return_final=return_final)
+    keywords = {
+        "disorder": disorder,
+        "size": size,
+        "length": length,
+        "width": width,
+        "arithmetic": arithmetic,
+        "bits": bits,
+        "observables": observables,
+        "branches": branches,
+        "segments": segments,
+        "initial": initial,
+        "refresh": refresh,
+        "objective": objective,
+        "start_row": start_row,
+        "end_row": end_row,
+    }
+    model = _model_argument(lattice, **keywords)
+    if model is None:
+        model = make_model(lattice, **keywords)
     ens = Ensemble(
-        lattice,
-        disorder,
-        size,
-        length=length,
-        width=width,
+        model=model,
         samples=samples,
         steps=steps,
         seed=seed,
-        arithmetic=arithmetic,
-        bits=bits,
-        observables=observables,
         initial_field=initial_field,
         snapshot_steps=snapshot_steps,
         snapshot_samples=snapshot_samples,
@@ -162,13 +139,6 @@ def simulate(
         chunk=chunk,
         first_sample=first_sample,
         devices=devices,
-        branches=branches,
-        segments=segments,
-        initial=initial,
-        refresh=refresh,
-        objective=objective,
-        start_row=start_row,
-        end_row=end_row,
         keep_states=return_final,
     )
     ens.run(progress=progress)

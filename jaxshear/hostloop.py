@@ -74,6 +74,38 @@ def family_of(spec, where: str) -> Family:
     raise TypeError(f"{where} must be a distribution name, a dict or a Family, got {spec!r}")
 
 
+def make_model(
+    lattice="square",
+    disorder="site",
+    size=None,
+    *,
+    length=None,
+    width=None,
+    arithmetic="exact",
+    bits=None,
+    observables=DEFAULT,
+    branches=2,
+    segments=2,
+    initial=None,
+    refresh=None,
+    objective="min",
+    start_row=None,
+    end_row=None,
+) -> Model:
+    """The validated Model of the keyword form of :func:`jaxshear.simulate` (the refresh
+    law defaults to the initial one)."""
+    return Model(
+        lattice_of(lattice, disorder, size, length, width, branches, segments),
+        Arithmetic(arithmetic, bits),
+        tuple(observables),
+        initial=family_of(initial, "initial"),
+        refresh=family_of(initial if refresh is None else refresh, "refresh"),
+        objective=objective,
+        start_row=start_row,
+        end_row=end_row,
+    )
+
+
 class Ensemble:
     """A validated ensemble of one lattice size, run batch after batch on the devices.
 
@@ -122,13 +154,19 @@ class Ensemble:
     ):
         self.keep_states = keep_states
         if model is None:
-            lat = lattice_of(lattice, disorder, size, length, width, branches, segments)
-            model = Model(
-                lat,
-                Arithmetic(arithmetic, bits),
-                tuple(observables),
-                initial=family_of(initial, "initial"),
-                refresh=family_of(initial if refresh is None else refresh, "refresh"),
+            model = make_model(
+                lattice,
+                disorder,
+                size,
+                length=length,
+                width=width,
+                arithmetic=arithmetic,
+                bits=bits,
+                observables=observables,
+                branches=branches,
+                segments=segments,
+                initial=initial,
+                refresh=refresh,
                 objective=objective,
                 start_row=start_row,
                 end_row=end_row,
