@@ -423,8 +423,15 @@ def _up_to_date(out: Path, scene: Scene, samples, store: Store, keep_state: bool
             manifest = store.load_manifest()
         except CheckpointError:
             manifest = None
-        if manifest is not None and not manifest.get("finished") and not keep_state:
-            store.remove()  # the state of a run killed after writing its final result
+        stale = (  # the state of this run, killed after it wrote its final result
+            manifest is not None
+            and not manifest.get("finished")
+            and not keep_state
+            and Scene.from_toml_string(manifest["scene"]) == scene
+            and manifest.get("samples") == (None if samples is None else list(samples))
+        )
+        if stale:
+            store.remove()  # (another scene's checkpoint is left alone)
     ds.encoding["up_to_date"] = True
     return ds
 

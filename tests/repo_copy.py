@@ -33,3 +33,14 @@ def committed_hashes(repo: Path, *folders: str) -> dict:
 def script(path: Path, *args, timeout=300):
     """Run the script at path with args to its end (see conftest.python)."""
     return python(path, *args, timeout=timeout)
+
+
+def assert_refused_in_one_line(proc, repo: Path, before: dict, folders) -> None:
+    """A script refused to write into a committed folder: exit 2, one line naming --out
+    and the rule, nothing started, every committed file unchanged."""
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "--out" in proc.stderr, proc.stderr
+    assert "committed results" in proc.stderr, proc.stderr
+    assert "starting" not in proc.stdout
+    assert committed_hashes(repo, *folders) == before

@@ -4,8 +4,8 @@ a smoke run away from the committed results."""
 from pathlib import Path
 
 import pytest
+from repo_copy import assert_refused_in_one_line, copy_of_repository, script
 from repo_copy import committed_hashes as _hashes
-from repo_copy import copy_of_repository, script
 
 import jaxshear
 
@@ -57,12 +57,7 @@ def test_smoke_run_into_committed_docs_is_refused(tmp_path):
     before = committed_hashes(repo)
     docs = repo / "docs" / "hierarchical"
     proc = script(repo / "experiments" / "hierarchical" / "run_all.py", "--smoke", "--out", docs)
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert "--out" in proc.stderr, proc.stderr
-    assert "committed results" in proc.stderr, proc.stderr
-    assert "starting" not in proc.stdout
-    assert committed_hashes(repo) == before
+    assert_refused_in_one_line(proc, repo, before, ("experiments/hierarchical/results", "docs"))
 
 
 def test_every_scene_file_is_valid():

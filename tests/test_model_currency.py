@@ -18,8 +18,11 @@ def test_a_scene_model_runs_in_simulate_as_the_keywords_do():
     )
     for name in model.observables:
         np.testing.assert_array_equal(a.values[name], b.values[name])
-    with pytest.raises(TypeError, match=r"takes the model's parameters from the model: remove "
-                       r"arithmetic, start_row"):
+    with pytest.raises(
+        TypeError,
+        match=r"takes the model's parameters from the model: remove "
+        r"arithmetic, start_row",
+    ):
         jaxshear.simulate(model, samples=3, arithmetic="float32", start_row=3)
     with pytest.raises(jaxshear.SceneError, match=r"size must be one of the scene's sizes \[8\]"):
         scene.model(16)

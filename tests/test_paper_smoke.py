@@ -5,8 +5,8 @@ import importlib.util
 from pathlib import Path
 
 import pytest
+from repo_copy import assert_refused_in_one_line, copy_of_repository, script
 from repo_copy import committed_hashes as _hashes
-from repo_copy import copy_of_repository, script
 
 import jaxshear
 from jaxshear.runner import Checkpointing
@@ -60,12 +60,7 @@ def test_smoke_run_into_committed_results_is_refused(tmp_path):
     before = committed_hashes(repo)
     results = repo / "experiments" / "paper" / "results"
     proc = script(repo / "experiments" / "paper" / "run_all.py", "--smoke", "--out", results)
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert "--out" in proc.stderr, proc.stderr
-    assert "committed results" in proc.stderr, proc.stderr
-    assert "starting" not in proc.stdout
-    assert committed_hashes(repo) == before
+    assert_refused_in_one_line(proc, repo, before, ("experiments/paper/results", "docs"))
 
 
 def test_checkpoint_of_another_scene_is_one_line_error(tmp_path, tiny_scene):

@@ -270,3 +270,17 @@ def test_a_resumed_run_keeps_showing_every_size_in_its_partial_output(tmp_path, 
     run(scene(), output=out, checkpoint=ck, resume=True, **KW)
     assert written
     assert all(sizes == [8, 12] for sizes in written), written
+
+
+def test_up_to_date_removes_only_its_own_stale_checkpoint(tmp_path):
+    """A run killed after writing its final result leaves its checkpoint: the next rerun
+    (up to date) removes it; the checkpoint of another scene beside it is left alone."""
+    out = tmp_path / "re.nc"
+    run(scene(), output=out, **KW)
+    for other, removed in ((scene(), True), (scene(steps=150), False)):
+        part = tmp_path / "part" / "re.nc"
+        run(other, output=part, checkpoint=Checkpointing(every_chunks=1), stop=StopAfter(2), **KW)
+        shutil.move(part.with_name("re.nc.ckpt"), out.with_name("re.nc.ckpt"))
+        shutil.rmtree(part.parent)
+        assert run(scene(), output=out, **KW).encoding["up_to_date"] is True
+        assert out.with_name("re.nc.ckpt").exists() is not removed
