@@ -1,8 +1,8 @@
-"""One time step of one sample, and chunks of steps. A step: find the band B_t, record the
-requested observables, refresh B_t. State is carried only for what the model asks for: the
-running total only for mean_density, the previous band only for hamming_distance or
-band_jump. Conventions: docs/model.md ("Time and observables"); only what is asked:
-docs/scenes.md.
+"""The model and its time step, defined once for a batch of samples. A step: find the band
+B_t, record the requested observables, refresh B_t. State is carried only for what the
+observables ask for (their carries in :mod:`jaxshear.observables`: the running total only
+for mean_density, the previous band only for hamming_distance or band_jump). Conventions:
+docs/model.md ("Time and observables"); only what is asked: docs/scenes.md.
 """
 
 from __future__ import annotations
@@ -14,11 +14,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxshear import hierarchical, rng, transfer
+from jaxshear import hierarchical, observables, rng, transfer
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.distributions import UNIFORM, Family
 from jaxshear.lattice import Lattice, check_ends
-from jaxshear.observables import DEFAULT, check_observables, records_for
+from jaxshear.observables import DEFAULT, Step, check_observables, records_for
 
 OBJECTIVES = ("min", "max")
 
@@ -46,12 +46,7 @@ class Model:
 
     def __post_init__(self) -> None:
         lat, arith = self.lattice, self.arithmetic
-        object.__setattr__(self, "observables", check_observables(self.observables))
-        if lat.is_hierarchical and ({"band_jump", "band_displacement"} & set(self.observables)):
-            raise ValueError(
-                "observables: band_jump and band_displacement are not defined on "
-                "the hierarchical lattice (its rows are not periodic steps)"
-            )
+        object.__setattr__(self, "observables", check_observables(self.observables, lat))
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
         if self.initial.grid(arith.bits) != self.refresh.grid(arith.bits):
@@ -159,33 +154,59 @@ class Model:
             inf = None  # +inf
         return transfer.solve(lat, field, start, end, inf)
 
+    # --- what the observables need (their registry: jaxshear.observables) ---------------
+    @property
+    def entries(self) -> tuple[observables.Observable, ...]:
+        return observables.entries(self.observables)
+
     @property
     def records(self) -> tuple[str, ...]:
         return records_for(self.observables)
 
     @property
-    def carries_total(self) -> bool:
-        return "offband_sum" in self.records
+    def record_shapes(self) -> dict[str, tuple[int, ...]]:
+        """Extra dimensions of each record's entry per step."""
+        return {o.record: o.shape for o in self.entries}
 
     @property
-    def carries_band(self) -> bool:
-        return "hamming" in self.records or "jump" in self.records
+    def record_width(self) -> int:
+        """Integers recorded per sample and step, over all records."""
+        return sum(o.width for o in self.entries)
+
+    @property
+    def carries(self) -> tuple[observables.Carry, ...]:
+        return observables.carries_of(self.observables)
+
+    @property
+    def max_record(self) -> int:
+        """An upper bound of any single record of one step."""
+        lat = self.lattice
+        bounds = [lat.n_cells * max(self.max_level, lat.width)]
+        bounds += [o.bound(self) for o in self.entries if o.bound is not None]
+        return max(bounds)
+
+    @property
+    def scale(self) -> observables.Scale:
+        lat = self.lattice
+        return observables.Scale(
+            self.grid, lat.band_cells, lat.n_cells - lat.band_cells, lat.length
+        )
 
 
 class State(NamedTuple):
-    """State of one sample. Leaves the model does not need are None.
+    """State of one sample.
 
     field: internal-layout densities in ``model.dtype`` (levels m in exact mode).
-    total: int64 sum of the levels m over every cell (for ``mean_density``).
-    prev_j: (L,) int32 and prev_k: (L - 1,) int8, the previous band (for ``hamming``).
+    carry: the leaves the observables' carries need, by name (none if they need none):
+    ``total``, the int64 sum of the levels m over every cell (for ``mean_density``);
+    ``prev_j`` (L,) int32 and ``prev_k`` (L - 1,) int8, the previous band (for
+    ``hamming_distance`` and ``band_jump``).
     pyramid: the hierarchical lattice's block costs and choices (derived from the field,
-    kept up to date incrementally; see :mod:`jaxshear.hierarchical`).
+    kept up to date incrementally; see :mod:`jaxshear.hierarchical`), else None.
     """
 
     field: jax.Array
-    total: jax.Array | None = None
-    prev_j: jax.Array | None = None
-    prev_k: jax.Array | None = None
+    carry: dict
     pyramid: hierarchical.Pyramid | None = None
 
 
@@ -203,16 +224,10 @@ def with_pyramid(model: Model, state: State) -> State:
 
 def state_from_levels(model: Model, levels: jax.Array) -> State:
     """State of a field given as internal-layout integer levels m."""
-    lat = model.lattice
-    field = model.encode(levels)
-    total = jnp.sum(levels.astype(jnp.int64)) if model.carries_total else None
-    prev_j = prev_k = None
-    if model.carries_band:
-        prev_j = jnp.zeros(lat.length, jnp.int32)
-        if lat.is_bond and not lat.is_hierarchical:
-            prev_k = jnp.zeros(lat.length - 1, transfer.CHOICE_DTYPE)
-    state = State(field=field, total=total, prev_j=prev_j, prev_k=prev_k)
-    return with_pyramid(model, state)
+    carry = {}
+    for c in model.carries:
+        carry.update(c.init(model, levels))
+    return with_pyramid(model, State(field=model.encode(levels), carry=carry))
 
 
 def initial_state(model: Model, seed, sample) -> State:
@@ -256,47 +271,13 @@ def band_sum_of(model: Model, band: transfer.Band, levels) -> jax.Array:
 
 
 def records_of(model: Model, state: State, band: transfer.Band, band_sum) -> dict:
-    """The per-step records of the requested observables for band B_t of ``state``."""
-    lat = model.lattice
-    records = {}
-    if "band_sum" in model.records:
-        records["band_sum"] = band_sum
-    if "offband_sum" in model.records:
-        records["offband_sum"] = state.total - band_sum
-    if "hamming" in model.records:
-        differs = band.j != state.prev_j
-        if lat.is_bond and not lat.is_hierarchical:
-            differs = differs[1:] | (band.k != state.prev_k)
-        records["hamming"] = jnp.sum(differs, dtype=jnp.int64)
-    if "hash" in model.records:
-        records["hash"] = band_hash(lat, band)
-    if "displacement" in model.records:
-        steps = jnp.asarray(lat.steps, jnp.int64)
-        records["displacement"] = jnp.sum(steps[band.k.astype(jnp.int32)])
-    if "jump" in model.records:
-        x = jnp.arange(lat.length)
-        dy = (lat.rows(x, band.j) - lat.rows(x, state.prev_j)) % lat.width
-        records["jump"] = jnp.sum(jnp.minimum(dy, lat.width - dy), dtype=jnp.int64)
-    return records
+    """The per-step records of the requested observables for band B_t of ``state`` (each
+    observable's ``compute``)."""
+    step = Step(model, state.carry, band, band_sum)
+    return {o.record: jnp.asarray(o.compute(step), jnp.int64) for o in model.entries}
 
 
-HASH_PRIME = 2**31 - 1
-HASH_BASE = 16807
-
-
-def band_hash(lat: Lattice, band: transfer.Band) -> jax.Array:
-    """sum over positions x of (c_x + 1) * 16807**x mod 2**31 - 1 (int64), where c_x is
-    the band's cell at x: its compact site for sites, site and step for bonds, the bond's
-    row in column x on the hierarchical lattice (a band is given by its rows there)."""
-    if lat.is_bond and not lat.is_hierarchical:
-        cells = band.j[1:].astype(jnp.int64) * lat.n_steps + band.k.astype(jnp.int64)
-    else:
-        cells = band.j.astype(jnp.int64)
-    powers = [1]
-    for _ in range(cells.shape[0] - 1):
-        powers.append(powers[-1] * HASH_BASE % HASH_PRIME)
-    terms = (cells + 1) * jnp.asarray(powers, jnp.int64) % HASH_PRIME
-    return jnp.sum(terms) % HASH_PRIME
+band_hash = observables.band_hash
 
 
 def measure(model: Model, state: State):
@@ -316,13 +297,13 @@ def draw(model: Model, key, t) -> jax.Array:
 
 
 def advance(model: Model, state: State, band: transfer.Band, band_sum, new_levels) -> State:
-    """The state after the band's refresh, except the field (see :func:`refresh_field`)."""
-    total = None
-    if model.carries_total:
-        total = state.total + jnp.sum(new_levels.astype(jnp.int64)) - band_sum
-    prev_j = band.j if model.carries_band else None
-    prev_k = band.k if (model.carries_band and state.prev_k is not None) else None
-    return state._replace(total=total, prev_j=prev_j, prev_k=prev_k)
+    """The state after the band's refresh, except the field (see :func:`refresh_field`):
+    each carry's ``update``."""
+    step = Step(model, state.carry, band, band_sum, new_levels)
+    carry = {}
+    for c in model.carries:
+        carry.update(c.update(step))
+    return state._replace(carry=carry)
 
 
 def refresh_field(model: Model, field: jax.Array, index, new_levels) -> jax.Array:
@@ -350,10 +331,9 @@ def field_axis(model: Model) -> int:
 def batch_axes(model: Model, state: State) -> State:
     """vmap axes of a batched state (None for the leaves the model does not carry)."""
     return State(
-        *(
-            None if leaf is None else (field_axis(model) if name == "field" else 0)
-            for name, leaf in zip(State._fields, state, strict=True)
-        )
+        field=field_axis(model),
+        carry=dict.fromkeys(state.carry, 0),
+        pyramid=None if state.pyramid is None else 0,
     )
 
 

@@ -281,12 +281,10 @@ class Ensemble:
         first), with its records and snapshots: what :meth:`import_batch` needs."""
         run = self.runs[i]
         out = {"t": np.int64(run.t), "ids": run.ids_np[: run.keep]}
-        for name, leaf in zip(dynamics.State._fields, run.state, strict=True):
-            if leaf is not None and name != "pyramid":  # the pyramid is derived
-                arr = np.asarray(leaf)
-                if name == "field":
-                    arr = np.moveaxis(arr, dynamics.field_axis(self.model), 0)
-                out[f"state.{name}"] = arr[: run.keep]
+        field = np.moveaxis(np.asarray(run.state.field), dynamics.field_axis(self.model), 0)
+        out["state.field"] = field[: run.keep]
+        for name, leaf in run.state.carry.items():  # the pyramid is derived: not saved
+            out[f"state.{name}"] = np.asarray(leaf)[: run.keep]
         for k, v in run.recorder.rows(run.keep).to_arrays().items():
             out[f"rec.{k}"] = v
         for t, f in run.snapshots.items():
@@ -305,29 +303,27 @@ class Ensemble:
         t = int(arrays["t"])
         if t > self.steps:
             raise ValueError(f"batch {i} has run {t} steps, more than this run's {self.steps}")
-        leaves = {}
-        for name in dynamics.State._fields:
+        kernels = self._kernels()
+        sharding = kernels["state_sharding"]
+
+        def leaf(name, sh, axis=0):
             arr = arrays.get(f"state.{name}")
             if arr is None:
-                continue
+                raise ValueError(f"batch {i} lacks the state's {name!r} (state.{name})")
             arr = np.concatenate([arr, np.repeat(arr[-1:], pad, 0)])
-            if name == "field":
-                arr = np.moveaxis(arr, 0, dynamics.field_axis(self.model))
-            leaves[name] = arr
-        kernels = self._kernels()
+            return jax.device_put(np.moveaxis(arr, 0, axis), sh)
+
         with jax.enable_x64(True):
             state = dynamics.State(
-                **{
-                    name: None if name not in leaves else jax.device_put(leaves[name], sh)
-                    for name, sh in zip(
-                        dynamics.State._fields, kernels["state_sharding"], strict=True
-                    )
-                }
+                field=leaf("field", sharding.field, dynamics.field_axis(self.model)),
+                carry={name: leaf(name, sh) for name, sh in sharding.carry.items()},
             )
             if self.model.lattice.is_hierarchical:
                 state = kernels["derive"](state)
         rec = Recorder.from_arrays(
-            {k[4:]: v for k, v in arrays.items() if k.startswith("rec.")}, self.model.records
+            {k[4:]: v for k, v in arrays.items() if k.startswith("rec.")},
+            self.model.record_shapes,
+            _missing(self.model),
         )
         if not np.array_equal(rec.grid, self.grid):
             rec = rec.regrid(self.grid)
@@ -358,8 +354,10 @@ class _BatchRun:
         self.ens, self.index = ens, index
         self.ids_np = np.asarray(ids)
         self.ids, self.keep, self.state = jnp.asarray(ids), keep, state
-        max_record = ens.model.lattice.n_cells * max(ens.model.max_level, ens.model.lattice.width)
-        self.recorder = recorder or Recorder(ens.grid, len(ids), ens.model.records, max_record)
+        model = ens.model
+        self.recorder = recorder or Recorder(
+            ens.grid, len(ids), model.record_shapes, model.max_record, _missing(model)
+        )
         self.t = t
         self.chunk_calls = 0  # compiled chunks run (none for a zero-step run)
         self.snapshots: dict[int, np.ndarray] = {}
@@ -399,10 +397,16 @@ class _BatchRun:
         """The records including the final measurement (a copy when finished)."""
         if self.final is None:
             return self.recorder
-        rec = Recorder.from_arrays(self.recorder.to_arrays(), self.ens.model.records)
+        model = self.ens.model
+        rec = Recorder.from_arrays(self.recorder.to_arrays(), model.record_shapes, _missing(model))
         rec.add(self.t, 1, {k: v[:, None] for k, v in self.final.items()})
         return rec
 
     def fields(self) -> np.ndarray:
         """The stored fields of the batch, sample axis first (B, *internal_shape)."""
         return np.moveaxis(np.asarray(self.state.field), dynamics.field_axis(self.ens.model), 0)
+
+
+def _missing(model) -> tuple[str, ...]:
+    """The records with no value at t = 0."""
+    return tuple(o.record for o in model.entries if o.missing_at_zero)

@@ -24,6 +24,9 @@ padded after its last point only, with ``t`` = -1 (:data:`T_FILL`, written as it
 - ``NAME_window``, ``NAME_window_sem``, ``NAME_window_per_sample``: the same for the
   average over the steps since the previous grid point (t_prev, t].
 
+An observable with extra dimensions of its own (its ``dims`` in
+:mod:`jaxshear.observables`) has them after ``point``, each with its coordinate.
+
 Derived from the scene's law and objective (when the observable is recorded):
 ``mean_density_deficit`` = sup - <rho> (minimising) or <rho> - inf (maximising) and
 ``band_density_excess`` = mean - rho_SB (minimising) or rho_SB - mean (maximising), each
@@ -252,45 +255,29 @@ def _float32_exact(scene: Scene) -> bool:
 
 
 def _derived(scene: Scene, data: dict) -> dict:
-    """Observables measured from the distribution and the objective, not from uniform [0, 1)
-    and minimisation: ``mean_density_deficit`` = sup - <rho> (min) or <rho> - inf (max), the
-    distance of <rho> from where it tends (Fig. 2 plots 1 - <rho>); ``band_density_excess``
-    = mean - rho_SB (min) or rho_SB - mean (max), with the refresh law's mean (Fig. 3b plots
-    0.5 - rho_SB). Their standard errors are those of the observables."""
+    """The variables derived from the observables' means (each observable's ``derived``
+    entries in :mod:`jaxshear.observables`): ``mean_density_deficit`` = sup - <rho> (min)
+    or <rho> - inf (max), the distance of <rho> from where it tends (Fig. 2 plots
+    1 - <rho>); ``band_density_excess`` = mean - rho_SB (min) or rho_SB - mean (max), with
+    the refresh law's mean (Fig. 3b plots 0.5 - rho_SB). Their standard errors are those of
+    the observables."""
     out = {}
-    lo, hi = scene.refresh.bounds()
-    mean = scene.refresh.mean(scene.arithmetic_mode.bits)
-    sign = 1.0 if scene.objective == "min" else -1.0
-    limit = hi if sign > 0 else lo
-    for name, ref, new, long in (
-        (
-            "mean_density",
-            limit,
-            "mean_density_deficit",
-            f"distance of the mean density off the band from its limit {limit:g} (the "
-            "support's sup when minimising, inf when maximising)",
-        ),
-        (
-            "band_density",
-            mean,
-            "band_density_excess",
-            f"mean of the law ({mean:g}) minus the band's mean density (negated when maximising)",
-        ),
-    ):
-        if name not in data:
-            continue
-        dims, values, attrs = data[name]
-        out[new] = (
-            dims,
-            sign * (ref - values),
-            {"long_name": long, "units": attrs["units"], "paper": attrs["paper"]},
-        )
-        dims, values, attrs = data[f"{name}_sem"]
-        out[f"{new}_sem"] = (
-            dims,
-            values,
-            {"long_name": f"standard error of {new}", "units": attrs["units"]},
-        )
+    bits = scene.arithmetic_mode.bits
+    for name in scene.observables:
+        for d in OBSERVABLES[name].derived:
+            ref, sign = d.reference(scene.refresh, scene.objective, bits)
+            dims, values, attrs = data[name]
+            out[d.name] = (
+                dims,
+                sign * (ref - values),
+                {"long_name": d.long_name(ref), "units": attrs["units"], "paper": attrs["paper"]},
+            )
+            dims, values, attrs = data[f"{name}_sem"]
+            out[f"{d.name}_sem"] = (
+                dims,
+                values,
+                {"long_name": f"standard error of {d.name}", "units": attrs["units"]},
+            )
     return out
 
 
@@ -314,12 +301,20 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
     for i, g in enumerate(grids):
         t[i, : g.size] = g
     sample_ids = np.unique(np.concatenate([results[n].samples for n in sizes]))
-    data = {}
+    data, extra = {}, {}
     for name in scene.observables:
+        obs = OBSERVABLES[name]
+        dims, shape = tuple(d.name for d in obs.dims), obs.shape
+        for d in obs.dims:
+            extra[d.name] = (
+                d.name,
+                np.asarray(d.values),
+                {"long_name": d.long_name, "units": d.units},
+            )
         for kind, window in (("", False), ("_window", True)):
-            mean = np.full((len(sizes), points), np.nan)
-            sem = np.full((len(sizes), points), np.nan)
-            per = np.full((len(sizes), sample_ids.size, points), np.nan)
+            mean = np.full((len(sizes), points, *shape), np.nan)
+            sem = np.full((len(sizes), points, *shape), np.nan)
+            per = np.full((len(sizes), sample_ids.size, points, *shape), np.nan)
             for i, n in enumerate(sizes):
                 r = results[n]
                 g = grids[i].size
@@ -327,10 +322,14 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
                 mean[i, :g] = r.mean(name, window)
                 sem[i, :g] = r.sem(name, window)
                 per[i, rows, :g] = (r.window if window else r.values)[name]
-            data[f"{name}{kind}"] = (("size", "point"), mean, _attrs(name, kind))
-            data[f"{name}{kind}_sem"] = (("size", "point"), sem, _attrs(name, f"{kind}_sem"))
+            data[f"{name}{kind}"] = (("size", "point", *dims), mean, _attrs(name, kind))
+            data[f"{name}{kind}_sem"] = (
+                ("size", "point", *dims),
+                sem,
+                _attrs(name, f"{kind}_sem"),
+            )
             data[f"{name}{kind}_per_sample"] = (
-                ("size", "sample", "point"),
+                ("size", "sample", "point", *dims),
                 per,
                 _attrs(name, f"{kind}_per_sample"),
             )
@@ -365,6 +364,7 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
             },
         ),
         "sample": ("sample", sample_ids, {"long_name": "sample index", "units": "1"}),
+        **extra,
         "t_over_N": (
             ("size", "point"),
             np.where(t >= 0, t / n_col, np.nan),

@@ -23,7 +23,10 @@ SAMPLES = "samples"  # mesh axis name: samples are split over devices
 def _chunk_local(model: Model, chunk: int, state, seed, samples, t0, n):
     """Advance a batch by n <= chunk steps from t0 (n is data). Records: (B, chunk)."""
     keys = jax.vmap(lambda s: rng.sample_key(seed, s))(samples)
-    buffers = {name: jnp.zeros((samples.shape[0], chunk), jnp.int64) for name in model.records}
+    buffers = {
+        name: jnp.zeros((samples.shape[0], chunk, *shape), jnp.int64)
+        for name, shape in model.record_shapes.items()
+    }
 
     def body(i, carry):
         st, buf = carry
@@ -65,14 +68,12 @@ def _measure_local(model: Model, state):
 
 def _state_specs(model: Model):
     spec = P(SAMPLES)
-    field = P(*([None] * dynamics.field_axis(model)), SAMPLES)
-    lat = model.lattice
+    with jax.enable_x64(True):
+        carry = jax.eval_shape(lambda: dynamics.initial_state(model, 0, 0)).carry
     return dynamics.State(
-        field=field,
-        total=spec if model.carries_total else None,
-        prev_j=spec if model.carries_band else None,
-        prev_k=spec if (model.carries_band and lat.is_bond and not lat.is_hierarchical) else None,
-        pyramid=spec if lat.is_hierarchical else None,
+        field=P(*([None] * dynamics.field_axis(model)), SAMPLES),
+        carry=dict.fromkeys(carry, spec),
+        pyramid=spec if model.lattice.is_hierarchical else None,
     )
 
 
@@ -99,8 +100,8 @@ def kernels(model: Model, chunk: int, devices: tuple):
             donate_argnums=donate,
         )
 
-    shardings = dynamics.State(
-        *(None if spec is None else NamedSharding(mesh, spec) for spec in st)
+    shardings = jax.tree.map(
+        lambda spec: NamedSharding(mesh, spec), st, is_leaf=lambda x: isinstance(x, P)
     )
     return {
         "state_sharding": shardings,

@@ -94,17 +94,12 @@ def pyramid_bytes(model) -> int:
 
 
 def state_bytes(model) -> int:
-    """Device bytes of one sample's state: the field, the running total (with
-    mean_density), the previous band (with hamming_distance or band_jump), the pyramid."""
+    """Device bytes of one sample's state: the field, the pyramid and what the
+    observables carry (the running total with mean_density, the previous band with
+    hamming_distance or band_jump)."""
     lat = model.lattice
     total = lat.n_cells * _item(model) + pyramid_bytes(model)
-    if model.carries_total:
-        total += 8
-    if model.carries_band:
-        total += 4 * lat.length
-        if lat.is_bond and not lat.is_hierarchical:
-            total += lat.length - 1
-    return total
+    return total + sum(c.nbytes(model) for c in model.carries)
 
 
 def _public_cells(lat) -> int:
@@ -122,11 +117,11 @@ def device_parts(model, chunk: int = 256) -> dict:
         work += lat.length * lat.compact_width  # int8 choices of one sweep
     if not model.arithmetic.exact:
         work += lat.n_cells * item  # the field is copied for the band's levels
-    records = 8 * chunk * len(model.records)
+    records = 8 * chunk * model.record_width
     chunk_bytes = state_bytes(model) + records + work
     initial = 12 * _public_cells(lat) + lat.n_cells * item + 2 * pyramid_bytes(model) + small
-    if model.carries_total:
-        initial += 8 * lat.n_cells
+    if "total" in {c.name for c in model.carries}:
+        initial += 8 * lat.n_cells  # the levels summed in int64
     return {"chunk": chunk_bytes, "initial": initial}
 
 
@@ -162,7 +157,7 @@ def host_parts(
     two batches' recorder copies)."""
     lat, item = model.lattice, _item(model)
     samples, batch, points = int(samples), int(batch), int(points)
-    n_rec, n_obs = len(model.records), len(model.observables)
+    n_rec = n_obs = model.record_width  # one value per record entry
     n_batches = -(-samples // batch)
     padded = n_batches * batch
     recorders = RECORD_ENTRY * padded * points * n_rec

@@ -1,128 +1,459 @@
-"""The observables: the registry of what each one means, what raw per-step record it
-needs and its units; the kernels emit exact integer records per step, which this module
-turns into values on the host. What each observable is: docs/model.md ("Time and
-observables").
+"""The observables, as one registry: each :class:`Observable` entry says what it is (name,
+long name, units, where the paper shows it), what it needs carried across steps (a
+:class:`Carry`), how its exact integer record of one step is computed, its extra
+dimensions, how its records reduce to values on the host and the variables derived from
+it. The compiled step, the recorder, the results, the netCDF file and the checkpoints all
+read this registry, so that adding an observable is one :func:`register` call (or one
+entry in :data:`BUILTIN`). What each observable is: docs/model.md ("Time and
+observables"); how to add one: docs/api.md ("Adding an observable").
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import math
+from collections.abc import Callable
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-# Raw per-step records emitted by the kernel (all exact integers).
-RECORDS = ("band_sum", "offband_sum", "hamming", "jump", "hash", "displacement")
-MISSING_AT_ZERO = ("hamming", "jump")  # records that compare with the previous band
+from jaxshear.ties import CHOICE_DTYPE
+
+
+class Step:
+    """What one step gives the observables and carries to compute from (inside the traced
+    step, for one sample): the model, the carried leaves of the state before the step
+    (``carry``, a dict), the band B_t (``band``: a :class:`jaxshear.transfer.Band`, rows
+    ``j`` and steps ``k``), its level sum ``band_sum`` (int64) and, for the updates of the
+    carries after the refresh, the band's fresh levels ``new_levels`` (None while
+    measuring)."""
+
+    __slots__ = ("band", "band_sum", "carry", "model", "new_levels")
+
+    def __init__(self, model, carry: dict, band, band_sum, new_levels=None):
+        self.model, self.carry, self.band = model, carry, band
+        self.band_sum, self.new_levels = band_sum, new_levels
+
+    @property
+    def lattice(self):
+        return self.model.lattice
+
+
+@dataclasses.dataclass(frozen=True)
+class Carry:
+    """State carried across steps for observables, shared by those that name it.
+
+    init(model, levels) -> dict of leaves of one sample (``levels``: the initial field's
+    integer levels m, internal layout); update(step) -> the leaves after the step's refresh;
+    nbytes(model) -> device bytes of the leaves of one sample. Leaf names are unique over
+    all carries (they name the checkpoint's arrays ``state.<leaf>``).
+    """
+
+    name: str
+    init: Callable
+    update: Callable
+    nbytes: Callable
+
+
+@dataclasses.dataclass(frozen=True)
+class Dim:
+    """An extra dimension of an observable's values (after sample and time): its name, its
+    coordinate values and their meaning."""
+
+    name: str
+    values: tuple
+    long_name: str
+    units: str = "1"
+
+
+@dataclasses.dataclass(frozen=True)
+class Scale:
+    """What the host needs to turn summed records into values: grid = (k, 2c) of the
+    levels, the cells on and off the band, the number of columns."""
+
+    grid: tuple[int, int]
+    band_cells: int
+    off_cells: int
+    length: int
+
+
+@dataclasses.dataclass(frozen=True)
+class Derived:
+    """A variable derived from an observable's ensemble mean: ``sign * (reference -
+    mean)``, where (reference, sign) = reference(refresh law, objective, bits); its
+    standard error is the observable's. long_name(reference) describes it."""
+
+    name: str
+    reference: Callable
+    long_name: Callable
 
 
 @dataclasses.dataclass(frozen=True)
 class Observable:
+    """One observable.
+
+    record: the name of its raw per-step record (exact int64, shape ``shape``).
+    compute(step) -> its record for the band of one step (int64, the shape of ``dims``).
+    value(raw_sum, count, scale) -> the mean over ``count`` steps from the summed record
+    (Python ints in, a float out: formed exactly and rounded once).
+    carries: names of the :class:`Carry` entries it reads. dims: its extra dimensions.
+    missing_at_zero: it compares with the previous band (no value at t = 0).
+    lattices: the lattices it is defined on. bound(model): an upper bound of one step's
+    record (None: the cells times the larger of the top level and the width).
+    derived: variables derived from its mean.
+    """
+
     name: str
     long_name: str  # what it is, with what it counts or measures
     units: str  # UDUNITS: "1" for densities, counts and positions (the meaning in long_name)
-    record: str  # the raw record it is computed from
     paper: str  # where the paper shows it
+    record: str
+    compute: Callable
+    value: Callable
+    carries: tuple[str, ...] = ()
+    dims: tuple[Dim, ...] = ()
+    missing_at_zero: bool = False
+    lattices: tuple[str, ...] = ("square", "tilted", "hierarchical")
+    bound: Callable | None = None
+    derived: tuple[Derived, ...] = ()
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(len(d.values) for d in self.dims)
+
+    @property
+    def width(self) -> int:
+        """Entries of one step's record."""
+        return math.prod(self.shape)
 
 
-OBSERVABLES = {
-    o.name: o
-    for o in (
-        Observable(
-            "mean_density",
-            "mean density of the cells off the shear band",
-            "1",
-            "offband_sum",
-            "Fig. 2 (as 1 - <rho>)",
+# --- the built-in carries ---------------------------------------------------------------
+def _total_init(model, levels):
+    return {"total": jnp.sum(levels.astype(jnp.int64))}
+
+
+def _total_update(step: Step):
+    new = jnp.sum(step.new_levels.astype(jnp.int64))
+    return {"total": step.carry["total"] + new - step.band_sum}
+
+
+def _bond_steps(lat) -> bool:
+    """The band has a step index per bond position (bonds of the square and tilted
+    lattices)."""
+    return lat.is_bond and not lat.is_hierarchical
+
+
+def _band_init(model, levels):
+    lat = model.lattice
+    leaves = {"prev_j": jnp.zeros(lat.length, jnp.int32)}
+    if _bond_steps(lat):
+        leaves["prev_k"] = jnp.zeros(lat.length - 1, CHOICE_DTYPE)
+    return leaves
+
+
+def _band_update(step: Step):
+    leaves = {"prev_j": step.band.j}
+    if "prev_k" in step.carry:
+        leaves["prev_k"] = step.band.k
+    return leaves
+
+
+def _band_bytes(model) -> int:
+    lat = model.lattice
+    return 4 * lat.length + (lat.length - 1 if _bond_steps(lat) else 0)
+
+
+TOTAL = Carry("total", _total_init, _total_update, lambda model: 8)
+PREVIOUS_BAND = Carry("previous_band", _band_init, _band_update, _band_bytes)
+
+
+# --- the built-in records and values ---------------------------------------------------
+def _hamming(step: Step):
+    band, carry = step.band, step.carry
+    differs = band.j != carry["prev_j"]
+    if "prev_k" in carry:
+        differs = differs[1:] | (band.k != carry["prev_k"])
+    return jnp.sum(differs, dtype=jnp.int64)
+
+
+def _jump(step: Step):
+    lat = step.lattice
+    x = jnp.arange(lat.length)
+    dy = (lat.rows(x, step.band.j) - lat.rows(x, step.carry["prev_j"])) % lat.width
+    return jnp.sum(jnp.minimum(dy, lat.width - dy), dtype=jnp.int64)
+
+
+def _displacement(step: Step):
+    steps = jnp.asarray(step.lattice.steps, jnp.int64)
+    return jnp.sum(steps[step.band.k.astype(jnp.int32)])
+
+
+HASH_PRIME = 2**31 - 1
+HASH_BASE = 16807
+
+
+def band_hash(lat, band) -> jax.Array:
+    """sum over positions x of (c_x + 1) * 16807**x mod 2**31 - 1 (int64), where c_x is
+    the band's cell at x: its compact site for sites, site and step for bonds, the bond's
+    row in column x on the hierarchical lattice (a band is given by its rows there)."""
+    if _bond_steps(lat):
+        cells = band.j[1:].astype(jnp.int64) * lat.n_steps + band.k.astype(jnp.int64)
+    else:
+        cells = band.j.astype(jnp.int64)
+    powers = [1]
+    for _ in range(cells.shape[0] - 1):
+        powers.append(powers[-1] * HASH_BASE % HASH_PRIME)
+    terms = (cells + 1) * jnp.asarray(powers, jnp.int64) % HASH_PRIME
+    return jnp.sum(terms) % HASH_PRIME
+
+
+def per_step(raw: int, count: int, scale: Scale) -> float:
+    """The plain mean over the steps."""
+    return raw / count
+
+
+def per_step_and_column(raw: int, count: int, scale: Scale) -> float:
+    return raw / (count * scale.length)
+
+
+def density_of(cells: str) -> Callable:
+    """The mean density of the ``cells`` ("off_cells" or "band_cells") from their level
+    sum: a level m stands for (m + c) / 2**k, so n cells of level sum S have the mean
+    density (2 S + 2c n) / (2**(k + 1) n)."""
+
+    def value(raw: int, count: int, scale: Scale) -> float:
+        k, c2 = scale.grid
+        n = getattr(scale, cells)
+        return (2 * raw + c2 * n * count) / (2 ** (k + 1) * n * count)
+
+    return value
+
+
+def _sign(objective: str) -> float:
+    return 1.0 if objective == "min" else -1.0
+
+
+def _limit(law, objective, bits):
+    lo, hi = law.bounds()
+    return (hi if objective == "min" else lo), _sign(objective)
+
+
+def _law_mean(law, objective, bits):
+    return law.mean(bits), _sign(objective)
+
+
+BUILTIN = (
+    Observable(
+        "mean_density",
+        "mean density of the cells off the shear band",
+        "1",
+        "Fig. 2 (as 1 - <rho>)",
+        record="offband_sum",
+        compute=lambda step: step.carry["total"] - step.band_sum,
+        value=density_of("off_cells"),
+        carries=("total",),
+        derived=(
+            Derived(
+                "mean_density_deficit",
+                _limit,
+                lambda ref: (
+                    f"distance of the mean density off the band from its limit "
+                    f"{ref:g} (the support's sup when minimising, inf when maximising)"
+                ),
+            ),
         ),
-        Observable(
-            "hamming_distance",
-            "Hamming distance between successive shear bands: the number of positions "
-            "where they differ (columns for sites, bond positions for bonds)",
-            "1",
-            "hamming",
-            "Fig. 3a",
+    ),
+    Observable(
+        "hamming_distance",
+        "Hamming distance between successive shear bands: the number of positions "
+        "where they differ (columns for sites, bond positions for bonds)",
+        "1",
+        "Fig. 3a",
+        record="hamming",
+        compute=_hamming,
+        value=per_step,
+        carries=("previous_band",),
+        missing_at_zero=True,
+    ),
+    Observable(
+        "band_density",
+        "mean density along the shear band before its refresh",
+        "1",
+        "Fig. 3b (as 0.5 - rho_SB)",
+        record="band_sum",
+        compute=lambda step: step.band_sum,
+        value=density_of("band_cells"),
+        derived=(
+            Derived(
+                "band_density_excess",
+                _law_mean,
+                lambda ref: (
+                    f"mean of the law ({ref:g}) minus the band's mean density "
+                    "(negated when maximising)"
+                ),
+            ),
         ),
-        Observable(
-            "band_density",
-            "mean density along the shear band before its refresh",
-            "1",
-            "band_sum",
-            "Fig. 3b (as 0.5 - rho_SB)",
-        ),
-        Observable(
-            "band_jump",
-            "mean shortest periodic displacement between successive shear bands, in rows "
-            "(lattice spacings in y) per column",
-            "1",
-            "jump",
-            "text: jumps of the band get smaller as time grows",
-        ),
-        Observable(
-            "band_displacement",
-            "transverse displacement of the shear band in rows (lattice spacings in y), "
-            "unwrapped: y(L - 1) - y(0) summed over its steps",
-            "1",
-            "displacement",
-            "none (KPZ: its spread grows as L**(2/3) for the ground state)",
-        ),
-        Observable(
-            "band_hash",
-            "hash of the shear band's cells (a diagnostic to compare trajectories)",
-            "1",
-            "hash",
-            "none: sum over x of (c_x + 1) * 16807**x mod 2**31 - 1, c_x the band's cell",
-        ),
-    )
-}
-NAMES = tuple(OBSERVABLES)
+    ),
+    Observable(
+        "band_jump",
+        "mean shortest periodic displacement between successive shear bands, in rows "
+        "(lattice spacings in y) per column",
+        "1",
+        "text: jumps of the band get smaller as time grows",
+        record="jump",
+        compute=_jump,
+        value=per_step_and_column,
+        carries=("previous_band",),
+        missing_at_zero=True,
+        lattices=("square", "tilted"),
+    ),
+    Observable(
+        "band_displacement",
+        "transverse displacement of the shear band in rows (lattice spacings in y), "
+        "unwrapped: y(L - 1) - y(0) summed over its steps",
+        "1",
+        "none (KPZ: its spread grows as L**(2/3) for the ground state)",
+        record="displacement",
+        compute=_displacement,
+        value=per_step,
+        lattices=("square", "tilted"),
+    ),
+    Observable(
+        "band_hash",
+        "hash of the shear band's cells (a diagnostic to compare trajectories)",
+        "1",
+        "none: sum over x of (c_x + 1) * 16807**x mod 2**31 - 1, c_x the band's cell",
+        record="hash",
+        compute=lambda step: band_hash(step.lattice, step.band),
+        value=per_step,
+    ),
+)
+NAMES = tuple(o.name for o in BUILTIN)  # the built-in observables
 DEFAULT = ("mean_density", "hamming_distance", "band_density")  # the paper's figures
 
+# The registries, in canonical order (the order of registration).
+OBSERVABLES: dict[str, Observable] = {o.name: o for o in BUILTIN}
+CARRIES: dict[str, Carry] = {c.name: c for c in (TOTAL, PREVIOUS_BAND)}
 
-def check_observables(names) -> tuple[str, ...]:
-    """Validated observables in canonical order."""
-    if isinstance(names, str):
-        names = (names,)
-    names = tuple(names)
-    for n in names:
+
+def names() -> tuple[str, ...]:
+    """The registered observables in canonical order."""
+    return tuple(OBSERVABLES)
+
+
+def register(observable: Observable, *carries: Carry) -> None:
+    """Add an observable (and the carries it needs that are not registered yet): from now
+    on scenes, :func:`jaxshear.simulate`, the runner, the netCDF file and the checkpoints
+    know it. Its name and its record must be new."""
+    if not isinstance(observable, Observable):
+        raise TypeError(f"register: expected an Observable, got {type(observable).__name__}")
+    if observable.name in OBSERVABLES:
+        raise ValueError(f"register: observable {observable.name!r} is already registered")
+    if observable.record in {o.record for o in OBSERVABLES.values()}:
+        raise ValueError(f"register: record {observable.record!r} is already registered")
+    for c in carries:
+        if c.name in CARRIES and CARRIES[c.name] is not c:
+            raise ValueError(f"register: carry {c.name!r} is already registered")
+    new = {c.name: c for c in carries}
+    for name in observable.carries:
+        if name not in CARRIES and name not in new:
+            raise ValueError(f"register: {observable.name} needs carry {name!r}, not given")
+    CARRIES.update(new)
+    OBSERVABLES[observable.name] = observable
+
+
+def unregister(name: str) -> None:
+    """Remove an observable registered with :func:`register` (the built-in ones stay);
+    carries no other observable names go with it."""
+    if name in {o.name for o in BUILTIN}:
+        raise ValueError(f"unregister: {name!r} is built in")
+    obs = OBSERVABLES.pop(name)
+    used = {c for o in OBSERVABLES.values() for c in o.carries}
+    for c in obs.carries:
+        if c not in used and c not in ("total", "previous_band"):
+            CARRIES.pop(c, None)
+
+
+@contextlib.contextmanager
+def registered(observable: Observable, *carries: Carry):
+    """The observable registered for the duration of a ``with`` block."""
+    register(observable, *carries)
+    try:
+        yield observable
+    finally:
+        unregister(observable.name)
+
+
+def check_observables(requested, lattice=None) -> tuple[str, ...]:
+    """Validated observable names in canonical order (defined on ``lattice`` if given)."""
+    if isinstance(requested, str):
+        requested = (requested,)
+    requested = tuple(requested)
+    known = names()
+    for n in requested:
         if n not in OBSERVABLES:
-            raise ValueError(f"observables: unknown observable {n!r}; known: {NAMES}")
-    if len(set(names)) != len(names):
-        raise ValueError(f"observables must not repeat, got {names}")
-    return tuple(n for n in NAMES if n in names)
+            raise ValueError(f"observables: unknown observable {n!r}; known: {known}")
+    if len(set(requested)) != len(requested):
+        raise ValueError(f"observables must not repeat, got {requested}")
+    if lattice is not None:
+        undefined = [n for n in known if n in requested and lattice.kind not in _lattices(n)]
+        if undefined:
+            verb = "is" if len(undefined) == 1 else "are"
+            where = sorted({k for n in undefined for k in _lattices(n)})
+            why = (
+                "its rows are not periodic steps"
+                if lattice.kind == "hierarchical"
+                else f"defined on: {', '.join(where)}"
+            )
+            raise ValueError(
+                f"observables: {' and '.join(undefined)} {verb} not defined on the "
+                f"{lattice.kind} lattice ({why})"
+            )
+    dims: dict[str, Dim] = {}
+    for n in requested:
+        for d in OBSERVABLES[n].dims:
+            if dims.setdefault(d.name, d).values != d.values:
+                raise ValueError(
+                    f"observables: {n} gives dimension {d.name!r} the coordinates {d.values}, "
+                    f"another observable {dims[d.name].values}"
+                )
+    return tuple(n for n in known if n in requested)
 
 
-def records_for(names: tuple[str, ...]) -> tuple[str, ...]:
-    needed = {OBSERVABLES[n].record for n in names}
-    return tuple(r for r in RECORDS if r in needed)
+def _lattices(name: str) -> tuple[str, ...]:
+    return OBSERVABLES[name].lattices
 
 
-def to_value(
-    name: str,
-    raw_sum,
-    count,
-    *,
-    grid: tuple[int, int],
-    band_cells: int,
-    off_cells: int,
-    length: int = 1,
-) -> np.ndarray:
+def entries(requested) -> tuple[Observable, ...]:
+    return tuple(OBSERVABLES[n] for n in requested)
+
+
+def carries_of(requested) -> tuple[Carry, ...]:
+    """The carries the observables need, in registration order."""
+    needed = {c for n in requested for c in OBSERVABLES[n].carries}
+    return tuple(c for name, c in CARRIES.items() if name in needed)
+
+
+def records_for(requested) -> tuple[str, ...]:
+    """The raw records of the observables, in canonical order."""
+    return tuple(OBSERVABLES[n].record for n in names() if n in requested)
+
+
+def to_value(name: str, raw_sum, count, scale: Scale) -> np.ndarray:
     """Mean over ``count`` steps of an observable from its summed raw record (float64).
 
-    raw_sum: integer sums over the steps of the record (any array of ints, Python ints
-    included); count: number of steps (>= 1), broadcast against raw_sum. grid = (k, 2c):
-    a level m stands for the density (m + c) / 2**k, so the mean density of n cells with
-    level sum S is (2 S + 2c n) / (2**(k + 1) n). The ratio is formed in Python integers
-    and rounded once, so it is exact to the last bit whatever the size.
+    raw_sum: integer sums over the steps of the record, (sample, point, *dims) (any array
+    of ints, Python ints included); count: number of steps (>= 1), a scalar or one per
+    point. Each ratio is formed in Python integers and rounded once, so it is exact to the
+    last bit whatever the size.
     """
-    k, c2 = grid
+    value = OBSERVABLES[name].value
     raw = np.asarray(raw_sum, dtype=object)
-    counts = np.broadcast_to(np.asarray(count, dtype=object), raw.shape)
-    if name in ("hamming_distance", "band_hash", "band_displacement"):
-        ratio = np.frompyfunc(lambda r, c: int(r) / int(c), 2, 1)
-    elif name == "band_jump":
-        ratio = np.frompyfunc(lambda r, c: int(r) / (int(c) * length), 2, 1)
-    else:
-        n = off_cells if name == "mean_density" else band_cells
-        scale = 2 ** (k + 1) * n
-        ratio = np.frompyfunc(lambda r, c: (2 * int(r) + c2 * n * int(c)) / (scale * int(c)), 2, 1)
+    counts = np.asarray(count, dtype=object)
+    if counts.ndim == 1:  # one per point: axis 1 of raw
+        counts = counts.reshape((1, -1) + (1,) * (raw.ndim - 2))
+    counts = np.broadcast_to(counts, raw.shape)
+    ratio = np.frompyfunc(lambda r, c: value(int(r), int(c), scale), 2, 1)
     return ratio(raw, counts).astype(np.float64)

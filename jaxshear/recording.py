@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxshear.observables import MISSING_AT_ZERO
-
 INT64_SAFE = 2**62
 
 
@@ -45,23 +43,29 @@ def _from_words(w: np.ndarray) -> np.ndarray:
 class Recorder:
     """Per-sample values and cumulative sums of raw records on a time grid.
 
-    ``max_record``: an upper bound of any single record (to pick int64 or Python ints).
-    Records named in ``missing_at_zero`` have no value at t = 0 (the Hamming distance);
-    they count as 0 in the sums. ``next_t``: the first step not yet recorded.
+    ``shapes``: record name -> the extra dimensions of its entry per step (() for a
+    number; a sequence of names means numbers). ``max_record``: an upper bound of any
+    single record (to pick int64 or Python ints). Records named in ``missing_at_zero``
+    have no value at t = 0 (the Hamming distance); they count as 0 in the sums.
+    ``next_t``: the first step not yet recorded. Arrays: value[name] and
+    cumulative[name] (samples, points, *shape), running[name] (samples, *shape).
     """
 
-    def __init__(
-        self, grid, n_samples: int, names, max_record: int, missing_at_zero=MISSING_AT_ZERO
-    ):
+    def __init__(self, grid, n_samples: int, shapes, max_record: int, missing_at_zero=()):
         self.grid = np.asarray(grid, dtype=np.int64)
-        self.names = tuple(names)
+        if not isinstance(shapes, dict):
+            shapes = dict.fromkeys(shapes, ())
+        self.shapes = {n: tuple(v) for n, v in shapes.items()}
+        self.names = tuple(self.shapes)
         self.n_samples = n_samples
         self.max_record = int(max_record)
-        self.missing = set(missing_at_zero) & set(self.names)
+        self.missing = tuple(n for n in self.names if n in set(missing_at_zero))
         g = len(self.grid)
-        self.value = {n: np.zeros((n_samples, g), dtype=object) for n in self.names}
-        self.cumulative = {n: np.zeros((n_samples, g), dtype=object) for n in self.names}
-        self.running = {n: np.zeros(n_samples, dtype=object) for n in self.names}
+        self.value = {n: np.zeros((n_samples, g, *v), dtype=object) for n, v in self.shapes.items()}
+        self.cumulative = {
+            n: np.zeros((n_samples, g, *v), dtype=object) for n, v in self.shapes.items()
+        }
+        self.running = {n: np.zeros((n_samples, *v), dtype=object) for n, v in self.shapes.items()}
         self.next_t = 0
 
     def add(self, t0: int, n: int, records: dict) -> None:
@@ -86,6 +90,16 @@ class Recorder:
                 self.cumulative[name][:, lo:hi] = base[:, None] + cs[:, points].astype(object)
             self.running[name] = base + cs[:, -1].astype(object)
 
+    def empty_like(self, grid=None, n_samples=None) -> Recorder:
+        """A recorder of the same records with nothing recorded."""
+        return Recorder(
+            self.grid if grid is None else grid,
+            self.n_samples if n_samples is None else n_samples,
+            self.shapes,
+            self.max_record,
+            self.missing,
+        )
+
     @property
     def reached(self) -> np.ndarray:
         """Boolean (G,): grid points already recorded."""
@@ -94,7 +108,7 @@ class Recorder:
     def window_sums(self, name: str) -> np.ndarray:
         """Sums of the record over each window (t_{g-1}, t_g] (object array (S, G))."""
         c = self.cumulative[name]
-        prev = np.concatenate([np.zeros((c.shape[0], 1), dtype=object), c[:, :-1]], axis=1)
+        prev = np.concatenate([np.zeros_like(c[:, :1]), c[:, :-1]], axis=1)
         return c - prev
 
     def window_lengths(self) -> np.ndarray:
@@ -117,11 +131,17 @@ class Recorder:
         return out
 
     @classmethod
-    def from_arrays(cls, arrays: dict, names) -> Recorder:
+    def from_arrays(cls, arrays: dict, shapes, missing_at_zero=()) -> Recorder:
         grid = np.asarray(arrays["grid"], dtype=np.int64)
-        rec = cls(grid, int(arrays["n_samples"]), names, int(str(arrays["max_record"])))
+        rec = cls(
+            grid,
+            int(arrays["n_samples"]),
+            shapes,
+            int(str(arrays["max_record"])),
+            missing_at_zero,
+        )
         rec.next_t = int(arrays["next_t"])
-        for name in names:
+        for name in rec.names:
             rec.value[name] = _from_words(arrays[f"value.{name}"])
             rec.cumulative[name] = _from_words(arrays[f"cumulative.{name}"])
             rec.running[name] = _from_words(arrays[f"running.{name}"])
@@ -135,7 +155,7 @@ class Recorder:
         missing = np.setdiff1d(done, self.grid)
         if missing.size:
             raise ValueError(f"cannot regrid: steps {missing.tolist()} were not recorded")
-        new = Recorder(grid, self.n_samples, self.names, self.max_record)
+        new = self.empty_like(grid=grid)
         new.next_t = self.next_t
         src = np.searchsorted(self.grid, done)
         for name in self.names:
@@ -154,7 +174,7 @@ class Recorder:
         return self._with_rows(lambda a: np.concatenate([a, np.repeat(a[-1:], extra, 0)]), n)
 
     def _with_rows(self, f, n: int) -> Recorder:
-        new = Recorder(self.grid, n, self.names, self.max_record)
+        new = self.empty_like(n_samples=n)
         new.next_t = self.next_t
         for name in self.names:
             new.value[name] = f(self.value[name])

@@ -10,19 +10,19 @@ import jax
 import numpy as np
 
 from jaxshear import rng
-from jaxshear.observables import MISSING_AT_ZERO, OBSERVABLES, to_value
+from jaxshear.observables import to_value
 
 
 @dataclasses.dataclass(frozen=True)
 class EnsembleResult:
     """Observables of an ensemble on the time grid, as NumPy arrays.
 
-    t: (G,) recorded steps. values[name] / window[name]: (S, G) float64 per sample, the
-    value at t and the average over the window (t_{g-1}, t] (NaN where missing: the
-    Hamming distance at t = 0). samples: (S,) sample indices. snapshot_t: (P,) steps of
-    the snapshots; snapshots: (Q, P, *public_shape) float64 densities of the Q samples
-    ``snapshot_samples``, NaN off the lattice (None if none were asked). final_levels /
-    final_total: the final field as
+    t: (G,) recorded steps. values[name] / window[name]: (S, G, *dims) float64 per sample,
+    the value at t and the average over the window (t_{g-1}, t] (NaN where missing: the
+    Hamming distance at t = 0); dims are the observable's extra dimensions, if any.
+    samples: (S,) sample indices. snapshot_t: (P,) steps of the snapshots; snapshots:
+    (Q, P, *public_shape) float64 densities of the Q samples ``snapshot_samples``, NaN off
+    the lattice (None if none were asked). final_levels / final_total: the final field as
     integer levels in the public layout (-1 off the lattice) and its level sum, if asked.
     info: what produced the result.
     """
@@ -83,32 +83,26 @@ def assemble(ens, runs, return_final) -> EnsembleResult:
     runs (None for batches not started)."""
     model, grid, ids = ens.model, ens.grid, ens.ids
     lat, arith = model.lattice, model.arithmetic
-    kw = {
-        "grid": model.grid,
-        "band_cells": lat.band_cells,
-        "off_cells": lat.n_cells - lat.band_cells,
-        "length": lat.length,
-    }
+    scale = model.scale
     lengths = np.diff(grid, prepend=-1)
     n = ids.size
-    values = {name: np.full((n, grid.size), np.nan) for name in model.observables}
-    window = {name: np.full((n, grid.size), np.nan) for name in model.observables}
+    values = {o.name: np.full((n, grid.size, *o.shape), np.nan) for o in model.entries}
+    window = {o.name: np.full((n, grid.size, *o.shape), np.nan) for o in model.entries}
     for i, run in enumerate(runs):
         if run is None:
             continue
         start, stop = ens.ranges[i]
         rec = run.tables()
         done = rec.reached
-        for name in model.observables:
-            record = OBSERVABLES[name].record
-            v = to_value(name, rec.value[record][: run.keep][:, done], 1, **kw)
-            w = to_value(name, rec.window_sums(record)[: run.keep][:, done], lengths[done], **kw)
-            values[name][start:stop, done] = v
-            window[name][start:stop, done] = w
-    for name in model.observables:
-        if OBSERVABLES[name].record in MISSING_AT_ZERO:
-            values[name][:, grid == 0] = np.nan
-            window[name][:, grid == 0] = np.nan
+        for o in model.entries:
+            raw = rec.value[o.record][: run.keep][:, done]
+            sums = rec.window_sums(o.record)[: run.keep][:, done]
+            values[o.name][start:stop, done] = to_value(o.name, raw, 1, scale)
+            window[o.name][start:stop, done] = to_value(o.name, sums, lengths[done], scale)
+    for o in model.entries:
+        if o.missing_at_zero:
+            values[o.name][:, grid == 0] = np.nan
+            window[o.name][:, grid == 0] = np.nan
 
     def density(stored):
         return lat.to_public(model.values_of(model.decode(np.asarray(stored))))
@@ -128,8 +122,10 @@ def assemble(ens, runs, return_final) -> EnsembleResult:
         final_levels = np.concatenate(
             [lat.to_public(model.decode(r.fields()[: r.keep]), fill=-1) for r in runs]
         ).astype(np.int64)
-        if model.carries_total:
-            final_total = np.concatenate([np.asarray(r.state.total)[: r.keep] for r in runs])
+        if "total" in runs[0].state.carry:
+            final_total = np.concatenate(
+                [np.asarray(r.state.carry["total"])[: r.keep] for r in runs]
+            )
     info = {
         "lattice": lat.kind,
         "disorder": lat.disorder,

@@ -174,7 +174,7 @@ def plan(
 
         batch = min(batch_size or auto_batch(model, count, n_dev, chunk), count)
         host = _host_estimate(
-            acc, model, count, batch, points, chunk, snap_t, snap_q, len(scene.observables)
+            acc, model, count, batch, points, chunk, snap_t, snap_q, model.record_width
         )[2]
         if host_budget is not None and host + compiled > host_budget:
             raise RunError(
@@ -217,7 +217,7 @@ def plan(
             model, batch, chunk, n_used, kept_samples=_waiting(model, count - batch)
         )
         kept, transient, host = _host_estimate(
-            acc, model, count, batch, points, chunk, snap_t, snap_q, len(scene.observables)
+            acc, model, count, batch, points, chunk, snap_t, snap_q, model.record_width
         )
         if host_budget is not None:
             need = host + compiled + (n_used * device + kept_states if shared else 0)

@@ -23,12 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxshear import observables as registry
 from jaxshear import rng
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.distributions import UNIFORM, Family
 from jaxshear.dynamics import Model
 from jaxshear.lattice import LATTICES, MIN_WIDTH, generations, lattice_of
-from jaxshear.observables import DEFAULT, NAMES
+from jaxshear.observables import DEFAULT
 from jaxshear.recording import time_grid
 
 MAX_NAME = 200  # bytes of a scene name: "<name>.nc" and its checkpoint names must fit a file name
@@ -236,11 +237,12 @@ class Scene:
             if s > rng.MAX_STEP:
                 _fail("steps", f"must be <= {rng.MAX_STEP} (size {n})", s)
         obs = _seq("observables", self.observables)
+        known = registry.names()  # those registered now
         for i, o in enumerate(obs):
-            _str(f"observables[{i}]", o, NAMES)
+            _str(f"observables[{i}]", o, known)
         if len(set(obs)) != len(obs):
             _fail("observables", "must not repeat", list(obs))
-        set_(self, "observables", tuple(o for o in NAMES if o in obs))
+        set_(self, "observables", tuple(o for o in known if o in obs))
         _str("arithmetic", self.arithmetic)
         for field, kind in _FIELD_TYPES.items():
             value = getattr(self, field)

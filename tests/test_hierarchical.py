@@ -128,9 +128,13 @@ def test_bad_hierarchical_input_is_refused():
     with pytest.raises(ValueError, match=r"disorder must be 'bond' on the hierarchical"):
         jaxshear.simulate("hierarchical", "site", 8)
     with pytest.raises(
-        ValueError, match=r"band_jump and band_displacement are not defined on the hierarchical"
+        ValueError, match=r"^observables: band_jump is not defined on the hierarchical lattice"
     ):
         jaxshear.simulate("hierarchical", "bond", 8, observables=["band_jump"])
+    with pytest.raises(
+        ValueError, match=r"band_jump and band_displacement are not defined on the hierarchical"
+    ):
+        jaxshear.simulate("hierarchical", "bond", 8, observables=["band_displacement", "band_jump"])
     with pytest.raises(ValueError, match=r"branches \(b\) and segments \(s\) must be >= 2"):
         jaxshear.simulate("hierarchical", "bond", 8, branches=1)
 

@@ -39,12 +39,13 @@ def test_carry_holds_only_what_the_observables_need():
     full_state, full = chunk_jaxpr(jaxshear.DEFAULT_OBSERVABLES)
     band_state, band = chunk_jaxpr(["band_density"])
     # full: field, running total, previous band (rows and steps), one buffer per record
-    assert [leaf.shape for leaf in jax.tree.leaves(full_state)] == [
-        LAT.internal_shape,
-        (),
-        (LAT.length,),
-        (LAT.length - 1,),
-    ]
+    assert full_state.field.shape == LAT.internal_shape
+    assert {k: v.shape for k, v in full_state.carry.items()} == {
+        "total": (),
+        "prev_j": (LAT.length,),
+        "prev_k": (LAT.length - 1,),
+    }
+    assert len(jax.tree.leaves(full_state)) == 4
     assert [leaf.shape for leaf in jax.tree.leaves(band_state)] == [LAT.internal_shape]
     carry_full, carry_band = loop_carry(full), loop_carry(band)  # a batch of 2 samples
     assert ((2, LAT.length), "int32") in carry_full  # the previous band's rows

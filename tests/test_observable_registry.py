@@ -1,0 +1,156 @@
+"""Adding an observable is one entry in the registry (jaxshear.observables): a toy
+observable that carries state across steps (the last bands) and has a dimension of its own
+(the lag) runs through simulate, the runner, checkpoint/resume and the netCDF file, and
+its values equal a plain NumPy computation from the bands of the one-sample step."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from conftest import StopAfter
+
+import jaxshear
+from jaxshear import dynamics, observables, rng
+from jaxshear.arithmetic import Arithmetic
+from jaxshear.dynamics import Model
+from jaxshear.lattice import Lattice
+from jaxshear.observables import Carry, Dim, Observable
+from jaxshear.runner import Checkpointing
+
+LAGS = (1, 2, 3)
+
+# --- the toy observable: the whole of what adding it takes -----------------------------
+HISTORY = Carry(
+    "band_history",
+    init=lambda model, levels: {
+        "history": jnp.full((len(LAGS), model.lattice.length), -1, jnp.int32)
+    },
+    update=lambda step: {
+        "history": jnp.concatenate([step.band.j[None], step.carry["history"][:-1]])
+    },
+    nbytes=lambda model: 4 * len(LAGS) * model.lattice.length,
+)
+OVERLAP = Observable(
+    "band_overlap",
+    "columns where the shear band is where it was lag steps before",
+    "1",
+    "none (a test of the registry)",
+    record="overlap",
+    compute=lambda step: jnp.sum(step.band.j[None] == step.carry["history"], axis=1),
+    value=observables.per_step,
+    carries=("band_history",),
+    dims=(Dim("lag", LAGS, "steps between the two bands"),),
+    bound=lambda model: model.lattice.length,
+)
+
+SCENE = """\
+name = "overlap"
+lattice = "square"
+disorder = "site"
+sizes = [6]
+samples = 3
+seed = 11
+steps = 10
+observables = ["band_overlap", "hamming_distance"]
+"""
+
+
+@pytest.fixture(scope="module")
+def registered():
+    with observables.registered(OVERLAP, HISTORY):
+        yield
+
+
+def numpy_overlaps(length, seed, sample, steps):
+    """Overlaps (steps + 1, lags) from the bands that the one-sample step finds, counted in
+    NumPy (the band at t = steps is measured without a refresh)."""
+    model = Model(Lattice("square", "site", length, length), Arithmetic())
+    key = rng.sample_key(seed, sample)
+    with jax.enable_x64(True):
+        state = dynamics.initial_state(model, seed, sample)
+        bands = []
+        for t in range(steps + 1):
+            bands.append(np.asarray(dynamics.find(model, state)[0].j))
+            state, _ = dynamics.step(model, state, key, t)
+    out = np.zeros((steps + 1, len(LAGS)), np.int64)
+    for t, band in enumerate(bands):
+        for i, lag in enumerate(LAGS):
+            if t - lag >= 0:
+                out[t, i] = np.sum(band == bands[t - lag])
+    return out
+
+
+def test_a_toy_observable_runs_through_simulate(registered):
+    r = jaxshear.simulate(
+        "square", "site", 6, samples=3, steps=10, seed=11, observables=("band_overlap",)
+    )
+    assert r.values["band_overlap"].shape == (3, 11, len(LAGS))
+    for s in range(3):
+        want = numpy_overlaps(6, 11, s, 10)
+        np.testing.assert_array_equal(r.values["band_overlap"][s], want)
+        np.testing.assert_array_equal(r.window["band_overlap"][s], want)  # windows of 1 step
+    np.testing.assert_array_equal(r.mean("band_overlap"), r.values["band_overlap"].mean(0))
+
+
+def test_a_toy_observable_runs_through_the_runner_and_the_file(registered, tmp_path):
+    scene = jaxshear.Scene.from_toml_string(SCENE)
+    out = tmp_path / "overlap.nc"
+    ds = jaxshear.run(scene, output=out, progress=False)
+    back = jaxshear.open_result(out)
+    for d in (ds, back):
+        assert d["band_overlap"].dims == ("size", "point", "lag")
+        assert d["band_overlap_per_sample"].dims == ("size", "sample", "point", "lag")
+        np.testing.assert_array_equal(d["lag"].values, LAGS)
+        assert d["lag"].attrs["long_name"] == "steps between the two bands"
+        per = d["band_overlap_per_sample"].sel(size=6).values
+        for s in range(3):
+            np.testing.assert_array_equal(per[s], numpy_overlaps(6, 11, s, 10))
+        # the lag-1 overlap of sites is the number of columns the band kept
+        ham = d["hamming_distance_per_sample"].sel(size=6).values[:, 1:]
+        np.testing.assert_array_equal(per[:, 1:, 0], 6 - ham)
+    assert scene.observables == ("hamming_distance", "band_overlap")  # canonical order
+
+
+def test_a_toy_observable_survives_checkpoint_and_resume(registered, tmp_path):
+    scene = jaxshear.Scene.from_toml_string(SCENE)
+    whole = jaxshear.run(scene, write=False, progress=False, chunk=4)
+    out = tmp_path / "overlap.nc"
+    kw = {"output": out, "progress": False, "chunk": 4, "checkpoint": Checkpointing(1)}
+    partial = jaxshear.run(scene, stop=StopAfter(1), keep_state=True, **kw)
+    assert partial.attrs["partial"] == 1
+    assert _saved_arrays(tmp_path / "overlap.nc.ckpt") >= {"state.history", "rec.value.overlap"}
+    resumed = jaxshear.run(scene, resume=True, **kw)
+    for var in whole.data_vars:
+        np.testing.assert_array_equal(resumed[var].values, whole[var].values, err_msg=var)
+
+
+def _saved_arrays(folder) -> set:
+    """The names of the arrays of a checkpoint's batch files."""
+    names = set()
+    for path in folder.glob("N*-b*-g*.npz"):
+        with np.load(path) as z:
+            names |= set(z.files)
+    return names
+
+
+def test_registering_refuses_clashes_and_unregistering_forgets():
+    clash = dataclasses.replace(OVERLAP, name="mean_density")
+    with pytest.raises(ValueError, match="'mean_density' is already registered"):
+        observables.register(clash)
+    same_record = dataclasses.replace(OVERLAP, name="toy", record="band_sum")
+    with pytest.raises(ValueError, match="record 'band_sum' is already registered"):
+        observables.register(same_record)
+    lost = dataclasses.replace(OVERLAP, name="toy", record="toy", carries=("nowhere",))
+    with pytest.raises(ValueError, match="toy needs carry 'nowhere', not given"):
+        observables.register(lost)
+    toy = dataclasses.replace(OVERLAP, name="toy", record="toy")
+    with observables.registered(toy, HISTORY):
+        assert "toy" in observables.names()
+        assert jaxshear.Scene.from_toml_string(SCENE.replace("band_overlap", "toy"))
+    assert "toy" not in observables.names()
+    with pytest.raises(ValueError, match="unknown observable 'toy'"):
+        Model(Lattice("square", "site", 6, 6), Arithmetic(), ("toy",))
+    with pytest.raises(ValueError, match=r"observables\[0\]"):
+        jaxshear.Scene.from_toml_string(SCENE.replace("band_overlap", "toy"))
