@@ -7,7 +7,10 @@ Public API (everything else may change):
   declarative experiment, validated, read from and written to TOML; :func:`default_scene`.
 - :func:`run`: run a scene; returns an xarray Dataset (and writes it to netCDF).
 - :func:`open_result`, :func:`scene_of`, :func:`write_netcdf`: result files.
-- :func:`simulate`: the array-level ensemble entry point (NumPy results).
+- :func:`simulate`: the array-level ensemble entry point (NumPy results), with a
+  :class:`Model` (the physics: ``Scene.model(N)`` or :func:`model`), a :class:`Record`
+  (what to record) and an :class:`Execution` (batch size, chunk, devices, memory budget,
+  progress).
 - :func:`find_band`: the band (minimal directed path) of one density field.
 - :func:`ground_states`: the bands of many independent fields, no dynamics (statics).
 - :func:`time_grid`: the recording grid.
@@ -21,10 +24,13 @@ Documentation: README.md and docs/ (docs/api.md for this API).
 from jaxshear._version import __version__
 from jaxshear.arithmetic import DEFAULT_BITS, MODES
 from jaxshear.devices import use_cpu_cores
+from jaxshear.dynamics import Model
 from jaxshear.ensemble import EnsembleResult, GroundStates, ground_states, simulate
+from jaxshear.keywords import make_model as model
 from jaxshear.lattice import DISORDERS, LATTICES, MIN_LENGTH, MIN_WIDTH, STEPS
 from jaxshear.observables import DEFAULT as DEFAULT_OBSERVABLES
 from jaxshear.observables import OBSERVABLES
+from jaxshear.options import Execution, Record
 from jaxshear.recording import time_grid
 from jaxshear.scene import Distribution, Grid, Scene, SceneError, Snapshots, default_scene
 from jaxshear.transfer import PublicBand, find_band
@@ -59,9 +65,12 @@ __all__ = [
     "STEPS",
     "Distribution",
     "EnsembleResult",
+    "Execution",
     "Grid",
     "GroundStates",
+    "Model",
     "PublicBand",
+    "Record",
     "Scene",
     "SceneError",
     "Snapshots",
@@ -69,6 +78,7 @@ __all__ = [
     "default_scene",
     "find_band",
     "ground_states",
+    "model",
     "open_result",
     "run",
     "scene_of",

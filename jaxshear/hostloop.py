@@ -10,23 +10,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxshear import dynamics, rng
-from jaxshear.arithmetic import Arithmetic
-from jaxshear.distributions import UNIFORM, Family
 from jaxshear.dynamics import Model
 from jaxshear.kernels import kernels
-from jaxshear.lattice import lattice_of
-from jaxshear.memory import auto_batch
-from jaxshear.observables import DEFAULT
+from jaxshear.memory import auto_batch, device_bytes, largest_batch
+from jaxshear.options import Execution, Record, check_int
 from jaxshear.recording import Recorder, time_grid
 from jaxshear.results import EnsembleResult, assemble
-
-
-def _check_int(name, value, minimum):
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise TypeError(f"{name} must be an integer, got {value!r}")
-    if value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value}")
-    return int(value)
 
 
 def _initial_levels(model: Model, field, n_samples: int) -> np.ndarray:
@@ -60,154 +49,84 @@ def _initial_levels(model: Model, field, n_samples: int) -> np.ndarray:
     return np.clip(levels, model.initial.min_level(bits), model.initial.max_level(bits))
 
 
-def family_of(spec, where: str) -> Family:
-    """A Family from a Family, a family name, or a dict {"family": name, **params}."""
-    if spec is None:
-        return UNIFORM
-    if isinstance(spec, Family):
-        return spec
-    if isinstance(spec, str):
-        return Family.make(spec, where=where)
-    if isinstance(spec, dict):
-        params = dict(spec)
-        return Family.make(params.pop("family", "uniform"), where=where, **params)
-    raise TypeError(f"{where} must be a distribution name, a dict or a Family, got {spec!r}")
-
-
-def make_model(
-    lattice="square",
-    disorder="site",
-    size=None,
-    *,
-    length=None,
-    width=None,
-    arithmetic="exact",
-    bits=None,
-    observables=DEFAULT,
-    branches=2,
-    segments=2,
-    initial=None,
-    refresh=None,
-    objective="min",
-    start_row=None,
-    end_row=None,
-) -> Model:
-    """The validated Model of the keyword form of :func:`jaxshear.simulate` (the refresh
-    law defaults to the initial one)."""
-    return Model(
-        lattice_of(lattice, disorder, size, length, width, branches, segments),
-        Arithmetic(arithmetic, bits),
-        tuple(observables),
-        initial=family_of(initial, "initial"),
-        refresh=family_of(initial if refresh is None else refresh, "refresh"),
-        objective=objective,
-        start_row=start_row,
-        end_row=end_row,
-    )
-
-
 class Ensemble:
     """A validated ensemble of one lattice size, run batch after batch on the devices.
 
-    :func:`simulate` is ``Ensemble(...).run()`` then ``.result()``. The I/O layer uses the
-    hooks of :meth:`run` to checkpoint: :meth:`export_batch` gives a batch's full state as
-    plain NumPy arrays and :meth:`import_batch` restores it, possibly for a longer run.
-    Arguments as for :func:`simulate`; ``model``: a validated Model (for example a scene's
-    ``scene.model(N)``) instead of the lattice, disorder, size, arithmetic, observables,
-    distributions, objective and ends. ``keep_states=False`` frees each batch's final
+    :func:`jaxshear.simulate` is ``Ensemble(...).run()`` then ``.result()``. The runner
+    uses the hooks of :meth:`run` to checkpoint: :meth:`export_batch` gives a batch's full
+    state as plain NumPy arrays and :meth:`import_batch` restores it, possibly for a
+    longer run. ``model``: a validated Model (for example a scene's ``scene.model(N)``);
+    samples, steps, seed, initial_field and first_sample as for :func:`simulate`;
+    ``record`` (:class:`jaxshear.options.Record`) and ``execution``
+    (:class:`jaxshear.options.Execution`). ``keep_states=False`` frees each batch's final
     state once it is measured (memory then stays that of one batch, whatever the number of
     samples; :meth:`export_batch` and ``result(return_final=True)`` need the states).
     """
 
     def __init__(
         self,
-        lattice="square",
-        disorder="site",
-        size=None,
+        model: Model,
         *,
-        length=None,
-        width=None,
         samples=1,
         steps=0,
         seed=0,
-        arithmetic="exact",
-        bits=None,
-        observables=DEFAULT,
+        record: Record | None = None,
+        execution: Execution | None = None,
         initial_field=None,
-        snapshot_steps=(),
-        snapshot_samples=None,
-        linear_until=10,
-        points_per_decade=10,
-        batch_size=None,
-        chunk=256,
         first_sample=0,
-        devices=None,
-        branches=2,
-        segments=2,
-        initial=None,
-        refresh=None,
-        objective="min",
-        start_row=None,
-        end_row=None,
         keep_states=True,
-        model: Model | None = None,
     ):
-        self.keep_states = keep_states
-        if model is None:
-            model = make_model(
-                lattice,
-                disorder,
-                size,
-                length=length,
-                width=width,
-                arithmetic=arithmetic,
-                bits=bits,
-                observables=observables,
-                branches=branches,
-                segments=segments,
-                initial=initial,
-                refresh=refresh,
-                objective=objective,
-                start_row=start_row,
-                end_row=end_row,
-            )
-        elif not isinstance(model, Model):
+        if not isinstance(model, Model):
             raise TypeError(f"model must be a jaxshear Model, got {type(model).__name__}")
-        self.model = model
-        samples = _check_int("samples", samples, 1)
-        self.steps = steps = _check_int("steps", steps, 0)
+        record = Record() if record is None else record
+        execution = Execution() if execution is None else execution
+        if not isinstance(record, Record):
+            raise TypeError(f"record must be a jaxshear Record, got {type(record).__name__}")
+        if not isinstance(execution, Execution):
+            raise TypeError(
+                f"execution must be a jaxshear Execution, got {type(execution).__name__}"
+            )
+        self.model, self.record, self.execution = model, record, execution
+        self.keep_states = keep_states
+        samples = check_int("samples", samples, 1)
+        self.steps = steps = check_int("steps", steps, 0)
         if steps > rng.MAX_STEP:
             raise ValueError(f"steps must be <= {rng.MAX_STEP}, got {steps}")
-        self.seed = seed = _check_int("seed", seed, 0)
+        self.seed = seed = check_int("seed", seed, 0)
         if seed > rng.MAX_SEED:
             raise ValueError(f"seed must be < 2**63, got {seed}")
-        first_sample = _check_int("first_sample", first_sample, 0)
+        first_sample = check_int("first_sample", first_sample, 0)
         if first_sample + samples > 2**32:
             raise ValueError(f"sample indices must be < 2**32, got up to {first_sample + samples}")
-        self.chunk = _check_int("chunk", chunk, 1)
-        devices = tuple(jax.devices() if devices is None else devices)
-        if not devices:
-            raise ValueError("devices must hold at least one device")
-        if batch_size is None:
-            batch = auto_batch(model, samples, len(devices), self.chunk)
+        self.chunk = execution.chunk
+        devices = jax.devices() if execution.devices is None else execution.devices
+        devices = tuple(devices)
+        budget = execution.memory_budget
+        if budget is not None and largest_batch(model, budget, self.chunk, 1) < 1:
+            raise ValueError(
+                f"memory_budget {budget:g} bytes is less than one sample needs on a device "
+                f"({device_bytes(model, 1, self.chunk)} bytes at chunk={self.chunk})"
+            )
+        if execution.batch_size is None:
+            batch = auto_batch(model, samples, len(devices), self.chunk, budget)
         else:
-            batch = _check_int("batch_size", batch_size, 1)
+            batch = execution.batch_size
         # a batch holds a whole number of samples per device (padding repeats a sample);
         # a batch smaller than the device count uses as many devices as it has samples
         batch = min(batch, samples)
         # equal batches (one compiled shape): the same count of batches, evenly filled
         self.batch = batch = -(-samples // -(-samples // batch))
         self.devices = devices[:batch]
-        self.grid = time_grid(steps, linear_until, points_per_decade)
-        snaps = np.unique(np.asarray(snapshot_steps, dtype=np.int64).reshape(-1))
+        self.grid = time_grid(steps, record.linear_until, record.points_per_decade)
+        snaps = np.asarray(record.snapshot_steps, dtype=np.int64)
         if snaps.size and (snaps.min() < 0 or snaps.max() > steps):
             raise ValueError(f"snapshot_steps must lie in [0, steps={steps}], got {snaps.tolist()}")
         self.snaps = snaps
         self.ids = first_sample + np.arange(samples, dtype=np.int64)
-        if snapshot_samples is None:
+        if record.snapshot_samples is None:
             snap_ids = self.ids
         else:
-            snap_ids = np.asarray(snapshot_samples, dtype=np.int64).reshape(-1)
+            snap_ids = np.asarray(record.snapshot_samples, dtype=np.int64)
             missing = np.setdiff1d(snap_ids, self.ids)
             if missing.size:
                 raise ValueError(
@@ -229,6 +148,7 @@ class Ensemble:
         i (a checkpoint hook). after_batch(i): when batch i is finished. stop(): polled
         after each chunk; True ends the run at a chunk boundary.
         """
+        progress = self.execution.progress if progress is None else progress
         with jax.enable_x64(True):
             for i in range(len(self.ranges)):
                 run = self.runs.get(i) or self._fresh(i)

@@ -20,6 +20,7 @@ from jaxshear.checkpoint import CheckpointError, Store, output_lock
 from jaxshear.hostloop import Ensemble
 from jaxshear.io import to_dataset, write_netcdf
 from jaxshear.memory import auto_batch
+from jaxshear.options import Execution, Record
 from jaxshear.scene import Scene, short_repr
 
 LENGTH_FIELDS = ("steps", "t_over_N")
@@ -622,22 +623,21 @@ class _Run:
         batch = p["batch"]
         if self.manifest is not None:
             batch = self.manifest["batch_sizes"].get(str(p["size"]), batch)
-        return Ensemble(
-            model=s.model(p["size"]),
-            samples=p["samples"],
-            steps=p["steps"],
-            seed=s.seed,
-            snapshot_steps=s.snapshots.steps_for(p["size"]),
-            snapshot_samples=[
-                i
-                for i in s.snapshots.samples
-                if p["first_sample"] <= i < p["first_sample"] + p["samples"]
-            ],
+        first, count = p["first_sample"], p["samples"]
+        record = Record(
             linear_until=s.grid.linear_until,
             points_per_decade=s.grid.points_per_decade,
-            batch_size=batch,
-            chunk=self.chunk,
-            first_sample=p["first_sample"],
+            snapshot_steps=s.snapshots.steps_for(p["size"]),
+            snapshot_samples=[i for i in s.snapshots.samples if first <= i < first + count],
+        )
+        return Ensemble(
+            s.model(p["size"]),
+            samples=count,
+            steps=p["steps"],
+            seed=s.seed,
+            record=record,
+            execution=Execution(batch_size=batch, chunk=self.chunk),
+            first_sample=first,
             keep_states=self.store is not None,  # until saved (then freed), for checkpoints
         )
 

@@ -6,7 +6,17 @@ import dataclasses
 
 import numpy as np
 
+from jaxshear.dynamics import Model
 from jaxshear.hostloop import Ensemble
+from jaxshear.keywords import (
+    EXECUTION_KEYS,
+    MODEL_KEYS,
+    check_keywords,
+    make_model,
+    refuse_both,
+    settings_of,
+)
+from jaxshear.options import Execution
 
 
 @dataclasses.dataclass(frozen=True)
@@ -22,24 +32,48 @@ class GroundStates:
 
 
 def ground_states(
-    lattice="square", disorder="site", size=None, *, samples=1, seed=0, **kw
+    lattice="square",
+    disorder="site",
+    size=None,
+    *,
+    samples=1,
+    seed=0,
+    execution: Execution | None = None,
+    first_sample=0,
+    **keywords,
 ) -> GroundStates:
     """The band of many independent random fields, without dynamics (a zero-step run:
-    one forward sweep and backtrack per sample). Keyword arguments as for
-    :func:`simulate` (length, width, initial, objective, start_row, end_row, arithmetic,
-    bits, batch_size, devices, ...); statics for, e.g., directed-polymer theory."""
-    hier = lattice == "hierarchical"
+    one forward sweep and backtrack per sample); statics for, e.g., directed-polymer
+    theory. ``lattice``: a lattice name, with the model's keywords of :func:`simulate`
+    (length, width, initial, objective, start_row, end_row, arithmetic, bits, ...), or a
+    validated Model (its observables are replaced by the band's density and
+    displacement). ``execution`` or its keywords (batch_size, chunk, devices, ...)."""
+    check_keywords("ground_states", keywords, set(MODEL_KEYS) | set(EXECUTION_KEYS))
+    model_kw = {k: v for k, v in keywords.items() if k in MODEL_KEYS}
+    if "observables" in model_kw:
+        raise TypeError(
+            "ground_states() records the band's density and displacement: remove observables"
+        )
+    if isinstance(lattice, Model):
+        refuse_both(
+            "the model",
+            "ground_states(model, ...)",
+            {"disorder": disorder, "size": size, **model_kw},
+        )
+        base = lattice
+    else:
+        base = make_model(lattice, disorder, size, **model_kw)
+    hier = base.lattice.is_hierarchical
     obs = ("band_density",) if hier else ("band_density", "band_displacement")
+    model = dataclasses.replace(base, observables=obs)
     ens = Ensemble(
-        lattice,
-        disorder,
-        size,
+        model,
         samples=samples,
         steps=0,
         seed=seed,
-        observables=obs,
+        execution=settings_of(Execution, execution, "execution", keywords),
+        first_sample=first_sample,
         keep_states=False,
-        **kw,
     )
     ens.run()
     model = ens.model

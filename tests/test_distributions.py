@@ -213,9 +213,10 @@ def test_many_sample_statics_keep_one_batch_of_fields_at_a_time():
     state, so memory does not grow with the number of samples; results are unchanged."""
     from jaxshear.ensemble import Ensemble
 
-    kw = {"length": 12, "width": 8, "samples": 12, "seed": 3, "batch_size": 4}
-    kept = Ensemble("square", "site", steps=5, **kw)
-    freed = Ensemble("square", "site", steps=5, keep_states=False, **kw)
+    model = jaxshear.model("square", "site", length=12, width=8)
+    kw = {"samples": 12, "seed": 3, "steps": 5, "execution": jaxshear.Execution(batch_size=4)}
+    kept = Ensemble(model, **kw)
+    freed = Ensemble(model, keep_states=False, **kw)
     kept.run()
     freed.run()
     assert all(r.state is not None for r in kept.runs.values())
@@ -226,8 +227,9 @@ def test_many_sample_statics_keep_one_batch_of_fields_at_a_time():
         np.testing.assert_array_equal(a.values[name], b.values[name])
     with pytest.raises(ValueError, match="return_final needs the final states"):
         freed.result(return_final=True)
-    g = jaxshear.ground_states("square", "site", **kw)
-    band = jaxshear.simulate("square", "site", steps=0, observables=["band_density"], **kw)
+    kw = {"samples": 12, "seed": 3, "execution": jaxshear.Execution(batch_size=4)}
+    g = jaxshear.ground_states(model, **kw)
+    band = jaxshear.simulate(model, steps=0, **kw)
     np.testing.assert_allclose(g.energy / 12, band.values["band_density"][:, 0], rtol=1e-12)
 
 

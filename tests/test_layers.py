@@ -9,6 +9,8 @@ PACKAGE = Path(__file__).resolve().parent.parent / "jaxshear"
 CORE = (
     "_version",
     "rng",
+    "ties",
+    "options",
     "arithmetic",
     "lattice",
     "distributions",
@@ -90,3 +92,25 @@ def test_no_module_imports_the_package_root():
     for m, deps in imports().items():
         rooted = {d for d in deps if d.startswith("jaxshear.") and d.split(".")[1] not in modules}
         assert not rooted, f"jaxshear/{m}.py imports {sorted(rooted)} from the package root"
+
+
+# The layers, bottom to top (docs/layout.md): a module imports only from its own layer or
+# those below it.
+LAYERS = [
+    ("_version", "rng", "arithmetic", "lattice", "distributions", "devices", "ties", "options"),
+    ("transfer", "hierarchical"),
+    ("observables", "recording", "dynamics", "analysis"),
+    ("memory", "kernels", "results", "hostloop", "keywords", "statics", "ensemble"),
+    ("scene", "io", "checkpoint"),
+    ("runner",),
+    ("plots", "cli", "__main__", "__init__"),
+]
+
+
+def test_every_module_has_a_layer_and_imports_only_downwards():
+    g = internal(imports())
+    rank = {m: i for i, layer in enumerate(LAYERS) for m in layer}
+    assert set(rank) == set(g), f"modules without a layer: {sorted(set(g) - set(rank))}"
+    for m, deps in g.items():
+        up = sorted(d for d in deps if rank[d] > rank[m])
+        assert not up, f"jaxshear/{m}.py (layer {rank[m]}) imports {up} from above"

@@ -7,6 +7,7 @@ import jax
 import jax.numpy as jnp
 import pytest
 
+import jaxshear
 from jaxshear import memory
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.dynamics import Model
@@ -41,15 +42,9 @@ def test_device_estimate_bounds_the_compiled_kernels(
     lattice, disorder, size, arithmetic, bits, batch, chunk
 ):
     ens = Ensemble(
-        lattice,
-        disorder,
-        size,
+        jaxshear.model(lattice, disorder, size, arithmetic=arithmetic, bits=bits),
         samples=batch,
-        arithmetic=arithmetic,
-        bits=bits,
-        batch_size=batch,
-        chunk=chunk,
-        devices=jax.devices()[:1],
+        execution=jaxshear.Execution(batch_size=batch, chunk=chunk, devices=jax.devices()[:1]),
     )
     model = ens.model
     with jax.enable_x64(True):
@@ -74,11 +69,13 @@ def test_device_estimate_bounds_the_compiled_kernels(
 
 def test_host_estimate_bounds_the_traced_peak_of_many_samples_on_a_dense_grid():
     steps, samples = 200, 160
-    kw = {"samples": samples, "steps": steps, "linear_until": steps, "seed": 3}
-    kw.update(keep_states=False, snapshot_steps=[0, 100], snapshot_samples=[0, 1, 2])
-    ens = Ensemble("square", "site", 8, **kw)
-    warm = {**kw, "steps": 2, "linear_until": 2, "snapshot_steps": [0, 1]}
-    Ensemble("square", "site", 8, **warm).run()  # compile the same shapes outside the trace
+    model = jaxshear.model("square", "site", 8)
+    snaps = {"snapshot_steps": [0, 100], "snapshot_samples": [0, 1, 2]}
+    record = jaxshear.Record(linear_until=steps, **snaps)
+    ens = Ensemble(model, samples=samples, steps=steps, seed=3, record=record, keep_states=False)
+    warm = jaxshear.Record(linear_until=2, snapshot_steps=[0, 1], snapshot_samples=[0, 1, 2])
+    # compile the same shapes outside the trace
+    Ensemble(model, samples=samples, steps=2, seed=3, record=warm, keep_states=False).run()
     points = memory.grid_points(steps, steps)
     assert points == ens.grid.size == steps + 1
     tracemalloc.start()

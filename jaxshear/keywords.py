@@ -1,0 +1,149 @@
+"""The keyword form of :func:`jaxshear.simulate` and :func:`jaxshear.ground_states`:
+the validated :class:`jaxshear.dynamics.Model`, :class:`jaxshear.options.Record` and
+:class:`jaxshear.options.Execution` built from keywords, and the refusal of keywords that
+a Model, Record or Execution given instead would ignore."""
+
+from __future__ import annotations
+
+from jaxshear.arithmetic import Arithmetic
+from jaxshear.distributions import UNIFORM, Family
+from jaxshear.dynamics import Model
+from jaxshear.lattice import lattice_of
+from jaxshear.observables import DEFAULT
+from jaxshear.options import Record
+
+
+def family_of(spec, where: str) -> Family:
+    """A Family from a Family, a family name, or a dict {"family": name, **params}."""
+    if spec is None:
+        return UNIFORM
+    if isinstance(spec, Family):
+        return spec
+    if isinstance(spec, str):
+        return Family.make(spec, where=where)
+    if isinstance(spec, dict):
+        params = dict(spec)
+        return Family.make(params.pop("family", "uniform"), where=where, **params)
+    raise TypeError(f"{where} must be a distribution name, a dict or a Family, got {spec!r}")
+
+
+def make_model(
+    lattice="square",
+    disorder="site",
+    size=None,
+    *,
+    length=None,
+    width=None,
+    arithmetic="exact",
+    bits=None,
+    observables=DEFAULT,
+    branches=2,
+    segments=2,
+    initial=None,
+    refresh=None,
+    objective="min",
+    start_row=None,
+    end_row=None,
+) -> Model:
+    """The validated Model of the keyword form of :func:`jaxshear.simulate` (the refresh
+    law defaults to the initial one)."""
+    return Model(
+        lattice_of(lattice, disorder, size, length, width, branches, segments),
+        Arithmetic(arithmetic, bits),
+        tuple(observables),
+        initial=family_of(initial, "initial"),
+        refresh=family_of(initial if refresh is None else refresh, "refresh"),
+        objective=objective,
+        start_row=start_row,
+        end_row=end_row,
+    )
+
+
+MODEL_KEYS = (
+    "length",
+    "width",
+    "arithmetic",
+    "bits",
+    "observables",
+    "branches",
+    "segments",
+    "initial",
+    "refresh",
+    "objective",
+    "start_row",
+    "end_row",
+)
+# keyword -> field of the Record / Execution
+RECORD_KEYS = {
+    "linear_until": "linear_until",
+    "points_per_decade": "points_per_decade",
+    "snapshot_steps": "snapshot_steps",
+    "snapshot_samples": "snapshot_samples",
+    "return_final": "final",
+}
+EXECUTION_KEYS = {k: k for k in ("batch_size", "chunk", "devices", "progress", "memory_budget")}
+
+
+_DEFAULTS = {
+    "disorder": "site",
+    "size": None,
+    "length": None,
+    "width": None,
+    "arithmetic": "exact",
+    "bits": None,
+    "observables": DEFAULT,
+    "branches": 2,
+    "segments": 2,
+    "initial": None,
+    "refresh": None,
+    "objective": "min",
+    "start_row": None,
+    "end_row": None,
+    "linear_until": 10,
+    "points_per_decade": 10,
+    "snapshot_steps": (),
+    "snapshot_samples": None,
+    "return_final": False,
+    "batch_size": None,
+    "chunk": 256,
+    "devices": None,
+    "progress": None,
+    "memory_budget": None,
+}
+
+
+def refuse_both(what: str, form: str, given: dict) -> None:
+    """Refuse keywords that the object given instead would ignore (those left at their
+    defaults are harmless)."""
+
+    def same(a, b):
+        try:
+            return a is b or bool(a == b)
+        except (TypeError, ValueError):  # arrays
+            return False
+
+    clash = sorted(k for k, v in given.items() if not same(v, _DEFAULTS[k]))
+    if clash:
+        raise TypeError(f"{form} takes {what}'s parameters from {what}: remove {', '.join(clash)}")
+
+
+def settings_of(cls, given, name: str, keywords: dict):
+    """The Record or Execution: ``given``, or one made from the keyword form's keywords."""
+    keys = RECORD_KEYS if cls is Record else EXECUTION_KEYS
+    mine = {k: v for k, v in keywords.items() if k in keys}
+    if given is None:
+        return cls(**{keys[k]: v for k, v in mine.items()})
+    if not isinstance(given, cls):
+        raise TypeError(f"{name} must be a jaxshear {cls.__name__}, got {type(given).__name__}")
+    refuse_both(f"the {name}", f"simulate(..., {name}=...)", mine)
+    return given
+
+
+def check_keywords(function: str, keywords: dict, allowed=None) -> None:
+    """Refuse keywords that none of the model, record and execution take."""
+    allowed = (
+        set(MODEL_KEYS) | set(RECORD_KEYS) | set(EXECUTION_KEYS) if allowed is None else allowed
+    )
+    unknown = sorted(set(keywords) - set(allowed))
+    if unknown:
+        raise TypeError(f"{function}() got unexpected keyword arguments: {', '.join(unknown)}")
