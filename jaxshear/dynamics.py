@@ -95,9 +95,9 @@ class Model:
 
     @property
     def max_path(self) -> int:
-        """Largest path sum the sweep can form (with a sentinel's headroom at fixed ends)."""
-        path = self.lattice.band_cells * self.max_level
-        return 2 * path + 1 if self.fixed_start else path
+        """Largest number the sweep can form (with the start sentinel's headroom at a
+        fixed start: :func:`jaxshear.transfer.start_sentinel`)."""
+        return transfer.largest_sum(self.lattice.band_cells, 0, self.max_level, self.fixed_start)
 
     @property
     def dtype(self):
@@ -146,12 +146,11 @@ class Model:
         lat = self.lattice
         start = end = inf = None
         if self.start_row is not None:
-            start = transfer.compact_site(lat, 0, self.start_row)
-            inf = self.lattice.band_cells * self.max_level + 1
+            start = lat.compact_site(0, self.start_row)
+            exact = self.arithmetic.exact  # stored numbers in [0, max_level]
+            inf = transfer.start_sentinel(lat.band_cells, 0, self.max_level, exact)
         if self.end_row is not None:
-            end = transfer.compact_site(lat, lat.length - 1, self.end_row)
-        if not self.arithmetic.exact:
-            inf = None  # +inf
+            end = lat.compact_site(lat.length - 1, self.end_row)
         return transfer.solve(lat, field, start, end, inf)
 
     # --- what the observables need (their registry: jaxshear.observables) ---------------
@@ -240,7 +239,7 @@ def initial_state(model: Model, seed, sample) -> State:
 def band_index(lat: Lattice, band: transfer.Band) -> tuple[jax.Array, ...]:
     """Internal-layout index of the band's cells: (x, j_x) for sites and for the bonds of
     the hierarchical lattice, (x, k, j_{x+1}) for bond position x."""
-    if lat.is_bond and not lat.is_hierarchical:
+    if lat.has_bond_steps:
         return (jnp.arange(lat.length - 1), band.k, band.j[1:])
     return (jnp.arange(lat.length), band.j)
 

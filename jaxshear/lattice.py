@@ -22,16 +22,11 @@ import functools
 
 import numpy as np
 
-LATTICES = ("square", "tilted", "hierarchical")
 DISORDERS = ("site", "bond")
-
-STEPS = {"square": (-1, 0, 1), "tilted": (-1, 1)}
-OFFSETS = {"square": (1, 0, -1), "tilted": (0, -1)}
 
 # Smallest lattices: L >= 2 so that a band has at least one step, and W large enough
 # that the steps of a site lead to distinct sites (so that a band's rows name its steps).
 MIN_LENGTH = 2
-MIN_WIDTH = {"square": 3, "tilted": 4, "hierarchical": 2}
 
 
 def generations(size: int, base: int) -> int | None:
@@ -42,23 +37,82 @@ def generations(size: int, base: int) -> int | None:
     return n if v == size and n >= 1 else None
 
 
-def check_geometry(
-    lattice: str, disorder: str, length: int, width: int, branches: int = 2, segments: int = 2
-) -> None:
-    """Raise ValueError naming the field, the value and the rule if the geometry is bad."""
-    if lattice not in LATTICES:
-        raise ValueError(f"lattice must be one of {LATTICES}, got {lattice!r}")
-    if disorder not in DISORDERS:
-        raise ValueError(f"disorder must be one of {DISORDERS}, got {disorder!r}")
-    for name, value in (
-        ("length", length),
-        ("width", width),
-        ("branches", branches),
-        ("segments", segments),
-    ):
-        if isinstance(value, bool) or not isinstance(value, int | np.integer):
-            raise TypeError(f"{name} must be an integer, got {value!r}")
-    if lattice == "hierarchical":
+class Geometry:
+    """What one lattice kind is: its steps and their compact offsets, its smallest width,
+    how compact sites map to rows, and its own rules on sizes and end rows. Square and
+    tilted bands are found by the transfer-matrix sweep (:mod:`jaxshear.transfer`); the
+    hierarchical lattice's by its block recursion (``recursive``)."""
+
+    name = ""
+    steps: tuple[int, ...] = ()  # y-increments of a band's steps
+    offsets: tuple[int, ...] = ()  # compact predecessor offsets, one per step
+    min_width = 3
+    recursive = False
+
+    def compact_width(self, width: int) -> int:
+        """Wc: lattice sites per column."""
+        return width
+
+    def rows(self, x, j, width: int):
+        """Public row y of compact site j in column x (NumPy or JAX arrays)."""
+        return j
+
+    def site(self, x: int, row: int, width: int) -> int:
+        """Compact index j of the site (x, row)."""
+        return row
+
+    def on_lattice(self, x: int, row: int) -> bool:
+        """Whether (x, row) is a site of the lattice."""
+        return True
+
+    def check(self, disorder: str, length: int, width: int, branches: int, segments: int):
+        """Raise ValueError naming the field, the value and the rule for a bad size."""
+        if length < MIN_LENGTH:
+            raise ValueError(f"length (L) must be >= {MIN_LENGTH}, got {length}")
+        if width < self.min_width:
+            raise ValueError(
+                f"width (W) must be >= {self.min_width} on the {self.name} lattice, got {width}"
+            )
+
+
+class Square(Geometry):
+    """Square lattice, first and second neighbours: steps -1, 0, +1; j = y."""
+
+    name, steps, offsets, min_width = "square", (-1, 0, 1), (1, 0, -1), 3
+
+
+class Tilted(Geometry):
+    """45-degree tilted lattice, nearest neighbours: steps -1, +1; only sites with x + y
+    even; j = ((x + y) / 2) mod (W / 2), so a step -1 keeps j and +1 increases it."""
+
+    name, steps, offsets, min_width = "tilted", (-1, 1), (0, -1), 4
+
+    def compact_width(self, width):
+        return width // 2
+
+    def rows(self, x, j, width):
+        return (2 * j - x) % width
+
+    def site(self, x, row, width):
+        return (x + row) // 2 % (width // 2)
+
+    def on_lattice(self, x, row):
+        return (x + row) % 2 == 0
+
+    def check(self, disorder, length, width, branches, segments):
+        super().check(disorder, length, width, branches, segments)
+        if width % 2:
+            raise ValueError(f"width (W) must be even on the tilted lattice, got {width}")
+
+
+class Hierarchical(Geometry):
+    """The diamond hierarchical lattice of b branches of s segments, n generations: N =
+    s**n bonds on a band (its columns), W = b**n rows; bands by the block recursion
+    (:mod:`jaxshear.hierarchical`), given by their rows; bonds only, fixed ends already."""
+
+    name, min_width, recursive = "hierarchical", 2, True
+
+    def check(self, disorder, length, width, branches, segments):
         if disorder != "bond":
             raise ValueError(
                 f"disorder must be 'bond' on the hierarchical lattice, got {disorder!r}"
@@ -79,15 +133,32 @@ def check_geometry(
                 f"width must be b**n = {branches**n} on the hierarchical lattice "
                 f"with N = {length}, got {width}"
             )
-        return
-    if length < MIN_LENGTH:
-        raise ValueError(f"length (L) must be >= {MIN_LENGTH}, got {length}")
-    if width < MIN_WIDTH[lattice]:
-        raise ValueError(
-            f"width (W) must be >= {MIN_WIDTH[lattice]} on the {lattice} lattice, got {width}"
-        )
-    if lattice == "tilted" and width % 2:
-        raise ValueError(f"width (W) must be even on the tilted lattice, got {width}")
+
+
+GEOMETRIES = {g.name: g for g in (Square(), Tilted(), Hierarchical())}
+LATTICES = tuple(GEOMETRIES)
+STEPS = {name: g.steps for name, g in GEOMETRIES.items() if not g.recursive}
+OFFSETS = {name: g.offsets for name, g in GEOMETRIES.items() if not g.recursive}
+MIN_WIDTH = {name: g.min_width for name, g in GEOMETRIES.items()}
+
+
+def check_geometry(
+    lattice: str, disorder: str, length: int, width: int, branches: int = 2, segments: int = 2
+) -> None:
+    """Raise ValueError naming the field, the value and the rule if the geometry is bad."""
+    if lattice not in LATTICES:
+        raise ValueError(f"lattice must be one of {LATTICES}, got {lattice!r}")
+    if disorder not in DISORDERS:
+        raise ValueError(f"disorder must be one of {DISORDERS}, got {disorder!r}")
+    for name, value in (
+        ("length", length),
+        ("width", width),
+        ("branches", branches),
+        ("segments", segments),
+    ):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer):
+            raise TypeError(f"{name} must be an integer, got {value!r}")
+    GEOMETRIES[lattice].check(disorder, length, width, branches, segments)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,8 +180,20 @@ class Lattice:
         object.__setattr__(self, "width", int(self.width))
 
     @property
+    def geometry(self) -> Geometry:
+        return GEOMETRIES[self.kind]
+
+    @property
     def is_hierarchical(self) -> bool:
-        return self.kind == "hierarchical"
+        """Bands from the block recursion, not the sweep."""
+        return self.geometry.recursive
+
+    @property
+    def has_bond_steps(self) -> bool:
+        """Cells are bonds indexed by step (bonds off the hierarchical lattice): a band
+        then has a step index per bond position, and bond fields the layouts (L - 1, W, S)
+        public and (L - 1, S, Wc) internal."""
+        return self.is_bond and not self.is_hierarchical
 
     @property
     def generations(self) -> int:
@@ -119,11 +202,11 @@ class Lattice:
 
     @property
     def steps(self) -> tuple[int, ...]:
-        return STEPS[self.kind]
+        return self.geometry.steps
 
     @property
     def offsets(self) -> tuple[int, ...]:
-        return OFFSETS[self.kind]
+        return self.geometry.offsets
 
     @property
     def n_steps(self) -> int:
@@ -132,7 +215,7 @@ class Lattice:
     @property
     def compact_width(self) -> int:
         """Wc: lattice sites per column."""
-        return self.width // 2 if self.kind == "tilted" else self.width
+        return self.geometry.compact_width(self.width)
 
     @property
     def is_bond(self) -> bool:
@@ -157,21 +240,23 @@ class Lattice:
 
     @property
     def public_shape(self) -> tuple[int, ...]:
-        if self.is_bond and not self.is_hierarchical:
+        if self.has_bond_steps:
             return (self.length - 1, self.width, self.n_steps)
         return (self.length, self.width)
 
     @property
     def internal_shape(self) -> tuple[int, ...]:
-        if self.is_bond and not self.is_hierarchical:
+        if self.has_bond_steps:
             return (self.length - 1, self.n_steps, self.compact_width)
         return (self.length, self.compact_width)
 
     def rows(self, x: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Public row y of compact site j in column x (works on NumPy and JAX arrays)."""
-        if self.kind == "tilted":
-            return (2 * j - x) % self.width
-        return j
+        return self.geometry.rows(x, j, self.width)
+
+    def compact_site(self, x: int, row: int) -> int:
+        """Compact index j of the site (x, row)."""
+        return self.geometry.site(x, row, self.width)
 
     def valid_mask(self) -> np.ndarray:
         """Boolean array of the public shape: True where a cell is part of the lattice."""
@@ -204,7 +289,7 @@ def lattice_of(
         if length is not None or width is not None:
             raise ValueError("give either size or length and width, not both")
         length = width = size
-        if lattice == "hierarchical":
+        if lattice in GEOMETRIES and GEOMETRIES[lattice].recursive:
             n = generations(size, segments) if isinstance(size, int) and size > 0 else None
             width = branches**n if n is not None else size
     if length is None or width is None:
@@ -219,7 +304,7 @@ def _index_maps(lat: Lattice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     x = np.arange(length)[:, None]
     j = np.arange(wc)[None, :]
     y = lat.rows(x, j)  # (L, Wc) public row of every compact site
-    if lat.is_bond and not lat.is_hierarchical:
+    if lat.has_bond_steps:
         offsets = np.asarray(lat.offsets)
         xs = np.arange(length - 1)[:, None, None]
         ks = np.arange(lat.n_steps)[None, :, None]
@@ -258,9 +343,9 @@ def check_ends(lat: Lattice, start_row: int | None, end_row: int | None) -> None
             )
         if isinstance(row, bool) or not isinstance(row, int) or not 0 <= row < lat.width:
             raise ValueError(f"{name} must be a row in [0, {lat.width}), got {row!r}")
-        if lat.kind == "tilted" and (x + row) % 2:
+        if not lat.geometry.on_lattice(x, row):
             raise ValueError(
-                f"{name} must have x + y even on the tilted lattice (x = {x}), got {row}"
+                f"{name} must have x + y even on the {lat.kind} lattice (x = {x}), got {row}"
             )
     if end_row is not None and start_row is None:
         raise ValueError(

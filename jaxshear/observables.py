@@ -139,16 +139,10 @@ def _total_update(step: Step):
     return {"total": step.carry["total"] + new - step.band_sum}
 
 
-def _bond_steps(lat) -> bool:
-    """The band has a step index per bond position (bonds of the square and tilted
-    lattices)."""
-    return lat.is_bond and not lat.is_hierarchical
-
-
 def _band_init(model, levels):
     lat = model.lattice
     leaves = {"prev_j": jnp.zeros(lat.length, jnp.int32)}
-    if _bond_steps(lat):
+    if lat.has_bond_steps:
         leaves["prev_k"] = jnp.zeros(lat.length - 1, CHOICE_DTYPE)
     return leaves
 
@@ -162,7 +156,7 @@ def _band_update(step: Step):
 
 def _band_bytes(model) -> int:
     lat = model.lattice
-    return 4 * lat.length + (lat.length - 1 if _bond_steps(lat) else 0)
+    return 4 * lat.length + (lat.length - 1 if lat.has_bond_steps else 0)
 
 
 TOTAL = Carry("total", _total_init, _total_update, lambda model: 8)
@@ -198,7 +192,7 @@ def band_hash(lat, band) -> jax.Array:
     """sum over positions x of (c_x + 1) * 16807**x mod 2**31 - 1 (int64), where c_x is
     the band's cell at x: its compact site for sites, site and step for bonds, the bond's
     row in column x on the hierarchical lattice (a band is given by its rows there)."""
-    if _bond_steps(lat):
+    if lat.has_bond_steps:
         cells = band.j[1:].astype(jnp.int64) * lat.n_steps + band.k.astype(jnp.int64)
     else:
         cells = band.j.astype(jnp.int64)

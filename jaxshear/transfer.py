@@ -135,17 +135,35 @@ def solve(
 
 def compact_site(lat: Lattice, x: int, row: int) -> int:
     """Compact index j of the site (x, row)."""
-    return (x + row) // 2 % lat.compact_width if lat.kind == "tilted" else row
+    return lat.compact_site(x, row)
 
 
-# Integer fields are summed in int64. Every number a sweep or the hierarchical recursion
-# forms is a partial sum of one path's cells, so |sum| <= n * max|value| with n the cells
-# of a band; with a fixed start the other sites of column 0 start at INT_SENTINEL, whose
-# paths must stay above every real path (n * max|value| < INT_SENTINEL / 2) and below
-# 2**63 (INT_SENTINEL + n * max|value|).
-INT_SENTINEL = 2**62
-INT_BOUND_FREE = 2**63  # n * max|value| < 2**63 with a free start
-INT_BOUND_FIXED_START = INT_SENTINEL // 2  # n * max|value| < 2**61 with a fixed start
+# The one rule for a fixed start: the other sites of column 0 start at a sentinel above
+# every path sum, so that no band starts there. In floating point it is +inf. With integer
+# cells in [lo, hi] (lo <= 0 <= hi) every number a sweep forms is a partial sum of one
+# path's n cells, in [n lo, n hi]; the sentinel n (hi - lo) + 1 keeps every path from an
+# excluded site above them all, and the largest number formed is n (2 hi - lo) + 1.
+def start_sentinel(n: int, lo: int, hi: int, integer: bool = True) -> int | None:
+    """The starting cost of the sites a fixed start excludes (None: +inf, for floats)."""
+    if not integer:
+        return None
+    lo, hi = min(int(lo), 0), max(int(hi), 0)
+    return n * (hi - lo) + 1
+
+
+def largest_sum(n: int, lo: int, hi: int, fixed_start: bool) -> int:
+    """The largest |number| a sweep over integer cells in [lo, hi] forms (n cells a band)."""
+    lo, hi = min(int(lo), 0), max(int(hi), 0)
+    if fixed_start:
+        return start_sentinel(n, lo, hi) + n * hi
+    return n * max(hi, -lo)
+
+
+# Integer fields of find_band are summed in int64: n * max|value| < 2**63 with a free start
+# (every partial path sum fits), and < 2**61 with a fixed start (then the largest number
+# formed, at most 3 n max|value| + 1, fits too).
+INT_BOUND_FREE = 2**63
+INT_BOUND_FIXED_START = 2**61
 
 
 class PublicBand(NamedTuple):
@@ -158,7 +176,7 @@ class PublicBand(NamedTuple):
     unwrapped: np.ndarray  # (L,) rows[0] + the cumulative steps: not reduced mod W
 
 
-def _solve_any(lat: Lattice, cost: jax.Array, start=None, end=None) -> Band:
+def _solve_any(lat: Lattice, cost: jax.Array, start=None, end=None, inf=None) -> Band:
     if lat.is_hierarchical:
         from jaxshear import hierarchical
 
@@ -168,7 +186,6 @@ def _solve_any(lat: Lattice, cost: jax.Array, start=None, end=None) -> Band:
         return Band(
             j=rows, k=jnp.zeros(lat.length - 1, CHOICE_DTYPE), energy=hierarchical.energy(pyr)
         )
-    inf = INT_SENTINEL if jnp.issubdtype(cost.dtype, jnp.integer) else None  # fixed start
     return solve(lat, cost, start, end, inf)
 
 
@@ -331,11 +348,16 @@ def find_band(
         internal = internal.astype(np.int64)  # exact: every entry is below 2**63
     elif not np.all(np.isfinite(internal)):
         raise ValueError("density must be finite on every cell of the lattice")
-    start = None if start_row is None else compact_site(lat, 0, start_row)
-    end = None if end_row is None else compact_site(lat, lat.length - 1, end_row)
+    start = None if start_row is None else lat.compact_site(0, start_row)
+    end = None if end_row is None else lat.compact_site(lat.length - 1, end_row)
     cost = -internal if objective == "max" else internal
+    inf = None
+    if start is not None:
+        integer = np.issubdtype(cost.dtype, np.integer)
+        lo, hi = (int(cost.min()), int(cost.max())) if integer else (0, 0)
+        inf = start_sentinel(lat.band_cells, lo, hi, integer)
     with jax.enable_x64(True):
-        band = _solve_any_jit(lat, jnp.asarray(cost), start, end)
+        band = _solve_any_jit(lat, jnp.asarray(cost), start, end, inf)
         j, k, energy = (np.asarray(a) for a in band)
     x = np.arange(lat.length)
     k = k.astype(np.int64)
