@@ -213,12 +213,60 @@ def _geometry(lat: Lattice):
     return lat.generations, lat.segments, lat.branches
 
 
-def with_pyramid(model: Model, state: State) -> State:
-    """The state with its hierarchical pyramid computed from the field (no-op otherwise)."""
-    lat = model.lattice
-    if not lat.is_hierarchical:
+# --- how a lattice finds its band: one interface, two implementations ------------------
+class Sweep:
+    """The square and tilted lattices: each step's band comes from the transfer-matrix
+    sweep and backtrack of the field (:mod:`jaxshear.transfer`); nothing is derived from
+    the field. In a batch the sample axis of the field is axis 1, (L, B, Wc) for sites and
+    (L - 1, B, S, Wc) for bonds, so that the column scan of the vmapped per-sample sweep
+    slices its input without a transpose."""
+
+    field_axis = 1
+
+    def derive(self, model, state):
         return state
-    return state._replace(pyramid=hierarchical.full_recursion(state.field, *_geometry(lat)))
+
+    def find(self, model, state):
+        return model.solve(state.field), None
+
+    def refreshed(self, model, state, found):
+        return state
+
+
+class Recursion:
+    """The hierarchical lattice: the band comes from the block pyramid (costs and choices
+    of every block, derived from the field, :mod:`jaxshear.hierarchical`), which is
+    updated incrementally along the band's blocks after the refresh. Sample axis 0."""
+
+    field_axis = 0
+
+    def derive(self, model, state):
+        pyramid = hierarchical.full_recursion(state.field, *_geometry(model.lattice))
+        return state._replace(pyramid=pyramid)
+
+    def find(self, model, state):
+        rows = hierarchical.band_rows(state.pyramid, *_geometry(model.lattice))
+        energy = hierarchical.energy(state.pyramid)
+        return transfer.Band(j=rows[-1], k=None, energy=energy), rows
+
+    def refreshed(self, model, state, rows):
+        lat = model.lattice
+        pyramid = hierarchical.update(state.pyramid, state.field, rows, *_geometry(lat))
+        return state._replace(pyramid=pyramid)
+
+
+SWEEP, RECURSION = Sweep(), Recursion()
+
+
+def finder(model: Model) -> Sweep | Recursion:
+    """How the model's lattice finds its band."""
+    return RECURSION if model.lattice.is_hierarchical else SWEEP
+
+
+def with_pyramid(model: Model, state: State) -> State:
+    """The state with what its lattice derives from the field (the hierarchical pyramid;
+    nothing on the square and tilted lattices)."""
+    return finder(model).derive(model, state)
 
 
 def state_from_levels(model: Model, levels: jax.Array) -> State:
@@ -245,12 +293,9 @@ def band_index(lat: Lattice, band: transfer.Band) -> tuple[jax.Array, ...]:
 
 
 def find(model: Model, state: State):
-    """The band B_t of the state: (band, its block rows on the hierarchical lattice)."""
-    lat = model.lattice
-    if lat.is_hierarchical:
-        rows = hierarchical.band_rows(state.pyramid, *_geometry(lat))
-        return transfer.Band(j=rows[-1], k=None, energy=hierarchical.energy(state.pyramid)), rows
-    return model.solve(state.field), None
+    """The band B_t of one sample's state: (band, what the lattice needs to update its
+    derived state after the refresh: the block rows on the hierarchical lattice)."""
+    return finder(model).find(model, state)
 
 
 def band_levels(model: Model, field: jax.Array, index) -> jax.Array:
@@ -311,20 +356,18 @@ def refresh_field(model: Model, field: jax.Array, index, new_levels) -> jax.Arra
 
 
 # --- the time step, defined once for a batch of samples -----------------------------
-# Batched layout: the sample axis of the field is axis 1, (L, B, Wc) for sites and
-# (L - 1, B, S, Wc) for bonds, so that the column scan of the vmapped per-sample sweep
-# slices its input without a transpose; every other state leaf has the sample axis first.
-# The refresh scatter is written at batch level with explicit sample indices: vmap of the
-# per-sample scatter moves the sample axis first and transposes the whole field every
-# step (measured: about 2x slower per step at N = 256, 64 samples). On the hierarchical
-# lattice the batch is a plain vmap of the one-sample step (sample axis first).
-FIELD_AXIS = 1
+# Every leaf of a batched state has the sample axis first, except the field, whose sample
+# axis is the lattice's (Sweep.field_axis, Recursion.field_axis). The refresh scatter is
+# written at batch level with explicit sample indices: vmap of the per-sample scatter
+# moves the sample axis first and transposes the whole field every step (measured: about
+# 2x slower per step at N = 256, 64 samples).
+FIELD_AXIS = Sweep.field_axis
 
 
 def field_axis(model: Model) -> int:
     """Sample axis of a batch's field: 1 on the square and tilted lattices, 0 on the
     hierarchical lattice."""
-    return 0 if model.lattice.is_hierarchical else FIELD_AXIS
+    return finder(model).field_axis
 
 
 def batch_axes(model: Model, state: State) -> State:
@@ -336,22 +379,22 @@ def batch_axes(model: Model, state: State) -> State:
     )
 
 
-def _batch_index(index):
-    """Per-sample band indices, each (B, cells), as an index into the batched field."""
+def _batch_index(index, axis: int):
+    """Per-sample band indices, each (B, cells), as an index into the batched field whose
+    sample axis is ``axis``."""
     rows = jnp.broadcast_to(jnp.arange(index[0].shape[0])[:, None], index[0].shape)
-    return (*index[:FIELD_AXIS], rows, *index[FIELD_AXIS:])
+    return (*index[:axis], rows, *index[axis:])
 
 
 def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
     """One time step at time t of every sample of a batch (``keys``: one per sample): find
     each sample's band B_t, record the requested observables, refresh B_t's cells. This is
-    the one definition of the dynamics; :func:`step` runs it on a batch of one."""
-    lat = model.lattice
-    if lat.is_hierarchical:
-        return jax.vmap(lambda st, k: _step_hierarchical(model, st, k, t))(state, keys)
+    the one definition of the dynamics, for every lattice; :func:`step` runs it on a batch
+    of one."""
+    lat, how = model.lattice, finder(model)
     axes = batch_axes(model, state)
-    band = jax.vmap(model.solve, in_axes=FIELD_AXIS)(state.field)
-    index = _batch_index(jax.vmap(lambda b: band_index(lat, b))(band))
+    band, found = jax.vmap(lambda st: how.find(model, st), in_axes=(axes,))(state)
+    index = _batch_index(jax.vmap(lambda b: band_index(lat, b))(band), how.field_axis)
     levels = None
     if not model.arithmetic.exact:
         levels = band_levels(model, state.field, index)  # (B, cells)
@@ -365,31 +408,17 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
         in_axes=(axes, 0, 0, 0),
         out_axes=axes,
     )(state, band, band_sum, new_levels)
-    field = refresh_field(model, state.field, index, new_levels)
-    return new._replace(field=field), records
-
-
-def _step_hierarchical(model: Model, state: State, key, t) -> tuple[State, dict]:
-    """One step of one sample on the hierarchical lattice (its band comes from the block
-    pyramid, which is updated incrementally after the refresh)."""
-    lat = model.lattice
-    band, block_rows = find(model, state)
-    index = band_index(lat, band)
-    levels = None if model.arithmetic.exact else band_levels(model, state.field, index)
-    band_sum = band_sum_of(model, band, levels)
-    records = records_of(model, state, band, band_sum)
-    new_levels = draw(model, key, t)
-    new = advance(model, state, band, band_sum, new_levels)
-    field = refresh_field(model, state.field, index, new_levels)
-    pyramid = hierarchical.update(state.pyramid, field, block_rows, *_geometry(lat))
-    return new._replace(field=field, pyramid=pyramid), records
+    new = new._replace(field=refresh_field(model, state.field, index, new_levels))
+    if found is not None:  # the lattice updates what it derives from the field
+        refreshed = jax.vmap(
+            lambda st, f: how.refreshed(model, st, f), in_axes=(axes, 0), out_axes=axes
+        )
+        new = refreshed(new, found)
+    return new, records
 
 
 def step(model: Model, state: State, key, t) -> tuple[State, dict]:
-    """One time step of one sample: :func:`step_batch` on a batch of one (on the
-    hierarchical lattice, whose batch is a vmap of it, the one-sample step itself)."""
-    if model.lattice.is_hierarchical:
-        return _step_hierarchical(model, state, key, t)
+    """One time step of one sample: :func:`step_batch` on a batch of one."""
     axes = batch_axes(model, state)
     batch = jax.tree.map(lambda leaf, ax: jnp.expand_dims(leaf, ax), state, axes)
     new, records = step_batch(model, batch, jnp.expand_dims(key, 0), t)
