@@ -54,11 +54,7 @@ def scenes():
         ("tilted", "bond", (8, 12)),
         ("hierarchical", "bond", (4, 8)),
     ):
-        names = [
-            n
-            for n in all_obs
-            if lattice != "hierarchical" or n not in ("band_jump", "band_displacement", "band_hash")
-        ]
+        names = [n for n, o in all_obs.items() if lattice in o.lattices]
         yield jaxshear.Scene(
             name=f"cf_{lattice}_{disorder}",
             lattice=lattice,
