@@ -102,7 +102,7 @@ LAYERS = [
     ("observables", "recording", "dynamics", "analysis"),
     ("memory", "kernels", "results", "hostloop", "keywords", "statics", "ensemble"),
     ("scene", "io", "checkpoint"),
-    ("runner",),
+    ("planning", "reruns", "runner"),
     ("plots", "cli", "__main__", "__init__"),
 ]
 
