@@ -100,11 +100,19 @@ class StopAfter:
 
 _SESSION_CACHE = []
 
+# XLA's CPU backend without LLVM's optimisations: kernels compile in about half the time.
+# For the processes the tests start (experiment scripts, the CLI, killed and resumed runs),
+# which check what a script does, not the speed of its kernels; the tests' own process,
+# and with it every bitwise comparison against the golden and committed results, compiles
+# with the defaults. A process given XLA_FLAGS in ``changes`` gets those instead.
+QUICK_COMPILE = "--xla_backend_optimization_level=0"
+
 
 def subprocess_env(**changes) -> dict:
     """The environment (with ``changes``) of the Python processes the tests start: they
     share their compiled kernels on disk, every kernel however quick to compile, in the
-    cache of JAX_COMPILATION_CACHE_DIR (.ci/run sets it), else in one of this session.
+    cache of JAX_COMPILATION_CACHE_DIR (.ci/run sets it), else in one of this session,
+    and compile them unoptimised (:data:`QUICK_COMPILE`, after any XLA_FLAGS set).
     The tests' own process keeps JAX's default rule (tests count its compilations)."""
     env = dict(os.environ)
     if not env.get("JAX_COMPILATION_CACHE_DIR"):
@@ -114,6 +122,7 @@ def subprocess_env(**changes) -> dict:
             _SESSION_CACHE.append(folder)
         env["JAX_COMPILATION_CACHE_DIR"] = _SESSION_CACHE[0]
     env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
+    env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} {QUICK_COMPILE}".strip()
     return {**env, **changes}
 
 

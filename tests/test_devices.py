@@ -1,5 +1,6 @@
 """Samples split over several devices give bit-identical results (2 virtual CPU devices)."""
 
+import os
 import textwrap
 
 import numpy as np
@@ -37,7 +38,10 @@ SCRIPT = textwrap.dedent("""
 
 
 def test_two_devices_are_bit_identical_to_one_with_uneven_samples(tmp_path):
-    proc = python("-c", SCRIPT, tmp_path / "out.npz", timeout=600)
+    # with XLA's default optimisations, as the kernels users run (see conftest.QUICK_COMPILE)
+    proc = python(
+        "-c", SCRIPT, tmp_path / "out.npz", timeout=600, XLA_FLAGS=os.environ.get("XLA_FLAGS", "")
+    )
     assert proc.returncode == 0, proc.stderr
     with np.load(tmp_path / "out.npz") as f:
         arrays = dict(f)
