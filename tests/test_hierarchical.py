@@ -34,12 +34,14 @@ def test_incremental_update_equals_the_full_recursion_at_every_step(n, s, b):
         field = jnp.asarray(rng_np.integers(0, 4, size=(s**n, b**n)))  # tie-heavy
         pyr = H.full_recursion(field, n, s, b)
         update = jax.jit(lambda p, f, r: H.update(p, f, r, n, s, b))
+        full_recursion = jax.jit(lambda f: H.full_recursion(f, n, s, b))
+        band_rows = jax.jit(lambda p: H.band_rows(p, n, s, b))
         for _ in range(150):
-            rows = H.band_rows(pyr, n, s, b)
+            rows = band_rows(pyr)
             new = jnp.asarray(rng_np.integers(0, 4, size=s**n))
             field = field.at[jnp.arange(s**n), rows[-1]].set(new)
             pyr = update(pyr, field, rows)
-            full = H.full_recursion(field, n, s, b)
+            full = full_recursion(field)
             for a, c in zip(pyr.costs + pyr.choices, full.costs + full.choices, strict=True):
                 np.testing.assert_array_equal(np.asarray(a), np.asarray(c))
 
