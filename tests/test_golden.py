@@ -75,6 +75,8 @@ def test_split_and_merged_parts_equal_the_golden_file(tmp_path):
     parts = []
     for a, b in [(0, 1), (1, 3)]:
         path = tmp_path / f"part{a}.nc"
-        run(scene(name), output=path, progress=False, samples=(a, b))
+        # chunks of 7 steps: the part of one sample runs the kernels compiled for the
+        # other batches and chunks above
+        run(scene(name), output=path, progress=False, samples=(a, b), chunk=7)
         parts.append(path)
     assert_golden(merge(parts), name)
