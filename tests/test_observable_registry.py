@@ -4,6 +4,7 @@ observable that carries state across steps (the last bands) and has a dimension 
 its values equal a plain NumPy computation from the bands of the one-sample step."""
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -63,17 +64,27 @@ def registered():
         yield
 
 
-def numpy_overlaps(length, seed, sample, steps):
-    """Overlaps (steps + 1, lags) from the bands that the one-sample step finds, counted in
-    NumPy (the band at t = steps is measured without a refresh)."""
+@functools.cache
+def bands_of(length, seed, sample, steps):
+    """The bands (steps + 1, L) that the one-sample step finds for one sample (the band at
+    t = steps is measured without a refresh), with the default observables only."""
     model = Model(Lattice("square", "site", length, length), Arithmetic())
     key = rng.sample_key(seed, sample)
+
+    def scan(state, t):
+        band = dynamics.find(model, state)[0].j
+        return dynamics.step(model, state, key, t)[0], band
+
     with jax.enable_x64(True):
         state = dynamics.initial_state(model, seed, sample)
-        bands = []
-        for t in range(steps + 1):
-            bands.append(np.asarray(dynamics.find(model, state)[0].j))
-            state, _ = dynamics.step(model, state, key, t)
+        state, bands = jax.jit(lambda st: jax.lax.scan(scan, st, jnp.arange(steps)))(state)
+        last = dynamics.find(model, state)[0].j
+    return np.concatenate([np.asarray(bands), np.asarray(last)[None]])
+
+
+def numpy_overlaps(length, seed, sample, steps):
+    """Overlaps (steps + 1, lags) of the bands, counted in NumPy."""
+    bands = bands_of(length, seed, sample, steps)
     out = np.zeros((steps + 1, len(LAGS)), np.int64)
     for t, band in enumerate(bands):
         for i, lag in enumerate(LAGS):
@@ -82,9 +93,14 @@ def numpy_overlaps(length, seed, sample, steps):
     return out
 
 
+# the scene's model, record and execution (one set of compiled kernels for every test)
+EXECUTION = {"chunk": 4}
+
+
 def test_a_toy_observable_runs_through_simulate(registered):
+    scene = jaxshear.Scene.from_toml_string(SCENE)
     r = jaxshear.simulate(
-        "square", "site", 6, samples=3, steps=10, seed=11, observables=("band_overlap",)
+        scene.model(6), samples=3, steps=10, seed=11, execution=jaxshear.Execution(chunk=4)
     )
     assert r.values["band_overlap"].shape == (3, 11, len(LAGS))
     for s in range(3):
@@ -97,7 +113,7 @@ def test_a_toy_observable_runs_through_simulate(registered):
 def test_a_toy_observable_runs_through_the_runner_and_the_file(registered, tmp_path):
     scene = jaxshear.Scene.from_toml_string(SCENE)
     out = tmp_path / "overlap.nc"
-    ds = jaxshear.run(scene, output=out, progress=False)
+    ds = jaxshear.run(scene, output=out, progress=False, **EXECUTION)
     back = jaxshear.open_result(out)
     for d in (ds, back):
         assert d["band_overlap"].dims == ("size", "point", "lag")
@@ -115,9 +131,9 @@ def test_a_toy_observable_runs_through_the_runner_and_the_file(registered, tmp_p
 
 def test_a_toy_observable_survives_checkpoint_and_resume(registered, tmp_path):
     scene = jaxshear.Scene.from_toml_string(SCENE)
-    whole = jaxshear.run(scene, write=False, progress=False, chunk=4)
+    whole = jaxshear.run(scene, write=False, progress=False, **EXECUTION)
     out = tmp_path / "overlap.nc"
-    kw = {"output": out, "progress": False, "chunk": 4, "checkpoint": Checkpointing(1)}
+    kw = {"output": out, "progress": False, "checkpoint": Checkpointing(1), **EXECUTION}
     partial = jaxshear.run(scene, stop=StopAfter(1), keep_state=True, **kw)
     assert partial.attrs["partial"] == 1
     assert _saved_arrays(tmp_path / "overlap.nc.ckpt") >= {"state.history", "rec.value.overlap"}
