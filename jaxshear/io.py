@@ -1,237 +1,34 @@
-"""xarray Datasets and netCDF files: the schema, provenance, atomic writes, reading back.
-
-This docstring is the one place the result schema is documented (format 2; the README's
-"Output format" section summarises it).
-
-**Dimensions.** ``size`` (the scene's sizes N, in the scene's order), ``point`` (the index
-of a recording step in each size's own time grid, :func:`jaxshear.time_grid`), ``sample``
-(the global sample indices of all sizes together) and, per size N with snapshots,
-``snapshot_sample_N{N}``, ``snapshot_t_N{N}``, ``x_N{N}``, ``y_N{N}`` (and ``bond_step``
-for bond fields off the hierarchical lattice).
-
-**Coordinates.** ``size`` (size) and ``sample`` (sample); ``t`` (size, point), int64: the
-step of each point, each size's grid from point 0 on; a size with fewer grid points is
-padded after its last point only, with ``t`` = -1 (:data:`T_FILL`, written as its
-``_FillValue``); ``t_over_N`` (size, point): t / N, NaN in the padding.
-``ds.sel(size=N)`` is one series without holes (its padding, if any, at the end);
-:func:`series` drops the padding too.
-
-**Data variables.** For every observable NAME of the scene:
-
-- ``NAME`` (size, point): the ensemble mean; ``NAME_sem`` (size, point): its standard
-  error (sample standard deviation / sqrt(n), ddof = 1; NaN with fewer than 2 samples);
-- ``NAME_per_sample`` (size, sample, point): the value of every sample;
-- ``NAME_window``, ``NAME_window_sem``, ``NAME_window_per_sample``: the same for the
-  average over the steps since the previous grid point (t_prev, t].
-
-An observable with extra dimensions of its own (its ``dims`` in
-:mod:`jaxshear.observables`) has them after ``point``, each with its coordinate.
-
-Derived from the scene's law and objective (when the observable is recorded):
-``mean_density_deficit`` = sup - <rho> (minimising) or <rho> - inf (maximising) and
-``band_density_excess`` = mean - rho_SB (minimising) or rho_SB - mean (maximising), each
-with ``_sem`` (size, point); for the paper's uniform law and minimisation these are
-1 - <rho> and 0.5 - rho_SB. Per size: ``n_samples``, ``first_sample`` (the first global
-sample index) and ``steps`` (size). Snapshots of size N: ``snapshots_N{N}``
-(snapshot_sample_N{N}, snapshot_t_N{N}, x_N{N}, y_N{N}[, bond_step]), the field after t
-refreshes in the public layouts of :mod:`jaxshear.lattice` (bond [x, y, k] joins (x, y)
-to (x + 1, y + bond_step[k])), NaN off the tilted lattice; float32 where that is exact.
-
-Entries not recorded are NaN: the padding, samples beyond a size's count, the Hamming
-distance and band jump at t = 0, and in a partial result the points not reached yet.
-
-**Attributes.** Every variable and coordinate has ``long_name`` and ``units`` (valid
-UDUNITS: counts, positions and densities are "1", with the meaning in ``long_name``);
-observables also have ``paper`` (where the paper shows them). Global attributes follow
-CF-1.8 and ACDD-1.3 (``Conventions`` = "CF-1.8, ACDD-1.3"): ``title``, ``summary``,
-``keywords``, ``date_created``, ``product_version`` (the jaxshear version that made the
-data), ``history``, ``source``, ``references``, ``comment``, and ``creator_name``,
-``creator_email`` and ``institution`` when the environment variables
-``JAXSHEAR_CREATOR_NAME``, ``JAXSHEAR_CREATOR_EMAIL`` and ``JAXSHEAR_INSTITUTION`` give
-them. Provenance: ``jaxshear_version``, ``jaxshear_format_version`` (:data:`FORMAT_VERSION`),
-``git_commit``, ``jax_version``, ``jaxlib_version``, ``backend``, ``device_count``,
-``prng_impl``, ``seed``, ``created``, the scene as TOML text in ``scene`` and ``partial``
-(0, or 1 for a run in progress or stopped, with ``step_reached`` and ``size_reached``; its
-ensemble statistics at each point use the samples recorded there); ``sample_range`` for a
-part of a split run, ``merged_from`` for merged parts.
-
-**Format 1** (jaxshear 0.1.0 before this schema) had one ``t`` dimension for all sizes,
-the union of their grids, so each size's series had NaN holes at the other sizes' points.
-:func:`open_result` converts such a file in memory (:func:`upgrade`: each size's points
-are its own grid's points of the union; every value off them is checked to be NaN, so
-nothing is lost, and every value kept is checked bit for bit); :func:`migrate_file`
-rewrites one on disk.
+"""xarray Datasets and netCDF files: a scene's results as one Dataset
+(:func:`to_dataset`) and back (:func:`from_dataset`), the format-1 conversion
+(:func:`upgrade`, :func:`migrate_file`), atomic writes (:func:`write_netcdf`) and
+reading back (:func:`open_result`, :func:`scene_of`). The schema (every dimension,
+variable and attribute, format 2 and format 1): docs/output-format.md; the global
+attributes and provenance: :mod:`jaxshear.provenance`.
 """
 
 from __future__ import annotations
 
-import datetime
-import functools
 import os
-import subprocess
 import tempfile
 from pathlib import Path
 
-import jax
-import jaxlib
 import numpy as np
 import xarray as xr
 
-from jaxshear import rng
 from jaxshear._version import __version__
 from jaxshear.lattice import STEPS
 from jaxshear.observables import OBSERVABLES
+from jaxshear.provenance import (
+    CONVENTIONS,
+    FORMAT_VERSION,
+    _now,
+    _short,
+    description,
+    provenance,
+)
 from jaxshear.scene import Scene
 
-PAPER = "J. Torok, S. Krishnamurthy, J. Kertesz and S. Roux, Phys. Rev. Lett. 84, 3851 (2000)"
-FORMAT_VERSION = 2
-CONVENTIONS = "CF-1.8, ACDD-1.3"
 T_FILL = -1  # t after a size's last grid point (the _FillValue of t)
-KEYWORDS = (
-    "shear band, granular materials, strain localization, aging, self-organization, "
-    "extremal dynamics, directed polymer in a random medium, minimal path, ensemble "
-    "simulation"
-)
-# ACDD attributes taken from the environment, when set: attribute -> variable
-CREATOR_ENV = {
-    "creator_name": "JAXSHEAR_CREATOR_NAME",
-    "creator_email": "JAXSHEAR_CREATOR_EMAIL",
-    "institution": "JAXSHEAR_INSTITUTION",
-}
-
-
-def _short(value, limit: int = 80) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else f"{text[: limit - 30]}... ({len(text)} characters)"
-
-
-def _now() -> str:
-    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-
-
-@functools.cache
-def git_commit() -> str:
-    """Commit of jaxshear's own source tree, with '-dirty' if the package is modified.
-
-    Only the git repository whose top level holds this very package (the folder
-    ``jaxshear/`` beside a ``pyproject.toml`` whose project is jaxshear) counts; any other
-    installation (a wheel in site-packages, a copy of the package inside another
-    project's repository) or a machine without git gives 'unknown'.
-    """
-    import re
-    import tomllib
-
-    package = Path(__file__).resolve().parent
-    top = package.parent
-    try:
-        with open(top / "pyproject.toml", "rb") as f:
-            project = tomllib.load(f).get("project")
-    except (OSError, tomllib.TOMLDecodeError):
-        return "unknown"
-    name = project.get("name") if isinstance(project, dict) else None
-    if package.name != "jaxshear" or not isinstance(name, str):
-        return "unknown"
-    if re.sub(r"[-_.]+", "-", name).lower() != "jaxshear":
-        return "unknown"
-    try:
-        found = subprocess.run(
-            ["git", "-C", str(top), "rev-parse", "--show-toplevel", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        )
-        toplevel, commit = found.stdout.splitlines()
-        if Path(toplevel).resolve() != top or not re.fullmatch(r"[0-9a-f]{40,64}", commit):
-            return "unknown"
-        dirty = subprocess.run(
-            ["git", "-C", str(top), "status", "--porcelain", "--", package.name],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        )
-    except (OSError, subprocess.SubprocessError, ValueError):
-        return "unknown"
-    return commit + ("-dirty" if dirty.stdout.strip() else "")
-
-
-def _listing(values) -> str:
-    values = [str(v) for v in values]
-    return values[0] if len(set(values)) == 1 else ", ".join(values)
-
-
-def description(scene: Scene) -> dict:
-    """The ACDD discovery attributes of a scene's result: title, summary, keywords."""
-    if scene.lattice == "hierarchical":
-        geometry = (
-            f"hierarchical (diamond) lattice with {scene.branches} branches of "
-            f"{scene.segments} bonds, bond disorder"
-        )
-    else:
-        geometry = f"{scene.lattice} lattice, {scene.disorder} disorder"
-    law = "" if scene.refresh.name == "uniform" else f", refresh law {scene.refresh.name}"
-    if scene.initial.name != "uniform":
-        law += f", initial law {scene.initial.name}"
-    return {
-        "title": f"jaxshear shear-band ensemble: scene {scene.name!r}",
-        "summary": (
-            "Ensemble simulation of the shear-band model of Torok, Krishnamurthy, Kertesz "
-            f"and Roux (PRL 84, 3851, 2000): {geometry}{law}, "
-            f"{'minimal' if scene.objective == 'min' else 'maximal'} paths, "
-            f"{scene.arithmetic} arithmetic with {scene.arithmetic_mode.bits} bits; "
-            f"sizes N = {_listing(scene.sizes)} with {_listing(scene.samples)} samples, "
-            f"run for {_listing(scene.steps_per_size)} steps. Ensemble means, standard "
-            "errors and per-sample values of "
-            f"{', '.join(scene.observables)} on each size's recording grid, at each step "
-            "and averaged over the steps since the previous one."
-        ),
-        "keywords": KEYWORDS,
-    }
-
-
-def creator() -> dict:
-    """creator_name, creator_email and institution from the environment, where set."""
-    out = {}
-    for attr, var in CREATOR_ENV.items():
-        value = os.environ.get(var, "").strip()
-        if value:
-            if any(ord(c) < 32 for c in value):
-                raise ValueError(f"{var} must be one line of printable text, got {_short(value)}")
-            out[attr] = value
-    return out
-
-
-def provenance(scene: Scene) -> dict:
-    """Global attributes: CF and ACDD conventions and what produced the result."""
-    created = _now()
-    attrs = {
-        "Conventions": CONVENTIONS,
-        **description(scene),
-        "date_created": created,
-        "product_version": __version__,
-        **creator(),
-        "source": f"jaxshear {__version__} (JAX {jax.__version__})",
-        "history": f"{created}: jaxshear run of scene {scene.name!r}",
-        "references": PAPER,
-        "comment": (
-            "t counts band refreshes; observables at t are measured on the band of "
-            "the field after t refreshes, before its refresh"
-        ),
-        "jaxshear_version": __version__,
-        "jaxshear_format_version": FORMAT_VERSION,
-        "git_commit": git_commit(),
-        "jax_version": jax.__version__,
-        "jaxlib_version": jaxlib.__version__,
-        "backend": jax.default_backend(),
-        "device_count": jax.device_count(),
-        "prng_impl": rng.PRNG_IMPL,
-        "seed": str(scene.seed),
-        "scene": scene.to_toml(),
-        "created": created,
-        "partial": 0,
-    }
-    return attrs
 
 
 def _attrs(name: str, kind: str) -> dict:

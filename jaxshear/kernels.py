@@ -88,33 +88,42 @@ def chunk_jaxpr(model: Model, samples: int = 2, chunk: int = 16):
         return jax.make_jaxpr(fn)(state, jnp.int64(0), ids, jnp.int64(0), jnp.int64(chunk))
 
 
+def _sharded(mesh, fn, in_specs, out_specs, donate=()):
+    return jax.jit(
+        jax.shard_map(fn, mesh=mesh, in_specs=in_specs, out_specs=out_specs, check_vma=False),
+        donate_argnums=donate,
+    )
+
+
 @functools.cache
-def kernels(model: Model, chunk: int, devices: tuple):
-    """The jitted kernels of a model on a set of devices, samples split over them."""
+def _fixed_kernels(model: Model, devices: tuple) -> dict:
+    """The kernels that do not depend on the chunk length (compiled once per model)."""
     mesh = Mesh(np.array(devices), (SAMPLES,))
     st, s, rep = _state_specs(model), P(SAMPLES), P()
-
-    def sharded(fn, in_specs, out_specs, donate=()):
-        return jax.jit(
-            jax.shard_map(fn, mesh=mesh, in_specs=in_specs, out_specs=out_specs, check_vma=False),
-            donate_argnums=donate,
-        )
-
     shardings = jax.tree.map(
         lambda spec: NamedSharding(mesh, spec), st, is_leaf=lambda x: isinstance(x, P)
     )
     return {
         "state_sharding": shardings,
-        "initial": sharded(functools.partial(_initial_local, model), (rep, s), st),
-        "from_levels": sharded(functools.partial(_from_levels_local, model), (s,), st),
-        "chunk": sharded(
-            functools.partial(_chunk_local, model, chunk),
-            (st, rep, s, rep, rep),
-            (st, s),
-            donate=(0,),
-        ),
-        "measure": sharded(functools.partial(_measure_local, model), (st,), s),
-        "derive": sharded(
-            functools.partial(_derive_local, model), (st._replace(pyramid=None),), st
+        "initial": _sharded(mesh, functools.partial(_initial_local, model), (rep, s), st),
+        "from_levels": _sharded(mesh, functools.partial(_from_levels_local, model), (s,), st),
+        "measure": _sharded(mesh, functools.partial(_measure_local, model), (st,), s),
+        "derive": _sharded(
+            mesh, functools.partial(_derive_local, model), (st._replace(pyramid=None),), st
         ),
     }
+
+
+@functools.cache
+def kernels(model: Model, chunk: int, devices: tuple):
+    """The jitted kernels of a model on a set of devices, samples split over them."""
+    mesh = Mesh(np.array(devices), (SAMPLES,))
+    st, s, rep = _state_specs(model), P(SAMPLES), P()
+    chunk_kernel = _sharded(
+        mesh,
+        functools.partial(_chunk_local, model, chunk),
+        (st, rep, s, rep, rep),
+        (st, s),
+        donate=(0,),
+    )
+    return {**_fixed_kernels(model, devices), "chunk": chunk_kernel}

@@ -13,6 +13,7 @@ import xarray as xr
 
 import jaxshear
 import jaxshear.io
+from jaxshear import provenance
 from jaxshear.io import write_netcdf
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -148,8 +149,9 @@ def copy_package(top, pyproject):
 
 
 def git_commit_of(package):
-    """git_commit() as the io module of the package at ``package`` reports it."""
-    spec = importlib.util.spec_from_file_location(f"io_copy_{uuid.uuid4().hex}", package / "io.py")
+    """git_commit() as the provenance module of the package at ``package`` reports it."""
+    name = f"provenance_copy_{uuid.uuid4().hex}"
+    spec = importlib.util.spec_from_file_location(name, package / "provenance.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module.git_commit()
@@ -199,6 +201,6 @@ def test_git_commit_of_this_checkout():
         pytest.skip("the tests do not run from a git checkout")
     if Path(top).resolve() != ROOT:
         pytest.skip("the tests do not run from a git checkout of jaxshear")
-    commit = jaxshear.io.git_commit()
+    commit = provenance.git_commit()
     assert re.fullmatch(r"[0-9a-f]{40}(-dirty)?", commit), commit
     assert commit.removesuffix("-dirty") == git(ROOT, "rev-parse", "HEAD")

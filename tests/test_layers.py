@@ -101,7 +101,7 @@ LAYERS = [
     ("transfer", "hierarchical"),
     ("observables", "recording", "dynamics", "analysis"),
     ("memory", "kernels", "results", "hostloop", "keywords", "statics", "ensemble"),
-    ("scene", "io", "checkpoint"),
+    ("scene", "provenance", "io", "checkpoint"),
     ("planning", "reruns", "runner"),
     ("plots", "cli", "__main__", "__init__"),
 ]

@@ -14,7 +14,7 @@ import xarray as xr
 from conftest import python
 
 import jaxshear
-from jaxshear import io, plots
+from jaxshear import io, plots, provenance
 from jaxshear.observables import NAMES
 
 FORMAT1 = Path(__file__).resolve().parent / "data" / "format1_partial.nc"
@@ -86,19 +86,19 @@ def test_global_attributes_follow_cf_and_acdd(files):
 
 
 def test_creator_and_institution_come_from_the_environment(monkeypatch, tiny_scene):
-    for var in io.CREATOR_ENV.values():
+    for var in provenance.CREATOR_ENV.values():
         monkeypatch.delenv(var, raising=False)
-    attrs = io.provenance(tiny_scene)
+    attrs = provenance.provenance(tiny_scene)
     assert not {"creator_name", "creator_email", "institution"} & set(attrs)
     monkeypatch.setenv("JAXSHEAR_CREATOR_NAME", " A. Person ")
     monkeypatch.setenv("JAXSHEAR_INSTITUTION", "Some Institute")
-    attrs = io.provenance(tiny_scene)
+    attrs = provenance.provenance(tiny_scene)
     assert attrs["creator_name"] == "A. Person"
     assert attrs["institution"] == "Some Institute"
     assert "creator_email" not in attrs
     monkeypatch.setenv("JAXSHEAR_CREATOR_EMAIL", "a@b\nc")
     with pytest.raises(ValueError, match=r"JAXSHEAR_CREATOR_EMAIL must be one line .*'a@b\\nc'"):
-        io.provenance(tiny_scene)
+        provenance.provenance(tiny_scene)
 
 
 def test_each_size_is_one_series_on_its_own_grid(files):
