@@ -5,12 +5,15 @@ a Model, Record or Execution given instead would ignore."""
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
+
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.distributions import UNIFORM, Family
 from jaxshear.dynamics import Model
 from jaxshear.lattice import lattice_of
 from jaxshear.observables import DEFAULT
-from jaxshear.options import Record
+from jaxshear.options import Execution, Record
 
 
 def family_of(spec, where: str) -> Family:
@@ -59,21 +62,9 @@ def make_model(
     )
 
 
-MODEL_KEYS = (
-    "length",
-    "width",
-    "arithmetic",
-    "bits",
-    "observables",
-    "branches",
-    "segments",
-    "initial",
-    "refresh",
-    "objective",
-    "start_row",
-    "end_row",
-)
-# keyword -> field of the Record / Execution
+# the model's keywords of the keyword form (those of make_model after the lattice, disorder
+# and size), and keyword -> field of the Record and of the Execution
+MODEL_KEYS = tuple(inspect.signature(make_model).parameters)[3:]
 RECORD_KEYS = {
     "linear_until": "linear_until",
     "points_per_decade": "points_per_decade",
@@ -81,34 +72,13 @@ RECORD_KEYS = {
     "snapshot_samples": "snapshot_samples",
     "return_final": "final",
 }
-EXECUTION_KEYS = {k: k for k in ("batch_size", "chunk", "devices", "progress", "memory_budget")}
+EXECUTION_KEYS = {f.name: f.name for f in dataclasses.fields(Execution)}
 
-
+# every keyword's default, from the signature and the fields it stands for
 _DEFAULTS = {
-    "disorder": "site",
-    "size": None,
-    "length": None,
-    "width": None,
-    "arithmetic": "exact",
-    "bits": None,
-    "observables": DEFAULT,
-    "branches": 2,
-    "segments": 2,
-    "initial": None,
-    "refresh": None,
-    "objective": "min",
-    "start_row": None,
-    "end_row": None,
-    "linear_until": 10,
-    "points_per_decade": 10,
-    "snapshot_steps": (),
-    "snapshot_samples": None,
-    "return_final": False,
-    "batch_size": None,
-    "chunk": 256,
-    "devices": None,
-    "progress": None,
-    "memory_budget": None,
+    **{k: p.default for k, p in inspect.signature(make_model).parameters.items()},
+    **{k: Record.__dataclass_fields__[f].default for k, f in RECORD_KEYS.items()},
+    **{k: Execution.__dataclass_fields__[f].default for k, f in EXECUTION_KEYS.items()},
 }
 
 
