@@ -23,7 +23,7 @@ Documentation: README.md and docs/ (docs/api.md for this API).
 
 from jaxshear._version import __version__
 from jaxshear.arithmetic import DEFAULT_BITS, MODES
-from jaxshear.devices import use_cpu_cores
+from jaxshear.devices import set_default_xla_flags, use_cpu_cores
 from jaxshear.dynamics import Model
 from jaxshear.ensemble import EnsembleResult, GroundStates, ground_states, simulate
 from jaxshear.keywords import make_model as model
@@ -34,6 +34,8 @@ from jaxshear.options import Execution, Record
 from jaxshear.recording import time_grid
 from jaxshear.scene import Distribution, Grid, Scene, SceneError, Snapshots, default_scene
 from jaxshear.transfer import PublicBand, find_band
+
+set_default_xla_flags()  # before JAX starts its backends (docs/speed.md)
 
 # The xarray/netCDF layer loads on first use, so that the numerical core (and a GPU
 # benchmark) works without xarray or netCDF4 installed.

@@ -12,6 +12,39 @@ import os
 
 import jax
 
+# XLA:CPU compiles a whole while loop into one kernel ("small while loop hoisting") only
+# below a byte threshold, 1024 by default; then each iteration of the sweep's column scan
+# and of the backtrack runs as separate kernels with a fixed cost each. Raising it lets
+# the loops of a batch of a few samples be hoisted. Measured on this project's 2-core
+# machine (square site, exact, simulate, alternating fresh processes, medians): N = 256,
+# 64 samples, batches of 2 samples 1.57x, of 4 1.43x, of 16 1.03x (no change); N = 1024,
+# 2 samples 1.21x. Results are bit-identical with and without it (tests/test_devices.py).
+SMALL_WHILE_LOOP_OPTION = "xla_cpu_small_while_loop_byte_threshold"
+SMALL_WHILE_LOOP_BYTES = 1 << 20
+
+
+def with_default_xla_flags(flags: str) -> str:
+    """XLA_FLAGS ``flags`` with jaxshear's defaults added where they do not set them: the
+    small-while-loop threshold joins the user's ``--xla_backend_extra_options`` (or is
+    added as one); a threshold the user set is kept."""
+    if SMALL_WHILE_LOOP_OPTION in flags:
+        return flags
+    option = f"{SMALL_WHILE_LOOP_OPTION}={SMALL_WHILE_LOOP_BYTES}"
+    parts = flags.split()
+    for i, part in enumerate(parts):
+        if part.startswith("--xla_backend_extra_options="):
+            value = part.split("=", 1)[1]
+            parts[i] = f"{part},{option}" if value else f"{part}{option}"
+            return " ".join(parts)
+    return " ".join([*parts, f"--xla_backend_extra_options={option}"])
+
+
+def set_default_xla_flags() -> None:
+    """Add jaxshear's XLA defaults to the environment's XLA_FLAGS. XLA reads them when JAX
+    starts its backends, so this runs when jaxshear is imported; in a process whose JAX
+    has already started, it changes nothing."""
+    os.environ["XLA_FLAGS"] = with_default_xla_flags(os.environ.get("XLA_FLAGS", ""))
+
 
 def cores() -> int:
     """CPU cores this process may run on."""

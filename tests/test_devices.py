@@ -69,3 +69,56 @@ def test_the_numerical_core_imports_without_xarray_netcdf_or_plotting():
     proc = python("-c", code)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "1 []"
+
+
+def test_default_xla_flags_join_the_users():
+    from jaxshear.devices import SMALL_WHILE_LOOP_BYTES, with_default_xla_flags
+
+    option = f"xla_cpu_small_while_loop_byte_threshold={SMALL_WHILE_LOOP_BYTES}"
+    assert with_default_xla_flags("") == f"--xla_backend_extra_options={option}"
+    assert with_default_xla_flags("--xla_cpu_enable_fast_math=false") == (
+        f"--xla_cpu_enable_fast_math=false --xla_backend_extra_options={option}"
+    )
+    assert with_default_xla_flags("--xla_backend_extra_options=a=1 --x=2") == (
+        f"--xla_backend_extra_options=a=1,{option} --x=2"
+    )
+    own = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=0"
+    assert with_default_xla_flags(own) == own  # the user's threshold is kept
+
+
+FLAGS_SCRIPT = textwrap.dedent("""
+    import os, sys
+    import jaxshear
+    import numpy as np
+    out = {"flags": np.array(os.environ["XLA_FLAGS"])}
+    for lattice, disorder, mode, n in [("square", "site", "exact", 32),
+                                       ("tilted", "bond", "float32", 16),
+                                       ("hierarchical", "bond", "exact", 16)]:
+        res = jaxshear.simulate(lattice, disorder, n, samples=4, steps=40, seed=2,
+                                arithmetic=mode, batch_size=2, return_final=True)
+        for name, v in res.values.items():
+            out[f"{lattice}-{disorder}/{name}"] = v
+        out[f"{lattice}-{disorder}/final"] = res.final_levels
+    np.savez(sys.argv[1], **out)
+""")
+
+
+def test_results_are_bit_identical_with_and_without_loop_hoisting(tmp_path):
+    """jaxshear's default XLA flags (added at import to the user's) change speed only: a
+    process that never hoists a while loop (threshold 0) gives the same bits."""
+    runs = {}
+    for name, flags in [
+        ("default", "--xla_cpu_enable_fast_math=false"),
+        ("never", "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=0"),
+    ]:
+        proc = python("-c", FLAGS_SCRIPT, tmp_path / f"{name}.npz", XLA_FLAGS=flags)
+        assert proc.returncode == 0, proc.stderr
+        with np.load(tmp_path / f"{name}.npz") as f:
+            runs[name] = dict(f)
+    flags = str(runs["default"].pop("flags"))
+    assert flags.startswith("--xla_cpu_enable_fast_math=false ")  # the user's flag is kept
+    assert "xla_cpu_small_while_loop_byte_threshold=1048576" in flags
+    assert "threshold=0" in str(runs["never"].pop("flags"))
+    assert sorted(runs["default"]) == sorted(runs["never"])
+    for key, value in runs["default"].items():
+        np.testing.assert_array_equal(value, runs["never"][key], err_msg=key)
