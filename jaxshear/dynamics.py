@@ -321,9 +321,6 @@ def records_of(model: Model, state: State, band: transfer.Band, band_sum) -> dic
     return {o.record: jnp.asarray(o.compute(step), jnp.int64) for o in model.entries}
 
 
-band_hash = observables.band_hash
-
-
 def measure(model: Model, state: State):
     """Find the band of the state's field. Returns (band, its level sum, records)."""
     lat = model.lattice

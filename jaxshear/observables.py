@@ -364,9 +364,9 @@ def unregister(name: str) -> None:
     if name in {o.name for o in BUILTIN}:
         raise ValueError(f"unregister: {name!r} is built in")
     obs = OBSERVABLES.pop(name)
-    used = {c for o in OBSERVABLES.values() for c in o.carries}
+    used = {c for o in OBSERVABLES.values() for c in o.carries}  # the built-in ones too
     for c in obs.carries:
-        if c not in used and c not in ("total", "previous_band"):
+        if c not in used:
             CARRIES.pop(c, None)
 
 
