@@ -14,11 +14,13 @@ import jax
 
 # XLA:CPU compiles a whole while loop into one kernel ("small while loop hoisting") only
 # below a byte threshold, 1024 by default; then each iteration of the sweep's column scan
-# and of the backtrack runs as separate kernels with a fixed cost each. Raising it lets
-# the loops of a batch of a few samples be hoisted. Measured on this project's 2-core
-# machine (square site, exact, simulate, alternating fresh processes, medians): N = 256,
-# 64 samples, batches of 2 samples 1.57x, of 4 1.43x, of 16 1.03x (no change); N = 1024,
-# 2 samples 1.21x. Results are bit-identical with and without it (tests/test_devices.py).
+# and of the backtrack runs as separate kernels with a fixed cost each. Raised, the scan
+# and the backtrack are hoisted (checked in the compiled chunk at batches of 4 and 16
+# samples per device); it pays off for batches of a few samples. Measured on this
+# project's 2-core machine (square site, exact, simulate, alternating fresh processes,
+# medians): N = 256, 64 samples, batches of 2 samples 1.57x, of 4 1.43x, of 16 1.03x (no
+# change); N = 1024, 2 samples 1.21x. Results are bit-identical with and without it
+# (tests/test_devices.py); docs/speed.md.
 SMALL_WHILE_LOOP_OPTION = "xla_cpu_small_while_loop_byte_threshold"
 SMALL_WHILE_LOOP_BYTES = 1 << 20
 
