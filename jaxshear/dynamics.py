@@ -168,6 +168,11 @@ class Model:
         return {o.record: o.shape for o in self.entries}
 
     @property
+    def missing_records(self) -> tuple[str, ...]:
+        """The records with no value at t = 0 (they compare with the previous band)."""
+        return tuple(o.record for o in self.entries if o.missing_at_zero)
+
+    @property
     def record_width(self) -> int:
         """Integers recorded per sample and step, over all records."""
         return sum(o.width for o in self.entries)

@@ -243,7 +243,7 @@ class Ensemble:
         rec = Recorder.from_arrays(
             {k[4:]: v for k, v in arrays.items() if k.startswith("rec.")},
             self.model.record_shapes,
-            _missing(self.model),
+            self.model.missing_records,
         )
         if not np.array_equal(rec.grid, self.grid):
             rec = rec.regrid(self.grid)
@@ -276,7 +276,7 @@ class _BatchRun:
         self.ids, self.keep, self.state = jnp.asarray(ids), keep, state
         model = ens.model
         self.recorder = recorder or Recorder(
-            ens.grid, len(ids), model.record_shapes, model.max_record, _missing(model)
+            ens.grid, len(ids), model.record_shapes, model.max_record, model.missing_records
         )
         self.t = t
         self.chunk_calls = 0  # compiled chunks run (none for a zero-step run)
@@ -318,15 +318,12 @@ class _BatchRun:
         if self.final is None:
             return self.recorder
         model = self.ens.model
-        rec = Recorder.from_arrays(self.recorder.to_arrays(), model.record_shapes, _missing(model))
+        rec = Recorder.from_arrays(
+            self.recorder.to_arrays(), model.record_shapes, model.missing_records
+        )
         rec.add(self.t, 1, {k: v[:, None] for k, v in self.final.items()})
         return rec
 
     def fields(self) -> np.ndarray:
         """The stored fields of the batch, sample axis first (B, *internal_shape)."""
         return np.moveaxis(np.asarray(self.state.field), dynamics.field_axis(self.ens.model), 0)
-
-
-def _missing(model) -> tuple[str, ...]:
-    """The records with no value at t = 0."""
-    return tuple(o.record for o in model.entries if o.missing_at_zero)

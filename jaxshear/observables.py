@@ -392,10 +392,12 @@ def check_observables(requested, lattice=None) -> tuple[str, ...]:
     if len(set(requested)) != len(requested):
         raise ValueError(f"observables must not repeat, got {requested}")
     if lattice is not None:
-        undefined = [n for n in known if n in requested and lattice.kind not in _lattices(n)]
+        undefined = [
+            n for n in known if n in requested and lattice.kind not in OBSERVABLES[n].lattices
+        ]
         if undefined:
             verb = "is" if len(undefined) == 1 else "are"
-            where = sorted({k for n in undefined for k in _lattices(n)})
+            where = sorted({k for n in undefined for k in OBSERVABLES[n].lattices})
             why = (
                 "its rows are not periodic steps"
                 if lattice.kind == "hierarchical"
@@ -414,10 +416,6 @@ def check_observables(requested, lattice=None) -> tuple[str, ...]:
                     f"another observable {dims[d.name].values}"
                 )
     return tuple(n for n in known if n in requested)
-
-
-def _lattices(name: str) -> tuple[str, ...]:
-    return OBSERVABLES[name].lattices
 
 
 def entries(requested) -> tuple[Observable, ...]:
