@@ -13,16 +13,15 @@ import os
 import jax
 
 # XLA:CPU compiles a whole while loop into one kernel ("small while loop hoisting") only
-# below a byte threshold, 1024 by default; then each iteration of the sweep's column scan
-# and of the backtrack runs as separate kernels with a fixed cost each. Raised, the scan
-# and the backtrack are hoisted (checked in the compiled chunk at batches of 4 and 16
-# samples per device); it pays off for batches of a few samples. Measured on this
-# project's 2-core machine (square site, exact, simulate, alternating fresh processes,
-# medians): N = 256, 64 samples, batches of 2 samples 1.57x, of 4 1.43x, of 16 1.03x (no
-# change); N = 1024, 2 samples 1.21x. Results are bit-identical with and without it
-# (tests/test_devices.py); docs/speed.md.
+# below a byte threshold (of the bytes one iteration accesses), 1024 by default; above it,
+# every iteration runs as separate kernels with a fixed cost each. jaxshear raises it so
+# far that every loop of a chunk is hoisted: the sweep's column scan, the backtrack, and
+# (since the refresh is a loop of one-cell updates, not a scatter, which the pass refuses)
+# the loop over the steps of the chunk itself, so that a chunk runs as one kernel per
+# device. Results are bit-identical with and without it (tests/test_devices.py); the
+# measurements: docs/speed.md ("XLA flags jaxshear sets").
 SMALL_WHILE_LOOP_OPTION = "xla_cpu_small_while_loop_byte_threshold"
-SMALL_WHILE_LOOP_BYTES = 1 << 20
+SMALL_WHILE_LOOP_BYTES = 1 << 30
 
 
 def with_default_xla_flags(flags: str) -> str:

@@ -141,8 +141,9 @@ class Model:
         v = np.asarray(values, dtype=np.float64) * 2.0**k
         return (np.floor(v) if c2 else np.rint(v)).astype(np.int64)
 
-    def solve(self, field):
-        """The band of one stored field under the model's end conditions."""
+    def solve(self, field, cells: bool = False):
+        """The band of one stored field under the model's end conditions (``cells``: with
+        the band's stored numbers, ``Band.cells``)."""
         lat = self.lattice
         start = end = inf = None
         if self.start_row is not None:
@@ -151,7 +152,7 @@ class Model:
             inf = transfer.start_sentinel(lat.band_cells, 0, self.max_level, exact)
         if self.end_row is not None:
             end = lat.compact_site(lat.length - 1, self.end_row)
-        return transfer.solve(lat, field, start, end, inf)
+        return transfer.solve(lat, field, start, end, inf, cells)
 
     # --- what the observables need (their registry: jaxshear.observables) ---------------
     @property
@@ -232,7 +233,8 @@ class Sweep:
         return state
 
     def find(self, model, state):
-        return model.solve(state.field), None
+        # float modes need the band's old levels: read in the backtrack (see transfer)
+        return model.solve(state.field, cells=not model.arithmetic.exact), None
 
     def refreshed(self, model, state, found):
         return state
@@ -353,16 +355,30 @@ def advance(model: Model, state: State, band: transfer.Band, band_sum, new_level
 
 
 def refresh_field(model: Model, field: jax.Array, index, new_levels) -> jax.Array:
-    """Give the band's cells (``index`` from :func:`band_index`) their fresh levels."""
-    return field.at[index].set(model.encode(new_levels), unique_indices=True)
+    """Give the band's cells (``index``: one integer array per field axis, all of one
+    shape, from :func:`band_index` or a batch's :func:`_batch_index`) their fresh levels.
+
+    A loop of one-cell updates rather than a scatter: XLA:CPU compiles a while loop into
+    one kernel ("small while loop hoisting", :mod:`jaxshear.devices`) only if it holds no
+    scatter, so with a scatter the loop over the steps of a chunk ran every step as some
+    forty separate kernels, each with a fixed cost. The band's cells are distinct, so the
+    order of the updates does not matter: the field is the scatter's, bit for bit."""
+    values = jnp.ravel(model.encode(new_levels))
+    flat = [jnp.ravel(i).astype(jnp.int32) for i in index]
+    one = (1,) * field.ndim
+
+    def put(c, f):
+        return jax.lax.dynamic_update_slice(f, values[c].reshape(one), [i[c] for i in flat])
+
+    return jax.lax.fori_loop(0, values.shape[0], put, field)
 
 
 # --- the time step, defined once for a batch of samples -----------------------------
 # Every leaf of a batched state has the sample axis first, except the field, whose sample
-# axis is the lattice's (Sweep.field_axis, Recursion.field_axis). The refresh scatter is
-# written at batch level with explicit sample indices: vmap of the per-sample scatter
-# moves the sample axis first and transposes the whole field every step (measured: about
-# 2x slower per step at N = 256, 64 samples).
+# axis is the lattice's (Sweep.field_axis, Recursion.field_axis). The refresh is written
+# at batch level with explicit sample indices: vmap of a per-sample scatter moved the
+# sample axis first and transposed the whole field every step (measured: about 2x slower
+# per step at N = 256, 64 samples); it is a loop of one-cell updates (refresh_field).
 FIELD_AXIS = Sweep.field_axis
 
 
@@ -397,20 +413,22 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
     axes = batch_axes(model, state)
     band, found = jax.vmap(lambda st: how.find(model, st), in_axes=(axes,))(state)
     index = _batch_index(jax.vmap(lambda b: band_index(lat, b))(band), how.field_axis)
-    levels = None
-    if not model.arithmetic.exact:
-        levels = band_levels(model, state.field, index)  # (B, cells)
+    new_levels = jax.vmap(lambda k: draw(model, k, t))(keys)
+    levels = None  # the old levels of the band's cells: float modes need them (exact mode
+    if not model.arithmetic.exact:  # has their sum in the band's energy)
+        old = band.cells if band.cells is not None else state.field[index]
+        levels = model.decode(old)  # (B, cells)
+    field = refresh_field(model, state.field, index, new_levels)
     band_sum = jax.vmap(lambda b, lv: band_sum_of(model, b, lv))(band, levels)
     records = jax.vmap(lambda st, b, s: records_of(model, st, b, s), in_axes=(axes, 0, 0))(
         state, band, band_sum
     )
-    new_levels = jax.vmap(lambda k: draw(model, k, t))(keys)
     new = jax.vmap(
         lambda st, b, s, lv: advance(model, st, b, s, lv),
         in_axes=(axes, 0, 0, 0),
         out_axes=axes,
     )(state, band, band_sum, new_levels)
-    new = new._replace(field=refresh_field(model, state.field, index, new_levels))
+    new = new._replace(field=field)
     if found is not None:  # the lattice updates what it derives from the field
         refreshed = jax.vmap(
             lambda st, f: how.refreshed(model, st, f), in_axes=(axes, 0), out_axes=axes

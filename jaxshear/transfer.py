@@ -31,11 +31,14 @@ class Band(NamedTuple):
     j: (L,) int32 compact site of the band in every column.
     k: (L - 1,) int8 index of the step from column x to x + 1 (entry x).
     energy: scalar, the band's summed cost in the dtype of the costs.
+    cells: (L,) sites or (L - 1,) bonds, the band's entries of the cost field (from
+    :func:`backtrack` with ``cost``), else None.
     """
 
     j: jax.Array
     k: jax.Array
     energy: jax.Array
+    cells: jax.Array | None = None  # the band's cells in the cost field, when asked for
 
 
 def _relax(ext: jax.Array, bond: jax.Array | None, offsets: tuple[int, ...]):
@@ -102,9 +105,17 @@ def forward(
     return ext[1:-1], jnp.concatenate([jnp.zeros((1, wc), CHOICE_DTYPE), choices])
 
 
-def backtrack(lat: Lattice, front: jax.Array, choices: jax.Array, end: int | None = None) -> Band:
+def backtrack(
+    lat: Lattice,
+    front: jax.Array,
+    choices: jax.Array,
+    end: int | None = None,
+    cost: jax.Array | None = None,
+) -> Band:
     """Reverse scan over the choices from the end site: the given compact site ``end``, or
-    the one of minimal energy (tie rule above)."""
+    the one of minimal energy (tie rule above). With ``cost`` (the swept field), the band's
+    cells are read on the way (``Band.cells``): in the loop that already visits them, so
+    that no gather of the field runs beside the refresh that overwrites it in place."""
     offsets = jnp.asarray(lat.offsets, jnp.int32)
     wc = lat.compact_width
     if end is None:
@@ -113,24 +124,38 @@ def backtrack(lat: Lattice, front: jax.Array, choices: jax.Array, end: int | Non
     else:
         end = jnp.asarray(end)
 
-    def body(j, choice):
+    def body(j, xs):
+        choice, column = xs
         k = choice[j]
-        return (j + offsets[k]) % wc, (j, k)
+        if column is None:
+            cell = None
+        elif lat.is_bond:  # bond row x: the bonds into column x + 1 (j is its site)
+            cell = column[k, j]
+        else:
+            cell = column[j]
+        return (j + offsets[k]) % wc, (j, k, cell)
 
-    first, (js, ks) = jax.lax.scan(body, end.astype(jnp.int32), choices, reverse=True)
+    xs = (choices, cost)
+    first, (js, ks, cells) = jax.lax.scan(body, end.astype(jnp.int32), xs, reverse=True)
     if lat.is_bond:
         js = jnp.concatenate([first[None], js])
     else:
         ks = ks[1:]
-    return Band(j=js, k=ks, energy=front[end])
+    return Band(j=js, k=ks, energy=front[end], cells=cells)
 
 
 def solve(
-    lat: Lattice, cost: jax.Array, start: int | None = None, end: int | None = None, inf=None
+    lat: Lattice,
+    cost: jax.Array,
+    start: int | None = None,
+    end: int | None = None,
+    inf=None,
+    cells: bool = False,
 ) -> Band:
-    """Band of one internal-layout cost field (free ends unless given, see forward)."""
+    """Band of one internal-layout cost field (free ends unless given, see forward);
+    ``cells``: with the band's entries of ``cost`` (see :func:`backtrack`)."""
     front, choices = forward(lat, cost, start, inf)
-    return backtrack(lat, front, choices, end)
+    return backtrack(lat, front, choices, end, cost if cells else None)
 
 
 def compact_site(lat: Lattice, x: int, row: int) -> int:
@@ -358,7 +383,7 @@ def find_band(
         inf = start_sentinel(lat.band_cells, lo, hi, integer)
     with jax.enable_x64(True):
         band = _solve_any_jit(lat, jnp.asarray(cost), start, end, inf)
-        j, k, energy = (np.asarray(a) for a in band)
+        j, k, energy = (np.asarray(a) for a in (band.j, band.k, band.energy))
     x = np.arange(lat.length)
     k = k.astype(np.int64)
     rows = np.asarray(lat.rows(x, j.astype(np.int64)))

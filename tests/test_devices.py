@@ -117,7 +117,9 @@ def test_results_are_bit_identical_with_and_without_loop_hoisting(tmp_path):
             runs[name] = dict(f)
     flags = str(runs["default"].pop("flags"))
     assert flags.startswith("--xla_cpu_enable_fast_math=false ")  # the user's flag is kept
-    assert "xla_cpu_small_while_loop_byte_threshold=1048576" in flags
+    from jaxshear.devices import SMALL_WHILE_LOOP_BYTES
+
+    assert f"xla_cpu_small_while_loop_byte_threshold={SMALL_WHILE_LOOP_BYTES}" in flags
     assert "threshold=0" in str(runs["never"].pop("flags"))
     assert sorted(runs["default"]) == sorted(runs["never"])
     for key, value in runs["default"].items():

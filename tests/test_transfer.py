@@ -79,6 +79,29 @@ def test_band_is_legal_path_and_energy_is_its_sum_and_the_forward_minimum(lattic
 
 
 @pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
+def test_backtrack_reads_the_band_cells_of_the_field(lattice, disorder):
+    """Band.cells (read in the backtrack, for the float modes' band levels) are the
+    field's entries at the band's cells, and they sum to its energy."""
+    from jaxshear.dynamics import band_index
+
+    rng = np.random.default_rng(5)
+    for length, width in [(2, 4), (9, 6), (16, 12)]:
+        lat = Lattice(lattice, disorder, length, width)
+        for field in (rng.random(field_shape(lattice, disorder, length, width)), None):
+            if field is None:  # ties everywhere
+                field = rng.integers(0, 2, field_shape(lattice, disorder, length, width))
+            cost = jnp.asarray(lat.to_internal(field).astype(np.float32))
+            band = transfer.solve(lat, cost, cells=True)
+            assert transfer.solve(lat, cost).cells is None
+            expected = np.asarray(cost)[tuple(np.asarray(i) for i in band_index(lat, band))]
+            assert band.cells.shape == (lat.band_cells,)
+            np.testing.assert_array_equal(np.asarray(band.cells), expected)
+            assert float(np.sum(np.asarray(band.cells, np.float64))) == pytest.approx(
+                float(band.energy), rel=1e-6
+            )
+
+
+@pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
 def test_adding_a_constant_leaves_the_band_unchanged(lattice, disorder):
     rng = np.random.default_rng(11)
     shape = field_shape(lattice, disorder, 19, 10)
