@@ -5,17 +5,19 @@ lattice x samples x steps / seconds per step. For jaxshear the time per step is 
 differentially, (wall(2T) - wall(T)) / T over whole ``jaxshear.simulate`` calls, so that
 the fixed setup (random initial field, final measurement, result assembly) is reported
 apart ("setup s"), like the compile time; the baselines are timed on their step loops
-alone. Every wall time is the median of ``--repeats`` runs; the baselines run right
+alone (runs of at least ``--numpy-work`` and ``--numba-work`` cell-updates, the numba
+ones of at least the jaxshear steps). Every wall time is the median of ``--repeats`` runs; the baselines run right
 after the jaxshear runs of the same configuration. This is a benchmark, not a test.
 
-    python experiments/benchmark.py                     # the full CPU table (~10 min)
+    python experiments/benchmark.py                     # the full CPU table (long)
     python experiments/benchmark.py --quick             # a short subset
     python experiments/benchmark.py --preset gpu        # many samples per device, no I/O
 
-Baselines (square lattice, site disorder, integer levels): a plain NumPy implementation
-(loop over columns, vectorized over rows and samples) and a numba loop (per sample, loop
-over columns and rows, ghost cells, branch-free, int8 choices), serial and with
-``prange`` over samples; both are checked against ``jaxshear.find_band`` first.
+Baselines (exact mode, every lattice and disorder, integer levels; experiments/baselines.py):
+a plain NumPy implementation (loop over columns, vectorized over rows and samples) and a
+numba loop (per sample, loop over columns and rows, ghost cells, branch-free, int8
+choices), serial and with ``prange`` over samples; all are checked against
+``jaxshear.find_band`` first. For bond disorder the cells are the bonds.
 """
 
 from __future__ import annotations
@@ -33,32 +35,26 @@ jaxshear.use_cpu_cores()  # one JAX device per core, before JAX starts
 
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
-from baselines import make_numba_kernels, numpy_band, numpy_step  # noqa: E402
+from baselines import (  # noqa: E402
+    check_baseline,
+    field_shape,
+    make_numba_kernels,
+    numpy_step,
+)
 
 from jaxshear import ensemble  # noqa: E402
 from jaxshear.arithmetic import Arithmetic  # noqa: E402
 from jaxshear.dynamics import Model  # noqa: E402
-from jaxshear.lattice import Lattice  # noqa: E402
+from jaxshear.lattice import Lattice, lattice_of  # noqa: E402
 
 BITS = 20
 
 
-def check_baselines(numba_band) -> None:
-    rng = np.random.default_rng(0)
-    field = rng.integers(0, 2**BITS, size=(33, 17, 5)).astype(np.int32)
-    field[:, :, 0] = rng.integers(0, 2, size=(33, 17))  # a tie-heavy sample
-    rows, energy = numpy_band(field)
-    for s in range(field.shape[2]):
-        band = jaxshear.find_band(field[:, :, s], "square", "site")
-        assert np.array_equal(rows[:, s], band.rows), "NumPy baseline disagrees with find_band"
-        assert energy[s] == band.energy
-        if numba_band is not None:
-            f = np.ascontiguousarray(field[:, :, s])
-            front, nxt = np.empty(19, np.int32), np.empty(19, np.int32)
-            choice, r = np.empty((33, 17), np.int8), np.empty(33, np.int64)
-            e = numba_band(f, front, nxt, choice, r)
-            assert np.array_equal(r, band.rows), "numba baseline disagrees with find_band"
-            assert e == band.energy
+def check_baselines(variants, numba_kernels) -> None:
+    """Every baseline to be timed against ``jaxshear.find_band`` (experiments/baselines.py)."""
+    for lattice, disorder in variants:
+        kernels = None if numba_kernels is None else numba_kernels[lattice, disorder]
+        check_baseline(lattice, disorder, kernels, bits=BITS)
 
 
 def median_time(fn, repeats):
@@ -70,10 +66,10 @@ def median_time(fn, repeats):
     return statistics.median(times)
 
 
-def time_jaxshear(lattice, n, samples, steps, mode, repeats, observables=None):
+def time_jaxshear(lattice, n, samples, steps, mode, repeats, observables=None, disorder="site"):
     kw = {
         "lattice": lattice,
-        "disorder": "site",
+        "disorder": disorder,
         "size": n,
         "samples": samples,
         "steps": steps,
@@ -98,10 +94,10 @@ def time_jaxshear(lattice, n, samples, steps, mode, repeats, observables=None):
     return per_step * steps, max(first - wall, 0.0), setup
 
 
-def memory_per_sample(lattice, n, samples, mode, chunk):
+def memory_per_sample(lattice, n, samples, mode, chunk, disorder="site"):
     """XLA's own account of one compiled chunk (arguments + temporaries), per sample."""
     model = Model(
-        Lattice(lattice, "site", n, n), Arithmetic(mode, BITS if mode == "exact" else None)
+        Lattice(lattice, disorder, n, n), Arithmetic(mode, BITS if mode == "exact" else None)
     )
     devices = tuple(jax.devices())
     batch = -(-samples // len(devices)) * len(devices)
@@ -119,20 +115,23 @@ def memory_per_sample(lattice, n, samples, mode, chunk):
     return per_device * len(devices) / batch
 
 
-def time_numpy(n, samples, steps, repeats):
+def time_numpy(lattice, disorder, n, samples, steps, repeats):
     rng = np.random.default_rng(1)
-    field = rng.integers(0, 2**BITS, size=(n, n, samples)).astype(np.int32)
-    new = rng.integers(0, 2**BITS, size=(steps, n, samples)).astype(np.int32)
+    shape = field_shape(lattice, disorder, n)
+    field = rng.integers(0, 2**BITS, size=(*shape, samples)).astype(np.int32)
+    band_cells = n - 1 if disorder == "bond" else n
+    new = rng.integers(0, 2**BITS, size=(steps, band_cells, samples)).astype(np.int32)
 
     def run(_):
         for t in range(steps):
-            numpy_step(field, new[t])
+            numpy_step(field, new[t], lattice, disorder)
 
     return median_time(run, repeats)
 
 
-def time_numba(fn, n, samples, steps, repeats):
-    fields = np.random.default_rng(2).integers(0, 2**BITS, size=(samples, n, n)).astype(np.int32)
+def time_numba(fn, lattice, disorder, n, samples, steps, repeats):
+    shape = (samples, *field_shape(lattice, disorder, n))
+    fields = np.random.default_rng(2).integers(0, 2**BITS, size=shape).astype(np.int32)
     fn(fields.copy(), 1, BITS, 0)  # compile / warm up
     return median_time(lambda r: fn(fields, steps, BITS, r), repeats)
 
@@ -144,6 +143,7 @@ def main(argv=None) -> None:
     p.add_argument("--sizes", type=int, nargs="+")
     p.add_argument("--samples", type=int, nargs="+")
     p.add_argument("--lattices", nargs="+", default=["square", "tilted"])
+    p.add_argument("--disorders", nargs="+", default=["site", "bond"])
     p.add_argument("--modes", nargs="+", default=["exact", "float32"])
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument(
@@ -152,7 +152,13 @@ def main(argv=None) -> None:
         default=1e9,
         help="cell-updates per timed jaxshear run (sets the number of steps)",
     )
-    p.add_argument("--numpy-work", type=float, default=2e7)
+    p.add_argument("--numpy-work", type=float, default=1e8, help="cell-updates per timed NumPy run")
+    p.add_argument(
+        "--numba-work",
+        type=float,
+        default=5e9,
+        help="cell-updates per timed numba run, at least (at least the jaxshear steps)",
+    )
     p.add_argument("--no-baselines", action="store_true")
     p.add_argument("--json", default="benchmark.json")
     args = p.parse_args(argv)
@@ -171,7 +177,9 @@ def main(argv=None) -> None:
             numba_kernels = make_numba_kernels()
         except ImportError:
             print("numba is not installed (pip install -e '.[bench]'): no numba baseline")
-    check_baselines(None if numba_kernels is None else numba_kernels[0])
+    if not args.no_baselines and "exact" in args.modes:
+        variants = [(lat, dis) for lat in args.lattices for dis in args.disorders]
+        check_baselines(variants, numba_kernels)
 
     dev = jax.devices()
     meta = {
@@ -190,62 +198,72 @@ def main(argv=None) -> None:
         f"jaxshear {meta['jaxshear']}, JAX {meta['jax']}, {meta['backend']} "
         f"({meta['device_kind']}) x {meta['devices']} devices, {meta['cores']} cores"
     )
-    print("cell-updates/s; ratios are jaxshear / baseline, same configuration, same run")
+    print(
+        "cell-updates/s (cells: sites, or bonds for bond disorder); ratios are jaxshear / "
+        "baseline, same configuration, same run"
+    )
     head = (
-        f"{'lattice':7} {'mode':7} {'N':>4} {'S':>5} {'steps':>6} {'jaxshear':>9} "
+        f"{'lattice':7} {'dis':4} {'mode':7} {'N':>4} {'S':>5} {'steps':>6} {'jaxshear':>9} "
         f"{'compile':>7} {'setup':>6} {'MB/smp':>7} {'numpy':>9} {'x np':>6} {'numba1':>9} "
         f"{'x nb1':>6} "
         f"{'numbaP':>9} {'x nbP':>6}"
     )
     print(head)
     rows = []
-    for lattice in args.lattices:
-        for mode in args.modes:
-            for n in sizes:
-                for s in samples:
-                    cells = n * n // (2 if lattice == "tilted" else 1)
-                    steps = int(min(max(64, args.work / (cells * s)), 200_000))
-                    wall, compile_s, setup = time_jaxshear(lattice, n, s, steps, mode, args.repeats)
-                    rate = cells * s * steps / wall
-                    mem = memory_per_sample(lattice, n, s, mode, min(steps, 256))
-                    row = {
-                        "lattice": lattice,
-                        "mode": mode,
-                        "N": n,
-                        "samples": s,
-                        "steps": steps,
-                        "cell_updates_per_s": rate,
-                        "compile_s": compile_s,
-                        "setup_s": setup,
-                        "bytes_per_sample": mem,
-                    }
-                    base = lattice == "square" and mode == "exact" and not args.no_baselines
-                    if base:
-                        np_steps = max(1, int(args.numpy_work / (cells * s)))
-                        row["numpy"] = (
-                            cells * s * np_steps / time_numpy(n, s, np_steps, args.repeats)
-                        )
-                        if numba_kernels is not None:
-                            _, serial, parallel = numba_kernels
-                            row["numba_serial"] = (
-                                cells * s * steps / time_numba(serial, n, s, steps, args.repeats)
-                            )
-                            row["numba_prange"] = (
-                                cells * s * steps / time_numba(parallel, n, s, steps, args.repeats)
-                            )
-                    rows.append(row)
+    configs = [
+        (lat, dis, mode, n, s)
+        for lat in args.lattices
+        for dis in args.disorders
+        for mode in args.modes
+        for n in sizes
+        for s in samples
+    ]
+    for lattice, disorder, mode, n, s in configs:
+        cells = lattice_of(lattice, disorder, size=n).n_cells
+        steps = int(min(max(64, args.work / (cells * s)), 200_000))
+        wall, compile_s, setup = time_jaxshear(
+            lattice, n, s, steps, mode, args.repeats, disorder=disorder
+        )
+        rate = cells * s * steps / wall
+        mem = memory_per_sample(lattice, n, s, mode, min(steps, 256), disorder)
+        row = {
+            "lattice": lattice,
+            "disorder": disorder,
+            "mode": mode,
+            "N": n,
+            "samples": s,
+            "steps": steps,
+            "cell_updates_per_s": rate,
+            "compile_s": compile_s,
+            "setup_s": setup,
+            "bytes_per_sample": mem,
+        }
+        if mode == "exact" and not args.no_baselines:
+            np_steps = max(1, int(args.numpy_work / (cells * s)))
+            np_wall = time_numpy(lattice, disorder, n, s, np_steps, args.repeats)
+            row["numpy"] = cells * s * np_steps / np_wall
+            if numba_kernels is not None:
+                kernels = numba_kernels[lattice, disorder]
+                nb_steps = max(steps, int(args.numba_work / (cells * s)))
+                for key, fn in (
+                    ("numba_serial", kernels.run_serial),
+                    ("numba_prange", kernels.run_parallel),
+                ):
+                    nb_wall = time_numba(fn, lattice, disorder, n, s, nb_steps, args.repeats)
+                    row[key] = cells * s * nb_steps / nb_wall
+        rows.append(row)
 
-                    def fmt(key, row=row, rate=rate):
-                        if key not in row:
-                            return f"{'':>9} {'':>6}"
-                        return f"{row[key]:9.3g} {rate / row[key]:6.2f}"
+        def fmt(key, row=row, rate=rate):
+            if key not in row:
+                return f"{'':>9} {'':>6}"
+            return f"{row[key]:9.3g} {rate / row[key]:6.2f}"
 
-                    print(
-                        f"{lattice:7} {mode:7} {n:4d} {s:5d} {steps:6d} {rate:9.3g} "
-                        f"{compile_s:7.2f} {setup:6.2f} {mem / 2**20:7.2f} {fmt('numpy')} "
-                        f"{fmt('numba_serial')} {fmt('numba_prange')}",
-                        flush=True,
-                    )
+        print(
+            f"{lattice:7} {disorder:4} {mode:7} {n:4d} {s:5d} {steps:6d} {rate:9.3g} "
+            f"{compile_s:7.2f} {setup:6.2f} {mem / 2**20:7.2f} {fmt('numpy')} "
+            f"{fmt('numba_serial')} {fmt('numba_prange')}",
+            flush=True,
+        )
 
     if args.preset == "cpu" and not args.quick:
         print("\nOnly what a scene asks for: one observable against all three, same run")
