@@ -5,9 +5,10 @@ lattice x samples x steps / seconds per step. For jaxshear the time per step is 
 differentially, (wall(2T) - wall(T)) / T over whole ``jaxshear.simulate`` calls, so that
 the fixed setup (random initial field, final measurement, result assembly) is reported
 apart ("setup s"), like the compile time; the baselines are timed on their step loops
-alone (runs of at least ``--numpy-work`` and ``--numba-work`` cell-updates, the numba
-ones of at least the jaxshear steps). Every wall time is the median of ``--repeats`` runs; the baselines run right
-after the jaxshear runs of the same configuration. This is a benchmark, not a test.
+alone (runs of at least ``--numpy-work`` and ``--numba-work`` cell-updates, the NumPy
+ones of at least 0.5 s, the numba ones of at least the jaxshear steps). Every wall time
+is the median of ``--repeats`` runs; the baselines run right after the jaxshear runs of
+the same configuration. This is a benchmark, not a test.
 
     python experiments/benchmark.py                     # the full CPU table (long)
     python experiments/benchmark.py --quick             # a short subset
@@ -115,18 +116,23 @@ def memory_per_sample(lattice, n, samples, mode, chunk, disorder="site"):
     return per_device * len(devices) / batch
 
 
-def time_numpy(lattice, disorder, n, samples, steps, repeats):
+def time_numpy(lattice, disorder, n, samples, steps, repeats, min_seconds=0.5):
+    """(median wall time, steps) of NumPy runs of at least ``steps`` steps and, judged by
+    a first step, ``min_seconds``."""
     rng = np.random.default_rng(1)
     shape = field_shape(lattice, disorder, n)
     field = rng.integers(0, 2**BITS, size=(*shape, samples)).astype(np.int32)
     band_cells = n - 1 if disorder == "bond" else n
+    t0 = time.perf_counter()
+    numpy_step(field, rng.integers(0, 2**BITS, size=(band_cells, samples)), lattice, disorder)
+    steps = max(steps, int(np.ceil(min_seconds / (time.perf_counter() - t0))))
     new = rng.integers(0, 2**BITS, size=(steps, band_cells, samples)).astype(np.int32)
 
     def run(_):
         for t in range(steps):
             numpy_step(field, new[t], lattice, disorder)
 
-    return median_time(run, repeats)
+    return median_time(run, repeats), steps
 
 
 def time_numba(fn, lattice, disorder, n, samples, steps, repeats):
@@ -240,7 +246,7 @@ def main(argv=None) -> None:
         }
         if mode == "exact" and not args.no_baselines:
             np_steps = max(1, int(args.numpy_work / (cells * s)))
-            np_wall = time_numpy(lattice, disorder, n, s, np_steps, args.repeats)
+            np_wall, np_steps = time_numpy(lattice, disorder, n, s, np_steps, args.repeats)
             row["numpy"] = cells * s * np_steps / np_wall
             if numba_kernels is not None:
                 kernels = numba_kernels[lattice, disorder]
