@@ -12,7 +12,14 @@ import numpy as np
 from jaxshear import dynamics, rng
 from jaxshear.dynamics import Model
 from jaxshear.kernels import kernels
-from jaxshear.memory import auto_batch, device_bytes, largest_batch
+from jaxshear.memory import (
+    auto_batch,
+    batch_cache_bytes,
+    default_budget,
+    device_available_bytes,
+    device_bytes,
+    largest_batch,
+)
 from jaxshear.options import Execution, Record, check_int
 from jaxshear.recording import Recorder, time_grid
 from jaxshear.results import EnsembleResult, assemble
@@ -108,7 +115,10 @@ class Ensemble:
                 f"({device_bytes(model, 1, self.chunk)} bytes at chunk={self.chunk})"
             )
         if execution.batch_size is None:
-            batch = auto_batch(model, samples, len(devices), self.chunk, budget)
+            cache = batch_cache_bytes(devices)
+            if cache is None and budget is None:  # accelerators: what fits their memory
+                budget = default_budget(device_available_bytes(devices))
+            batch = auto_batch(model, samples, len(devices), self.chunk, budget, cache)
         else:
             batch = execution.batch_size
         # a batch holds a whole number of samples per device (padding repeats a sample);

@@ -340,7 +340,30 @@ def largest_batch(
 
 
 # --- default batch sizes ------------------------------------------------------------
-CACHE_TARGET = 4 * 2**20  # bytes of working set per device for the default batch size
+CACHE_FRACTION = 0.75  # of a core's L2 cache: the working set per device of the default batch
+DEFAULT_L2_BYTES = 2 * 2**20  # where the machine does not say (Linux sysfs)
+
+
+def core_cache_bytes(root: Path = Path("/sys/devices/system/cpu/cpu0/cache")) -> int:
+    """The size of one core's level-2 cache (sysfs), or :data:`DEFAULT_L2_BYTES`."""
+    try:
+        for index in sorted(root.glob("index*")):
+            if (index / "level").read_text().strip() != "2":
+                continue
+            text = (index / "size").read_text().strip().upper()
+            scale = {"K": 2**10, "M": 2**20}.get(text[-1:], 1)
+            size = int(text.rstrip("KM")) * scale
+            if size > 0:
+                return size
+    except (OSError, ValueError):
+        pass
+    return DEFAULT_L2_BYTES
+
+
+def batch_cache_bytes(devices) -> int | None:
+    """The ``cache_bytes`` of :func:`auto_batch` for a run on ``devices``: one core's L2
+    cache on CPU devices, None (no cache rule) on accelerators."""
+    return core_cache_bytes() if devices and devices[0].platform == "cpu" else None
 
 
 def working_set_bytes(model, chunk: int = 256) -> int:
@@ -366,22 +389,31 @@ def bytes_per_sample(model, chunk: int = 256) -> int:
     return math.ceil(DEVICE_SAFETY * max(device_parts(model, chunk).values()))
 
 
-MIN_COLUMN_WORK = 4096  # sites per device in one column kernel, to amortise its launch
-
-
-def auto_batch(model, samples: int, n_devices: int, chunk: int = 256, memory_budget=None) -> int:
-    """Default samples per batch. Per device, the larger of: as many samples as keep the
-    working set (:func:`working_set_bytes`) within ``CACHE_TARGET`` (about twice a core's
-    L2: large batches stream the field from memory at every step), and as many as give
-    each column kernel ``MIN_COLUMN_WORK`` sites (small ones are dominated by per-kernel
-    costs). Measured on 2 devices at N = 256: batches of 16 samples ran at 2.5e9
-    cell-updates/s, of 64 at 1.8e9, of 256 at 0.8e9; at N = 512, batches of 16 at
-    2.3-2.9e9, of 6 at 0.7e9. With ``memory_budget`` (device bytes, per device), at most
-    the largest batch that fits it (:func:`jaxshear.largest_batch`; at least one).
+def auto_batch(
+    model,
+    samples: int,
+    n_devices: int,
+    chunk: int = 256,
+    memory_budget=None,
+    cache_bytes: int | None = DEFAULT_L2_BYTES,
+) -> int:
+    """Default samples per batch. On CPU devices (``cache_bytes``: one core's L2 cache,
+    :func:`core_cache_bytes`), per device as many samples as keep the working set
+    (:func:`working_set_bytes`) within :data:`CACHE_FRACTION` of it, at least one: a chunk
+    runs as one kernel per device (:mod:`jaxshear.devices`), and a batch whose field and
+    choices stay in the core's cache for all its steps runs fastest. Measured on 2 devices
+    (2 MiB of L2 per core; CPU time per cell-update, square site, exact): N = 128, batches
+    of 4, 8, 16, 32, 64 samples 0.57-0.62, 0.47-0.49, 0.45-0.48, 0.43-0.47, 0.58 ns; N =
+    256, batches of 2, 4, 8, 16, 32 0.45-0.46, 0.42-0.46, 0.40-0.41, 0.44, 0.53 ns; N =
+    512, batches of 2, 4, 8, 16 0.37-0.39, 0.38-0.39, 0.40-0.42, 0.50-0.52 ns (docs/speed.md).
+    ``cache_bytes=None`` (accelerators): every sample in one batch. With ``memory_budget``
+    (device bytes, per device), at most the largest batch that fits it
+    (:func:`jaxshear.largest_batch`; at least one).
     """
-    by_cache = CACHE_TARGET // working_set_bytes(model, chunk)
-    by_work = -(-MIN_COLUMN_WORK // model.lattice.compact_width)
-    batch = min(samples, max(1, by_cache, by_work) * n_devices)
+    batch = samples
+    if cache_bytes is not None:
+        per_device = int(CACHE_FRACTION * cache_bytes) // working_set_bytes(model, chunk)
+        batch = min(samples, max(1, per_device) * n_devices)
     if memory_budget is not None:
         fits = largest_batch(model, memory_budget, chunk, n_devices)
         batch = min(batch, max(fits, 1))

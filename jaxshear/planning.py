@@ -6,7 +6,7 @@ size and the memory estimates checked against the budget (:func:`plan`), and
 from __future__ import annotations
 
 from jaxshear import memory
-from jaxshear.memory import auto_batch
+from jaxshear.memory import auto_batch, batch_cache_bytes
 from jaxshear.scene import Scene
 
 human_bytes = memory.human_bytes
@@ -120,7 +120,8 @@ def plan(
         snap_q = sum(a <= i < b for i in scene.snapshots.samples) if snap_t else 0
         compiled = runtime and runtime + memory.COMPILE_BYTES * (len(out) + 1)
 
-        batch = min(batch_size or auto_batch(model, count, n_dev, chunk), count)
+        cache = batch_cache_bytes(devices)
+        batch = min(batch_size or auto_batch(model, count, n_dev, chunk, None, cache), count)
         host = _host_estimate(
             acc, model, count, batch, points, chunk, snap_t, snap_q, model.record_width
         )[2]

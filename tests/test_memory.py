@@ -129,24 +129,48 @@ def test_huge_scenes_are_estimated_without_allocating():
 
 @pytest.mark.parametrize(
     ("lattice", "disorder", "size", "mode", "samples", "n_devices", "batch"),
-    [  # the choices of the cache and column-work rules before memory was estimated
-        ("square", "site", 64, "exact", 1000, 2, 292),
-        ("square", "site", 64, "float64", 1000, 1, 90),
-        ("square", "site", 256, "exact", 1000, 2, 32),
-        ("tilted", "bond", 128, "exact", 1000, 2, 128),
-        ("square", "site", 8, "exact", 1000, 1, 621),
+    [  # the cache rule with a 2 MiB L2: 0.75 * 2 MiB // working set per device
+        ("square", "site", 64, "exact", 1000, 2, 108),
+        ("square", "site", 64, "float64", 1000, 1, 34),
+        ("square", "site", 256, "exact", 1000, 2, 8),
+        ("square", "site", 512, "exact", 1000, 2, 2),  # at least one per device
+        ("tilted", "bond", 128, "exact", 1000, 2, 38),
+        ("square", "site", 8, "exact", 1000, 1, 232),
     ],
 )
-def test_auto_batch_is_unchanged_unless_memory_limits_it(
+def test_auto_batch_keeps_the_working_set_in_a_core_cache_unless_memory_limits_it(
     lattice, disorder, size, mode, samples, n_devices, batch
 ):
     model = Model(lattice_of(lattice, disorder, size), Arithmetic(mode))
     assert auto_batch(model, samples, n_devices) == batch
+    per_device = batch // n_devices
+    assert per_device == 1 or per_device * memory.working_set_bytes(model) <= 0.75 * 2**21
+    assert auto_batch(model, samples, n_devices, cache_bytes=2**22) >= batch
+    assert auto_batch(model, 3, n_devices) == min(3, batch)
     assert auto_batch(model, samples, n_devices, memory_budget=2**40) == batch
     fits = memory.device_bytes(model, 6, 256, 2)
     assert auto_batch(model, samples, 2, memory_budget=fits) == min(6, batch)
     assert auto_batch(model, samples, 2, memory_budget=fits - 1) == min(4, batch)
     assert auto_batch(model, samples, n_devices, memory_budget=1) == 1
+    # accelerators (no cache rule): every sample, unless the memory budget says less
+    assert auto_batch(model, samples, n_devices, cache_bytes=None) == samples
+    assert auto_batch(model, samples, 2, memory_budget=fits, cache_bytes=None) == 6
+
+
+def test_core_cache_bytes_reads_the_level_2_cache_and_falls_back(tmp_path):
+    for index, level, size in [("index0", "1", "48K"), ("index2", "2", "1280K")]:
+        (tmp_path / index).mkdir()
+        (tmp_path / index / "level").write_text(level + "\n")
+        (tmp_path / index / "size").write_text(size + "\n")
+    assert memory.core_cache_bytes(tmp_path) == 1280 * 2**10
+    (tmp_path / "index2" / "size").write_text("2M\n")
+    assert memory.core_cache_bytes(tmp_path) == 2 * 2**20
+    (tmp_path / "index2" / "size").write_text("garbage\n")
+    assert memory.core_cache_bytes(tmp_path) == memory.DEFAULT_L2_BYTES
+    assert memory.core_cache_bytes(tmp_path / "absent") == memory.DEFAULT_L2_BYTES
+    import jax
+
+    assert memory.batch_cache_bytes(jax.devices("cpu")) == memory.core_cache_bytes()
 
 
 def _cgroup(root, limit, current):
