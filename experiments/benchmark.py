@@ -142,9 +142,26 @@ def time_numba(fn, lattice, disorder, n, samples, steps, repeats):
     return median_time(lambda r: fn(fields, steps, BITS, r), repeats)
 
 
+# (lattice, disorder, mode, N, samples): the configurations of the speed goals
+TARGETS = [
+    *[(lat, dis, "exact", 256, 64) for lat in ("square", "tilted") for dis in ("site", "bond")],
+    ("square", "site", "float32", 256, 64),
+    ("square", "site", "exact", 64, 64),
+    ("square", "site", "exact", 512, 16),
+    *[("square", "site", "exact", n, s) for n in (1024, 2048) for s in (1, 2, 4)],
+]
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--preset", choices=["cpu", "gpu"], default="cpu")
+    p.add_argument(
+        "--preset",
+        choices=["cpu", "targets", "gpu"],
+        default="cpu",
+        help="cpu: the full table; targets: the configurations the speed goals name "
+        "(docs/speed.md: N = 256 with 64 samples on every lattice and disorder, float32 "
+        "against exact, N = 1024 and 2048 with 1-4 samples, N = 64 and 512)",
+    )
     p.add_argument("--quick", action="store_true", help="N = 64, 256; samples 1, 64")
     p.add_argument("--sizes", type=int, nargs="+")
     p.add_argument("--samples", type=int, nargs="+")
@@ -183,6 +200,8 @@ def main(argv=None) -> None:
             numba_kernels = make_numba_kernels()
         except ImportError:
             print("numba is not installed (pip install -e '.[bench]'): no numba baseline")
+    if args.preset == "targets":
+        args.lattices, args.disorders = ["square", "tilted"], ["site", "bond"]
     if not args.no_baselines and "exact" in args.modes:
         variants = [(lat, dis) for lat in args.lattices for dis in args.disorders]
         check_baselines(variants, numba_kernels)
@@ -224,6 +243,8 @@ def main(argv=None) -> None:
         for n in sizes
         for s in samples
     ]
+    if args.preset == "targets":
+        configs = TARGETS
     for lattice, disorder, mode, n, s in configs:
         cells = lattice_of(lattice, disorder, size=n).n_cells
         steps = int(min(max(64, args.work / (cells * s)), 200_000))
