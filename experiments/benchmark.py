@@ -10,7 +10,7 @@ after the jaxshear runs of the same configuration. This is a benchmark, not a te
 
     python experiments/benchmark.py                     # the full CPU table (~10 min)
     python experiments/benchmark.py --quick             # a short subset
-    python experiments/benchmark.py --preset gpu        # many samples per device, no I/O
+    python experiments/benchmark.py --preset gpu        # experiments/benchmark_gpu.py
 
 Baselines (square lattice, site disorder, integer levels): a plain NumPy implementation
 (loop over columns, vectorized over rows and samples) and a numba loop (per sample, loop
@@ -138,6 +138,13 @@ def time_numba(fn, n, samples, steps, repeats):
 
 
 def main(argv=None) -> None:
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--preset", choices=["cpu", "gpu"], default="cpu")
+    known, rest = pre.parse_known_args(argv)
+    if known.preset == "gpu":  # its own options: benchmark_gpu.py --help
+        import benchmark_gpu
+
+        raise SystemExit(benchmark_gpu.main(rest))
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--preset", choices=["cpu", "gpu"], default="cpu")
     p.add_argument("--quick", action="store_true", help="N = 64, 256; samples 1, 64")
@@ -156,10 +163,7 @@ def main(argv=None) -> None:
     p.add_argument("--no-baselines", action="store_true")
     p.add_argument("--json", default="benchmark.json")
     args = p.parse_args(argv)
-    if args.preset == "gpu":
-        sizes, samples = [256, 512], [1024, 4096, 16384]
-        args.no_baselines, args.work = True, max(args.work, 2e10)
-    elif args.quick:
+    if args.quick:
         sizes, samples = [64, 256], [1, 64]
     else:
         sizes, samples = [64, 128, 256, 512], [1, 16, 64, 256]
