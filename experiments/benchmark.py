@@ -12,7 +12,7 @@ the same configuration. This is a benchmark, not a test.
 
     python experiments/benchmark.py                     # the full CPU table (long)
     python experiments/benchmark.py --quick             # a short subset
-    python experiments/benchmark.py --preset gpu        # many samples per device, no I/O
+    python experiments/benchmark.py --preset gpu        # experiments/benchmark_gpu.py
 
 Baselines (exact mode, every lattice and disorder, integer levels; experiments/baselines.py):
 a plain NumPy implementation (loop over columns, vectorized over rows and samples) and a
@@ -153,6 +153,13 @@ TARGETS = [
 
 
 def main(argv=None) -> None:
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--preset", choices=["cpu", "gpu"], default="cpu")
+    known, rest = pre.parse_known_args(argv)
+    if known.preset == "gpu":  # its own options: benchmark_gpu.py --help
+        import benchmark_gpu
+
+        raise SystemExit(benchmark_gpu.main(rest))
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument(
         "--preset",
@@ -185,10 +192,7 @@ def main(argv=None) -> None:
     p.add_argument("--no-baselines", action="store_true")
     p.add_argument("--json", default="benchmark.json")
     args = p.parse_args(argv)
-    if args.preset == "gpu":
-        sizes, samples = [256, 512], [1024, 4096, 16384]
-        args.no_baselines, args.work = True, max(args.work, 2e10)
-    elif args.quick:
+    if args.quick:
         sizes, samples = [64, 256], [1, 64]
     else:
         sizes, samples = [64, 128, 256, 512], [1, 16, 64, 256]
