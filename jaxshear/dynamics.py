@@ -234,14 +234,24 @@ class Sweep:
     def find(self, model, state):
         return model.solve(state.field), None
 
-    def refreshed(self, model, state, found):
-        return state
+    def band_levels(self, model, state, found, index):
+        return band_levels(model, state.field, index)
+
+    def refresh(self, model, state, found, index, new_levels):
+        return state._replace(field=refresh_field(model, state.field, index, new_levels))
 
 
 class Recursion:
-    """The hierarchical lattice: the band comes from the block pyramid (costs and choices
-    of every block, derived from the field, :mod:`jaxshear.hierarchical`), which is
-    updated incrementally along the band's blocks after the refresh. Sample axis 0."""
+    """The hierarchical lattice: the band comes from the block pyramid (the cost of every
+    block, derived from the field, :mod:`jaxshear.hierarchical`), which is updated
+    incrementally along the band's blocks after the refresh. Sample axis 0.
+
+    The refreshed bonds and blocks are written one at a time by loops of
+    dynamic_update_slice (:func:`jaxshear.hierarchical.write`), not by scatters: a
+    scatter keeps XLA:CPU from compiling a chunk's loop into one function (small while
+    loop hoisting), and where the byte threshold of that hoisting admits the chunk
+    (:mod:`jaxshear.devices`) a step runs about 2x faster (docs/hierarchical/README.md,
+    "Cost per step")."""
 
     field_axis = 0
 
@@ -250,14 +260,30 @@ class Recursion:
         return state._replace(pyramid=pyramid)
 
     def find(self, model, state):
-        rows = hierarchical.band_rows(state.pyramid, *_geometry(model.lattice))
-        energy = hierarchical.energy(state.pyramid)
-        return transfer.Band(j=rows[-1], k=None, energy=energy), rows
+        blocks = hierarchical.band_blocks(state.pyramid, state.field, *_geometry(model.lattice))
+        return transfer.Band(j=blocks.rows, k=None, energy=blocks.energy), blocks
 
-    def refreshed(self, model, state, rows):
-        lat = model.lattice
-        pyramid = hierarchical.update(state.pyramid, state.field, rows, *_geometry(lat))
-        return state._replace(pyramid=pyramid)
+    def band_levels(self, model, state, blocks, index):
+        """The band's levels (float modes) from the bond tiles the band read, not from the
+        field: a read of the field that its refresh does not depend on makes XLA copy the
+        whole field every step (seen in the compiled chunk)."""
+        s = model.lattice.segments
+        tiles = blocks.tiles  # (B, s**(n-1), s, b)
+        branch = jnp.repeat(blocks.choice[-1], s, axis=1).reshape(*tiles.shape[:3], 1)
+        cells = jnp.take_along_axis(tiles, branch, axis=3)
+        return model.decode(cells.reshape(tiles.shape[0], -1))
+
+    def refresh(self, model, state, blocks, index, new_levels):
+        new = model.encode(new_levels, state.field.dtype)  # (B, N)
+        geometry = _geometry(model.lattice)
+        where, values = jax.vmap(lambda bl, v: hierarchical.changes(bl, v, *geometry))(blocks, new)
+        samples = jnp.broadcast_to(jnp.arange(where.shape[0])[:, None], where.shape)
+        return state._replace(
+            field=hierarchical.write(state.field, index, new),
+            pyramid=hierarchical.Pyramid(
+                costs=hierarchical.write(state.pyramid.costs, (samples, where), values)
+            ),
+        )
 
 
 SWEEP, RECURSION = Sweep(), Recursion()
@@ -399,7 +425,7 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
     index = _batch_index(jax.vmap(lambda b: band_index(lat, b))(band), how.field_axis)
     levels = None
     if not model.arithmetic.exact:
-        levels = band_levels(model, state.field, index)  # (B, cells)
+        levels = how.band_levels(model, state, found, index)  # (B, cells)
     band_sum = jax.vmap(lambda b, lv: band_sum_of(model, b, lv))(band, levels)
     records = jax.vmap(lambda st, b, s: records_of(model, st, b, s), in_axes=(axes, 0, 0))(
         state, band, band_sum
@@ -410,12 +436,9 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
         in_axes=(axes, 0, 0, 0),
         out_axes=axes,
     )(state, band, band_sum, new_levels)
-    new = new._replace(field=refresh_field(model, state.field, index, new_levels))
-    if found is not None:  # the lattice updates what it derives from the field
-        refreshed = jax.vmap(
-            lambda st, f: how.refreshed(model, st, f), in_axes=(axes, 0), out_axes=axes
-        )
-        new = refreshed(new, found)
+    # the band's cells get their fresh levels, and what the lattice derives from the field
+    # (the hierarchical pyramid) follows them (at batch level: Recursion)
+    new = how.refresh(model, new, found, index, new_levels)
     return new, records
 
 

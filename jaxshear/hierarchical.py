@@ -2,6 +2,17 @@
 lattice"): exact recursion over generations, backtrack, and the incremental update of the
 band's blocks only (O(b N) per step). The lattice, its bond array, the recursion and its
 tie rule: docs/model.md ("Hierarchical (diamond) lattice").
+
+The block pyramid of one sample is one flat array of the block costs E_k of levels
+k = 0..n-1 one after another (level k at offset :func:`offsets`\\ [k]), each level in
+block order: the children of block m of level k are the s b consecutive blocks
+m s b + sigma b + beta of level k + 1 (segment sigma, branch beta), so that a block's
+children are one contiguous window and the band's blocks of neighbouring levels are
+neighbours in memory. Level n is the bond field itself, in its (s**n, b**n) layout. The
+branch a block chooses is not stored: it is the first minimum over the branch sums of its
+children's window, which the band reads on its way down anyway (a block's children
+change only when it is on the band, and then it is recomputed). Cost per step and its
+growth with n: docs/hierarchical/README.md ("Cost per step").
 """
 
 from __future__ import annotations
@@ -10,65 +21,211 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxshear.ties import first_minimum
 
 
 class Pyramid(NamedTuple):
-    """Block costs E_k (k = 0..n-1; E_n is the bond field) and choices C_k, one sample."""
+    """Block costs E_k of levels k = 0..n-1 of one sample (E_n is the bond field), flat,
+    in block order (module docstring)."""
 
-    costs: tuple  # E_k, shape (s**k, b**k)
-    choices: tuple  # C_k, shape (s**k, b**k), int8
+    costs: jax.Array  # (P,) in the field's dtype, P = sum_{k<n} (b s)**k
 
 
-def _reduce(child: jax.Array, s: int, b: int):
-    """E_k and C_k from E_{k+1} of shape (s**(k+1), b**(k+1))."""
-    xs, yb = child.shape
-    blocks = child.reshape(xs // s, s, yb // b, b)
-    # (s**k, b**k, b): every branch of every block, summed in the field's dtype (int32
-    # while the whole path's sum fits, see jaxshear.arithmetic)
-    sums = blocks.sum(axis=1, dtype=child.dtype)
+class Blocks(NamedTuple):
+    """The band's blocks, read off a pyramid and its bond field (:func:`band_blocks`).
+
+    index[k]: (s**k,) block-order index within level k of the band's block at segment
+    position X (k = 0..n-1); choice[k]: its branch (int32); windows[k]: (s**k, s, b) the
+    costs of its children (k = 0..n-2); tiles: (s**(n-1), s, b) the bonds under its
+    level n-1 blocks (their children); rows: (s**n,) the rows y(x) of its bonds; energy:
+    the level-0 cost, the band's.
+    """
+
+    index: tuple
+    choice: tuple
+    windows: tuple
+    tiles: jax.Array
+    rows: jax.Array
+    energy: jax.Array
+
+
+def offsets(n: int, s: int, b: int) -> tuple[int, ...]:
+    """Offset of every level k = 0..n in the flat pyramid (the last one: its size)."""
+    return tuple(int(v) for v in np.cumsum([0] + [(s * b) ** k for k in range(n)]))
+
+
+def to_block_order(level: jax.Array, k: int, s: int, b: int) -> jax.Array:
+    """Level k of shape (s**k, b**k) (rows X, columns Y) as a flat array in block order:
+    the digits of X and Y interleaved, coarsest first."""
+    if k == 0:
+        return level.reshape(1)
+    digits = level.reshape((s,) * k + (b,) * k)
+    order = [d for j in range(k) for d in (j, k + j)]
+    return digits.transpose(order).reshape(-1)
+
+
+def from_block_order(flat: jax.Array, k: int, s: int, b: int) -> jax.Array:
+    """The inverse of :func:`to_block_order`: shape (s**k, b**k)."""
+    if k == 0:
+        return flat.reshape(1, 1)
+    digits = flat.reshape((s, b) * k)
+    order = [2 * j for j in range(k)] + [2 * j + 1 for j in range(k)]
+    return digits.transpose(order).reshape(s**k, b**k)
+
+
+def _best(windows: jax.Array, b: int):
+    """Cost and branch (ties: the smallest) of blocks given the costs of their children,
+    shape (..., s, b): the branch sums over the segments, in the field's dtype (int32
+    while the whole path's sum fits, see jaxshear.arithmetic), and their first minimum."""
+    sums = windows.sum(axis=-2, dtype=windows.dtype)
     return first_minimum(sums[..., beta] for beta in range(b))
 
 
 def full_recursion(bonds: jax.Array, n: int, s: int, b: int) -> Pyramid:
-    """Every block's cost and choice, bottom-up (a static loop over the n levels)."""
-    costs, choices = [None] * n, [None] * n
-    level = bonds
-    for k in range(n - 1, -1, -1):
-        level, choice = _reduce(level, s, b)
-        costs[k], choices[k] = level, choice
-    return Pyramid(costs=tuple(costs), choices=tuple(choices))
+    """Every block's cost, bottom-up (a static loop over the n levels): level n - 1 from
+    the bond array, the coarser ones from the windows of their children."""
+    xs, yb = bonds.shape
+    tiles = bonds.reshape(xs // s, s, yb // b, b).transpose(0, 2, 1, 3)
+    costs = [None] * n
+    costs[n - 1] = to_block_order(_best(tiles, b)[0], n - 1, s, b)
+    for k in range(n - 2, -1, -1):
+        costs[k] = _best(costs[k + 1].reshape((s * b) ** k, s, b), b)[0]
+    return Pyramid(costs=jnp.concatenate(costs))
 
 
-def band_rows(pyr: Pyramid, n: int, s: int, b: int) -> tuple[jax.Array, ...]:
-    """The band's block rows Y_k (shape (s**k,)) at every level k = 0..n; Y_n are the
-    rows y(x) of its bonds."""
-    rows = [jnp.zeros(1, jnp.int32)]
+def _windows(array: jax.Array, starts, size):
+    """The windows array[start : start + size] (one gather): shape (len(starts), *size)."""
+    return jax.vmap(lambda *st: jax.lax.dynamic_slice(array, st, size))(*starts)
+
+
+def _bond_windows(bonds: jax.Array, rows: jax.Array, s: int, b: int):
+    """The (s, b) tiles of bonds under the band's level n - 1 blocks (``rows``: their
+    rows on the coarse grid of the bond array)."""
+    x = jnp.arange(rows.shape[0], dtype=jnp.int32) * s
+    return _windows(bonds, (x, rows * b), (s, b))
+
+
+def _choose(sums: jax.Array, *labels: jax.Array) -> tuple[jax.Array, ...]:
+    """The labels of the first minimum over the last axis of ``sums`` (ties: the smallest
+    first label; the first labels increase along the axis), as one reduce. XLA:CPU does
+    not fuse a reduce into its consumers, so each level's band index is computed once.
+    Built from elementwise operations instead, the index of level k is an expression of
+    the choices of all the levels above it, which XLA fused into (recomputed for) every
+    element of every gather that reads it: O(n) work per element (seen in the compiled
+    step)."""
+    dtype = sums.dtype
+    top = jnp.finfo(dtype).max if jnp.issubdtype(dtype, jnp.floating) else jnp.iinfo(dtype).max
+
+    def pick(a, c):
+        take = (c[0] < a[0]) | ((c[0] == a[0]) & (c[1] < a[1]))
+        return tuple(jnp.where(take, y, x) for x, y in zip(a, c, strict=True))
+
+    label_top = jnp.asarray(jnp.iinfo(jnp.int32).max, jnp.int32)
+    inits = (jnp.asarray(top, dtype), *(label_top for _ in labels))
+    return jax.lax.reduce((sums, *labels), inits, pick, (sums.ndim - 1,))[1:]
+
+
+def band_blocks(pyr: Pyramid, bonds: jax.Array, n: int, s: int, b: int) -> Blocks:
+    """The band's blocks at every level and the rows of its bonds: from the single level-0
+    block down, each level's branches from the windows of their children (one gather of
+    s**k windows at level k; the bond tiles at level n - 1).
+
+    Every read of the costs here leads to the values written back after the refresh
+    (:func:`changes`, :func:`write`), so that XLA can order the reads before the write
+    and update the costs in place. A read that does not, such as a record of the energy
+    sliced straight from the array (XLA fuses the slice into the record), makes it copy
+    the whole pyramid every step (measured: about 2x slower at n = 9, 5x at n = 11); so
+    the energy is read by the gather of level 1 (n > 2)."""
+    off, sb = offsets(n, s, b), s * b
+    energy = pyr.costs[0]  # replaced by a read in the gather of level 1 when n > 2
+    branch = jnp.arange(b, dtype=jnp.int32)
+    index, choice, windows = [jnp.zeros(1, jnp.int32)], [], []
+    rows = jnp.zeros(1, jnp.int32)
     for k in range(n):
-        beta = pyr.choices[k][jnp.arange(s**k), rows[k]].astype(jnp.int32)
-        rows.append(jnp.repeat(rows[k] * b + beta, s))
-    return tuple(rows)
+        if k == n - 1:
+            window = _bond_windows(bonds, rows, s, b)
+        elif k == 0:
+            window = pyr.costs[off[1] : off[1] + sb].reshape(1, s, b)
+        elif k == 1:  # one more window, at 0: its first entry is the energy
+            starts = jnp.concatenate([jnp.zeros(1, jnp.int32), off[2] + index[1] * sb])
+            window = _windows(pyr.costs, (starts,), (sb,))
+            energy, window = window[0, 0], window[1:].reshape(s, s, b)
+        else:
+            window = _windows(pyr.costs, (off[k + 1] + index[k] * sb,), (sb,))
+            window = window.reshape(s**k, s, b)
+        sums = window.sum(axis=-2, dtype=window.dtype)
+        below, below_rows = _choose(
+            sums, index[k][:, None] * sb + branch, rows[:, None] * b + branch
+        )
+        choice.append(below_rows % b)
+        rows = jnp.repeat(below_rows, s)
+        windows.append(window)
+        if k < n - 1:
+            index.append(jnp.repeat(below, s) + jnp.tile(jnp.arange(s, dtype=jnp.int32) * b, s**k))
+    return Blocks(
+        index=tuple(index),
+        choice=tuple(choice),
+        windows=tuple(windows[:-1]),
+        tiles=windows[-1],
+        rows=rows,
+        energy=energy,
+    )
+
+
+def band_rows(pyr: Pyramid, bonds: jax.Array, n: int, s: int, b: int) -> jax.Array:
+    """The rows y(x) of the band's bonds, shape (s**n,)."""
+    return band_blocks(pyr, bonds, n, s, b).rows
 
 
 def energy(pyr: Pyramid) -> jax.Array:
-    return pyr.costs[0][0, 0]
+    return pyr.costs[0]
 
 
-def update(pyr: Pyramid, bonds: jax.Array, rows, n: int, s: int, b: int) -> Pyramid:
-    """Recompute the band's blocks after its bonds changed (``bonds`` is the new field,
-    ``rows`` the band's block rows from :func:`band_rows`): exact, equal to
-    :func:`full_recursion` of the new field."""
-    costs, choices = list(pyr.costs), list(pyr.choices)
-    child = bonds
+def changes(blocks: Blocks, new: jax.Array, n: int, s: int, b: int):
+    """The new costs of the band's blocks when its bonds take the values ``new`` (shape
+    (s**n,), in the field's dtype; ``blocks`` from :func:`band_blocks` of the pyramid
+    and field before): (where, values), their positions in the flat pyramid and their
+    costs, levels n - 1 down to 0.
+
+    Every block sums the window of its children read on the way down (the bond tiles at
+    level n - 1), where its band children (branch ``blocks.choice[k]``, every segment)
+    take their new values: the new bonds, then the costs just computed one level below.
+    Nothing is read from the pyramid or the field here."""
+    off = offsets(n, s, b)
+    branch = jnp.arange(b, dtype=jnp.int32)
+    cost, costs = new, []
     for k in range(n - 1, -1, -1):
-        xk = jnp.arange(s**k)
-        yk = rows[k]
-        x_child = xk[:, None, None] * s + jnp.arange(s)[None, :, None]  # (s**k, s, 1)
-        y_child = yk[:, None, None] * b + jnp.arange(b)[None, None, :]  # (s**k, 1, b)
-        sums = child[x_child, y_child].sum(axis=1, dtype=child.dtype)  # (s**k, b)
-        best, choice = first_minimum(sums[:, beta] for beta in range(b))
-        costs[k] = costs[k].at[xk, yk].set(best, unique_indices=True)
-        choices[k] = choices[k].at[xk, yk].set(choice, unique_indices=True)
-        child = costs[k]
-    return Pyramid(costs=tuple(costs), choices=tuple(choices))
+        window = blocks.tiles if k == n - 1 else blocks.windows[k]
+        on_band = branch == blocks.choice[k][:, None, None]
+        window = jnp.where(on_band, cost.reshape(s**k, s, 1).astype(window.dtype), window)
+        cost = _best(window, b)[0]
+        costs.append(cost)
+    where = jnp.concatenate([off[k] + blocks.index[k] for k in range(n - 1, -1, -1)])
+    return where, jnp.concatenate(costs)
+
+
+def update(pyr: Pyramid, blocks: Blocks, new: jax.Array, n: int, s: int, b: int) -> Pyramid:
+    """The pyramid after the band's bonds took the values ``new`` (:func:`changes`): exact,
+    equal to :func:`full_recursion` of the new field."""
+    where, values = changes(blocks, new, n, s, b)
+    return Pyramid(costs=pyr.costs.at[where].set(values, unique_indices=True))
+
+
+def write(array: jax.Array, index: tuple, values: jax.Array) -> jax.Array:
+    """``array.at[index].set(values)`` for distinct positions (``index``: one integer
+    array per axis, of the shape of ``values``), one element at a time: a loop of
+    dynamic_update_slice, which XLA:CPU runs in place and, unlike a scatter, lets it
+    compile the loop that contains it into one function (the loop's own overhead per
+    element is a few nanoseconds)."""
+    where = jnp.stack([jnp.ravel(i).astype(jnp.int32) for i in index], axis=1)
+    flat = jnp.ravel(values).astype(array.dtype)
+    one = (1,) * array.ndim
+
+    def put(j, out):
+        at = jax.lax.dynamic_index_in_dim(where, j, keepdims=False)
+        value = jax.lax.dynamic_index_in_dim(flat, j, keepdims=False)
+        return jax.lax.dynamic_update_slice(out, value.reshape(one), tuple(at))
+
+    return jax.lax.fori_loop(0, flat.shape[0], put, array)

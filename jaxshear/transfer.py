@@ -182,7 +182,7 @@ def _solve_any(lat: Lattice, cost: jax.Array, start=None, end=None, inf=None) ->
 
         n, seg, br = lat.generations, lat.segments, lat.branches
         pyr = hierarchical.full_recursion(cost, n, seg, br)
-        rows = hierarchical.band_rows(pyr, n, seg, br)[-1]
+        rows = hierarchical.band_rows(pyr, cost, n, seg, br)
         return Band(
             j=rows, k=jnp.zeros(lat.length - 1, CHOICE_DTYPE), energy=hierarchical.energy(pyr)
         )

@@ -33,17 +33,39 @@ def test_incremental_update_equals_the_full_recursion_at_every_step(n, s, b):
     with jax.enable_x64(True):
         field = jnp.asarray(rng_np.integers(0, 4, size=(s**n, b**n)))  # tie-heavy
         pyr = H.full_recursion(field, n, s, b)
-        update = jax.jit(lambda p, f, r: H.update(p, f, r, n, s, b))
+        update = jax.jit(lambda p, bl, v: H.update(p, bl, v, n, s, b))
         full_recursion = jax.jit(lambda f: H.full_recursion(f, n, s, b))
-        band_rows = jax.jit(lambda p: H.band_rows(p, n, s, b))
+        band_blocks = jax.jit(lambda p, f: H.band_blocks(p, f, n, s, b))
         for _ in range(150):
-            rows = band_rows(pyr)
+            blocks = band_blocks(pyr, field)
             new = jnp.asarray(rng_np.integers(0, 4, size=s**n))
-            field = field.at[jnp.arange(s**n), rows[-1]].set(new)
-            pyr = update(pyr, field, rows)
+            field = field.at[jnp.arange(s**n), blocks.rows].set(new)
+            pyr = update(pyr, blocks, new)
             full = full_recursion(field)
-            for a, c in zip(pyr.costs + pyr.choices, full.costs + full.choices, strict=True):
-                np.testing.assert_array_equal(np.asarray(a), np.asarray(c))
+            np.testing.assert_array_equal(np.asarray(pyr.costs), np.asarray(full.costs))
+
+
+@pytest.mark.parametrize(("n", "s", "b"), [(1, 2, 2), (3, 2, 2), (2, 3, 2), (3, 2, 3)])
+def test_pyramid_levels_are_the_plain_recursion_in_block_order(n, s, b):
+    rng_np = np.random.default_rng(2)
+    field = rng_np.integers(0, 5, size=(s**n, b**n))
+    with jax.enable_x64(True):
+        pyr = H.full_recursion(jnp.asarray(field), n, s, b)
+        blocks = H.band_blocks(pyr, jnp.asarray(field), n, s, b)
+    off = H.offsets(n, s, b)
+    level = field
+    for k in range(n - 1, -1, -1):  # the recursion of docs/model.md on (s**k, b**k) arrays
+        sums = level.reshape(s**k, s, b**k, b).sum(axis=1)
+        level = sums.min(axis=-1)
+        level_k = pyr.costs[off[k] : off[k] + (s * b) ** k]  # level 0 is padded
+        costs = np.asarray(H.from_block_order(level_k, k, s, b))
+        np.testing.assert_array_equal(costs, level)
+        flat = H.to_block_order(jnp.asarray(level), k, s, b)
+        np.testing.assert_array_equal(np.asarray(flat), np.asarray(level_k))
+        x = np.arange(s**k)
+        y = np.asarray(blocks.rows).reshape(s**k, -1)[:, 0] // b ** (n - k)  # the band's blocks
+        np.testing.assert_array_equal(np.asarray(pyr.costs[off[k] + blocks.index[k]]), costs[x, y])
+        np.testing.assert_array_equal(np.asarray(blocks.choice[k]), sums[x, y].argmin(axis=-1))
 
 
 @pytest.mark.parametrize(("n", "s", "b"), [(3, 2, 2), (2, 3, 2)])
