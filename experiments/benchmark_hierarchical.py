@@ -5,7 +5,8 @@ incremental update: only the band's blocks are recomputed, O(b N) work), the sam
 incremental update written as numba loops (experiments/baselines_hierarchical.py: one
 sample after another, and over the cores with ``prange``; checked against jaxshear
 before anything is timed) and one step of the naive alternative (the full recursion over
-every block, O((b s)**n) work, then the backtrack, jitted and vmapped over the batch),
+every block, O((b s)**n) work, then the backtrack, jitted and vmapped over the batch;
+its band is checked against jaxshear.find_band),
 exact arithmetic, microseconds per step and sample (wall time / samples). The dynamics
 step is measured differentially over whole ``jaxshear.simulate`` calls,
 (wall(2T) - wall(T)) / T, so setup and compilation are excluded; the numba loops over
@@ -34,7 +35,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxshear import hierarchical  # noqa: E402
+from jaxshear.ties import first_minimum  # noqa: E402
 
 try:
     import baselines_hierarchical as baseline
@@ -73,14 +74,33 @@ def dynamics_step(n, b, s, samples, steps, repeats, batch_size=None):
     return (w2 - w1) / steps
 
 
-def full_step(n, b, s, samples, repeats):
-    @jax.jit
-    def step(bonds):
-        def one(f):
-            pyr = hierarchical.full_recursion(f, n, s, b)
-            return hierarchical.energy(pyr), hierarchical.band_rows(pyr, f, n, s, b)
+def plain_band(bonds, n, s, b):
+    """The band by the full recursion over every block, levels as (s**k, b**k) arrays
+    (no layout for an incremental update), then its rows: the naive alternative."""
+    level, choices = bonds, [None] * n
+    for k in range(n - 1, -1, -1):
+        xs, yb = level.shape
+        sums = level.reshape(xs // s, s, yb // b, b).sum(axis=1, dtype=bonds.dtype)
+        level, choices[k] = first_minimum(sums[..., beta] for beta in range(b))
+    rows = jnp.zeros(1, jnp.int32)
+    for k in range(n):
+        rows = jnp.repeat(rows * b + choices[k][jnp.arange(s**k), rows].astype(jnp.int32), s)
+    return level[0, 0], rows
 
-        return jax.vmap(one)(bonds)
+
+def check_plain_band(b, s):
+    rng = np.random.default_rng(1)
+    for n in (1, 2, 4):
+        for levels in (3, 2**20):
+            field = rng.integers(0, levels, (s**n, b**n)).astype(np.int32)
+            energy, rows = jax.jit(lambda f, n=n: plain_band(f, n, s, b))(field)
+            ref = jaxshear.find_band(field, "hierarchical", "bond", branches=b, segments=s)
+            assert np.array_equal(np.asarray(rows), ref.rows), "full recursion: band differs"
+            assert int(energy) == ref.energy, "full recursion: energy differs"
+
+
+def full_step(n, b, s, samples, repeats):
+    step = jax.jit(jax.vmap(lambda f: plain_band(f, n, s, b)))
 
     rng = np.random.default_rng(0)
     bonds = jnp.asarray(rng.integers(0, 2**20, (samples, s**n, b**n), dtype=np.int32))
@@ -119,6 +139,7 @@ def main(argv=None) -> None:
     p.add_argument("--json", default="benchmark-hierarchical.json")
     args = p.parse_args(argv)
     b, s = args.branches, args.segments
+    check_plain_band(b, s)
     kernels = None
     if baseline is not None and not args.no_numba:
         kernels = baseline.make_numba_kernels()
