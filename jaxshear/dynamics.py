@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxshear import hierarchical, observables, rng, transfer
+from jaxshear import cells, hierarchical, observables, rng, transfer
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.distributions import UNIFORM, Family
 from jaxshear.lattice import Lattice, check_ends
@@ -233,17 +233,30 @@ class Sweep:
         return state
 
     def find(self, model, state):
-        # float modes need the band's old levels: read in the backtrack (see transfer)
-        return model.solve(state.field, cells=not model.arithmetic.exact), None
+        band = model.solve(state.field, cells=not model.arithmetic.exact)
+        return band, band.cells
 
-    def refreshed(self, model, state, found):
-        return state
+    def band_levels(self, model, state, cells, index):
+        """The band's levels (float modes) from its cells as the backtrack read them, not
+        by a gather of the field: a read of the field beside its in-place refresh made
+        XLA copy the whole field twice every step (seen in the compiled chunk)."""
+        return model.decode(cells)
+
+    def refresh(self, model, state, found, index, new_levels):
+        return state._replace(field=refresh_field(model, state.field, index, new_levels))
 
 
 class Recursion:
-    """The hierarchical lattice: the band comes from the block pyramid (costs and choices
-    of every block, derived from the field, :mod:`jaxshear.hierarchical`), which is
-    updated incrementally along the band's blocks after the refresh. Sample axis 0."""
+    """The hierarchical lattice: the band comes from the block pyramid (the cost of every
+    block, derived from the field, :mod:`jaxshear.hierarchical`), which is updated
+    incrementally along the band's blocks after the refresh. Sample axis 0.
+
+    The refreshed bonds and blocks are written one at a time by loops of
+    dynamic_update_slice (:func:`jaxshear.cells.write`), not by scatters: a
+    scatter keeps XLA:CPU from compiling a chunk's loop into one function (small while
+    loop hoisting), and where the byte threshold of that hoisting admits the chunk
+    (:mod:`jaxshear.devices`) a step runs about 2x faster (docs/hierarchical/README.md,
+    "Cost per step")."""
 
     field_axis = 0
 
@@ -252,14 +265,30 @@ class Recursion:
         return state._replace(pyramid=pyramid)
 
     def find(self, model, state):
-        rows = hierarchical.band_rows(state.pyramid, *_geometry(model.lattice))
-        energy = hierarchical.energy(state.pyramid)
-        return transfer.Band(j=rows[-1], k=None, energy=energy), rows
+        blocks = hierarchical.band_blocks(state.pyramid, state.field, *_geometry(model.lattice))
+        return transfer.Band(j=blocks.rows, k=None, energy=blocks.energy), blocks
 
-    def refreshed(self, model, state, rows):
-        lat = model.lattice
-        pyramid = hierarchical.update(state.pyramid, state.field, rows, *_geometry(lat))
-        return state._replace(pyramid=pyramid)
+    def band_levels(self, model, state, blocks, index):
+        """The band's levels (float modes) from the bond tiles the band read, not from the
+        field: a read of the field that its refresh does not depend on makes XLA copy the
+        whole field every step (seen in the compiled chunk)."""
+        s = model.lattice.segments
+        tiles = blocks.tiles  # (B, s**(n-1), s, b)
+        branch = jnp.repeat(blocks.choice[-1], s, axis=1).reshape(*tiles.shape[:3], 1)
+        cells = jnp.take_along_axis(tiles, branch, axis=3)
+        return model.decode(cells.reshape(tiles.shape[0], -1))
+
+    def refresh(self, model, state, blocks, index, new_levels):
+        new = model.encode(new_levels, state.field.dtype)  # (B, N)
+        geometry = _geometry(model.lattice)
+        where, values = jax.vmap(lambda bl, v: hierarchical.changes(bl, v, *geometry))(blocks, new)
+        samples = jnp.broadcast_to(jnp.arange(where.shape[0])[:, None], where.shape)
+        return state._replace(
+            field=cells.write(state.field, index, new),
+            pyramid=hierarchical.Pyramid(
+                costs=cells.write(state.pyramid.costs, (samples, where), values)
+            ),
+        )
 
 
 SWEEP, RECURSION = Sweep(), Recursion()
@@ -356,21 +385,9 @@ def advance(model: Model, state: State, band: transfer.Band, band_sum, new_level
 
 def refresh_field(model: Model, field: jax.Array, index, new_levels) -> jax.Array:
     """Give the band's cells (``index``: one integer array per field axis, all of one
-    shape, from :func:`band_index` or a batch's :func:`_batch_index`) their fresh levels.
-
-    A loop of one-cell updates rather than a scatter: XLA:CPU compiles a while loop into
-    one kernel ("small while loop hoisting", :mod:`jaxshear.devices`) only if it holds no
-    scatter, so with a scatter the loop over the steps of a chunk ran every step as some
-    forty separate kernels, each with a fixed cost. The band's cells are distinct, so the
-    order of the updates does not matter: the field is the scatter's, bit for bit."""
-    values = jnp.ravel(model.encode(new_levels))
-    flat = [jnp.ravel(i).astype(jnp.int32) for i in index]
-    one = (1,) * field.ndim
-
-    def put(c, f):
-        return jax.lax.dynamic_update_slice(f, values[c].reshape(one), [i[c] for i in flat])
-
-    return jax.lax.fori_loop(0, values.shape[0], put, field)
+    shape, from :func:`band_index` or a batch's :func:`_batch_index`) their fresh levels
+    (without a scatter: :func:`jaxshear.cells.write`)."""
+    return cells.write(field, index, model.encode(new_levels))
 
 
 # --- the time step, defined once for a batch of samples -----------------------------
@@ -416,9 +433,7 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
     new_levels = jax.vmap(lambda k: draw(model, k, t))(keys)
     levels = None  # the old levels of the band's cells: float modes need them (exact mode
     if not model.arithmetic.exact:  # has their sum in the band's energy)
-        old = band.cells if band.cells is not None else state.field[index]
-        levels = model.decode(old)  # (B, cells)
-    field = refresh_field(model, state.field, index, new_levels)
+        levels = how.band_levels(model, state, found, index)  # (B, cells)
     band_sum = jax.vmap(lambda b, lv: band_sum_of(model, b, lv))(band, levels)
     records = jax.vmap(lambda st, b, s: records_of(model, st, b, s), in_axes=(axes, 0, 0))(
         state, band, band_sum
@@ -428,12 +443,9 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
         in_axes=(axes, 0, 0, 0),
         out_axes=axes,
     )(state, band, band_sum, new_levels)
-    new = new._replace(field=field)
-    if found is not None:  # the lattice updates what it derives from the field
-        refreshed = jax.vmap(
-            lambda st, f: how.refreshed(model, st, f), in_axes=(axes, 0), out_axes=axes
-        )
-        new = refreshed(new, found)
+    # the band's cells get their fresh levels, and what the lattice derives from the field
+    # (the hierarchical pyramid) follows them (at batch level: Recursion)
+    new = how.refresh(model, new, found, index, new_levels)
     return new, records
 
 

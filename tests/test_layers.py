@@ -98,6 +98,7 @@ def test_no_module_imports_the_package_root():
 # those below it.
 LAYERS = [
     ("_version", "rng", "arithmetic", "lattice", "distributions", "devices", "ties", "options"),
+    ("cells",),
     ("transfer", "hierarchical"),
     ("observables", "recording", "dynamics", "analysis"),
     ("memory", "kernels", "results", "hostloop", "keywords", "statics", "ensemble"),
