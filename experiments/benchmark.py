@@ -154,7 +154,7 @@ TARGETS = [
 
 def main(argv=None) -> None:
     pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("--preset", choices=["cpu", "gpu"], default="cpu")
+    pre.add_argument("--preset", choices=["cpu", "targets", "gpu"], default="cpu")
     known, rest = pre.parse_known_args(argv)
     if known.preset == "gpu":  # its own options: benchmark_gpu.py --help
         import benchmark_gpu
