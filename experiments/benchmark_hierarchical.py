@@ -160,7 +160,8 @@ def main(argv=None) -> None:
     rows = []
     for n in range(args.min_n, args.max_n + 1):
         bonds = (b * s) ** n
-        steps = int(min(max(2e7 / (args.samples * b * s**n * n), 256), 20000))
+        # enough steps that the timed work (seconds) dwarfs the setup of a simulate call
+        steps = int(min(max(2e8 / (args.samples * b * s**n), 512), 20000))
         inc = dynamics_step(n, b, s, args.samples, steps, args.repeats, args.batch_size)
         inc /= args.samples
         row = {"n": n, "N": s**n, "bonds": bonds, "steps_timed": steps}
