@@ -84,13 +84,13 @@ def _item(model) -> int:
 
 
 def pyramid_bytes(model) -> int:
-    """One sample's hierarchical block pyramid (costs in the path dtype and int8
-    choices, levels 0..n-1); 0 on the other lattices."""
+    """One sample's hierarchical block pyramid (costs in the path dtype, levels
+    0..n-1); 0 on the other lattices."""
     lat = model.lattice
     if not lat.is_hierarchical:
         return 0
     blocks = sum((lat.segments * lat.branches) ** k for k in range(lat.generations))
-    return blocks * (_item(model) + 1)
+    return blocks * _item(model)
 
 
 def state_bytes(model) -> int:
@@ -115,8 +115,6 @@ def device_parts(model, chunk: int = 256) -> dict:
     work = small
     if not lat.is_hierarchical:
         work += lat.length * lat.compact_width  # int8 choices of one sweep
-    if not model.arithmetic.exact:
-        work += lat.n_cells * item  # the field is copied for the band's levels
     records = 8 * chunk * model.record_width
     chunk_bytes = state_bytes(model) + records + work
     initial = 12 * _public_cells(lat) + lat.n_cells * item + 2 * pyramid_bytes(model) + small
@@ -375,9 +373,8 @@ def working_set_bytes(model, chunk: int = 256) -> int:
     item = np.dtype(model.dtype).itemsize
     field = lat.n_cells * item
     choices = lat.length * lat.compact_width
-    if lat.is_hierarchical:  # the block pyramid: costs and int8 choices, levels 0..n-1
-        blocks = sum((lat.segments * lat.branches) ** k for k in range(lat.generations))
-        choices = blocks * (item + 1)
+    if lat.is_hierarchical:  # the block pyramid: the costs of levels 0..n-1
+        choices = pyramid_bytes(model)
     small = 4 * (lat.compact_width + 2) * item + 16 * lat.length + 8 * chunk * 3
     return field + choices + small
 
