@@ -196,6 +196,16 @@ def test_cli_bad_inputs_are_one_line(tmp_path, monkeypatch, capsys):
 
 
 def test_ctrl_c_in_the_python_api_checkpoints_then_interrupts(tmp_path, reference):
+    # Python's own handler, as in an interactive session (a process started in the
+    # background of a non-interactive shell inherits SIGINT ignored)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        _ctrl_c_checkpoints_then_interrupts(tmp_path, reference)
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
+def _ctrl_c_checkpoints_then_interrupts(tmp_path, reference):
     out = tmp_path / "re.nc"
     calls = {"n": 0}
 
