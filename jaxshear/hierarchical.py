@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxshear.cells import write as write_cells
 from jaxshear.ties import first_minimum
 
 
@@ -210,4 +211,4 @@ def update(pyr: Pyramid, blocks: Blocks, new: jax.Array, n: int, s: int, b: int)
     """The pyramid after the band's bonds took the values ``new`` (:func:`changes`): exact,
     equal to :func:`full_recursion` of the new field."""
     where, values = changes(blocks, new, n, s, b)
-    return Pyramid(costs=pyr.costs.at[where].set(values, unique_indices=True))
+    return Pyramid(costs=write_cells(pyr.costs, (where,), values))  # as the engine writes
