@@ -101,7 +101,34 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--batch-size", type=int, help="samples per compiled batch")
     r.add_argument("--chunk", type=int, default=256, help="steps per compiled chunk")
     r.add_argument(
-        "--devices", type=int, help="CPU devices to split the samples over (default: one per core)"
+        "--devices",
+        type=int,
+        help="CPU devices to split the samples over (default: one per core; with Dask: per worker)",
+    )
+    d = r.add_argument_group(
+        "more than one process (Dask): the scene's parts (one size, a range of samples "
+        "each) run as tasks, then merge into OUT; see docs/distributed.md"
+    )
+    where = d.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="start a local Dask cluster of N worker processes (the cores shared among them)",
+    )
+    where.add_argument(
+        "--scheduler", metavar="ADDRESS", help="use the running Dask scheduler at ADDRESS"
+    )
+    where.add_argument(
+        "--cluster",
+        metavar="FILE",
+        help="start a SLURM/PBS/SGE/LSF cluster described in FILE (TOML, dask-jobqueue)",
+    )
+    d.add_argument(
+        "--task-samples",
+        type=int,
+        metavar="K",
+        help="samples per task at most (default: each size's samples shared by the workers)",
     )
 
     pl = sub.add_parser(
@@ -181,6 +208,100 @@ class _StopOnSignal:
             signal.signal(s, h)
 
 
+def _dask_client(args):
+    """(client, cluster or None, the local workers or None, CPU devices per worker, the
+    workers to split the samples for or None)."""
+    from jaxshear.planning import RunError
+
+    if args.workers is not None:
+        from jaxshear.cluster import local_cluster
+
+        cluster, client = local_cluster(args.workers)
+        return client, cluster, args.workers, args.devices, args.workers
+    if args.scheduler is not None:
+        from jaxshear.cluster import connect
+
+        return connect(args.scheduler), None, None, args.devices, None
+    from jaxshear.jobqueue import ClusterFileError, ClusterSpec
+
+    try:
+        spec = ClusterSpec.from_toml(args.cluster)
+        cluster = spec.make()
+    except ClusterFileError as e:
+        raise BadInput(str(e)) from None
+    except (ImportError, ValueError, TypeError) as e:
+        raise RunError(f"cluster file {args.cluster!r}: {e}") from None
+    spec.start(cluster)
+    from distributed import Client
+
+    client = Client(cluster, set_as_default=False)
+    return client, cluster, None, args.devices or spec.cores, spec.workers
+
+
+def _cmd_run_dask(args, scene, out) -> int:
+    from jaxshear.checkpoint import CheckpointError
+    from jaxshear.cluster import Stopped, TaskError, run_on_dask
+    from jaxshear.planning import RunError
+
+    for flag, given in (
+        ("--samples", args.samples),
+        ("--keep-state", args.keep_state),
+        ("--no-checkpoint", args.no_checkpoint),
+    ):
+        if given:
+            raise BadInput(
+                f"{flag} does not apply to a run on Dask (--workers, --scheduler, --cluster)"
+            )
+    if args.task_samples is not None and args.task_samples < 1:
+        raise BadInput(f"--task-samples must be >= 1, got {args.task_samples}")
+    if args.workers is not None and args.workers < 1:
+        raise BadInput(f"--workers must be >= 1, got {args.workers}")
+    client = cluster = None
+    with _StopOnSignal() as stop:
+        try:
+            client, cluster, local, devices, workers = _dask_client(args)
+            ds = run_on_dask(
+                scene,
+                client,
+                output=out,
+                task_samples=args.task_samples,
+                batch_size=args.batch_size,
+                chunk=args.chunk,
+                checkpoint_minutes=args.checkpoint_minutes,
+                checkpoint_chunks=args.checkpoint_chunks,
+                memory_budget=args.memory_budget,
+                devices=devices,
+                local_workers=local,
+                workers=workers,
+                progress=False if args.quiet else None,
+                log=None if args.quiet else lambda m: print(m, file=sys.stderr),
+                force=args.force,
+                stop=stop,
+            )
+        except (RunError, CheckpointError) as e:
+            raise BadInput(str(e)) from None
+        except TaskError as e:
+            print(f"jaxshear: error: {e}", file=sys.stderr)
+            return 1
+        except Stopped as e:
+            print(f"jaxshear: {e}", file=sys.stderr)
+            return EXIT_SIGNAL.get(stop.signum, 1)
+        finally:
+            _close_quietly(client, cluster)
+    return _after_run(args, ds, out)
+
+
+def _close_quietly(client, cluster) -> None:
+    import contextlib
+    import logging
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)  # workers leaving: expected
+    for thing in (client, cluster):
+        if thing is not None:
+            with contextlib.suppress(Exception):
+                thing.close()
+
+
 def cmd_run(args) -> int:
     scene = _load_scene(args.scene)
     for name in ("batch_size", "chunk", "checkpoint_chunks"):
@@ -189,6 +310,10 @@ def cmd_run(args) -> int:
             raise BadInput(f"--{name.replace('_', '-')} must be >= 1, got {value}")
     if args.checkpoint_minutes <= 0:
         raise BadInput(f"--checkpoint-minutes must be > 0, got {args.checkpoint_minutes}")
+    if args.workers is not None or args.scheduler is not None or args.cluster is not None:
+        return _cmd_run_dask(args, scene, Path(args.output) if args.output else scene.output_path)
+    if args.task_samples is not None:
+        raise BadInput("--task-samples applies with --workers, --scheduler or --cluster only")
     from jaxshear.checkpoint import CheckpointError
     from jaxshear.runner import Checkpointing, RunError, run
 
@@ -229,6 +354,10 @@ def cmd_run(args) -> int:
             file=sys.stderr,
         )
         return EXIT_SIGNAL.get(stop.signum, 1)
+    return _after_run(args, ds, out)
+
+
+def _after_run(args, ds, out) -> int:
     if ds.encoding.get("up_to_date"):
         if args.quiet:  # the run said so in its log otherwise
             print(f"{out} is up to date: nothing to run (--force recomputes)")

@@ -8,7 +8,9 @@ attributes and provenance: :mod:`jaxshear.provenance`.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -415,6 +417,18 @@ def _umask() -> int:
     return mask
 
 
+def _local_locks():
+    """Inside a Dask worker, xarray guards every netCDF write with a lock of the Dask
+    scheduler (a round trip to it per variable written: 64 checkpoints of a small part took
+    17 s instead of 3.9 s); the file is this process's own, so its writes take local locks
+    (xarray chooses them by dask's ``scheduler`` setting)."""
+    if "distributed" not in sys.modules:
+        return contextlib.nullcontext()
+    import dask
+
+    return dask.config.set(scheduler="synchronous")
+
+
 def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
     """Write atomically: a temporary file in the same folder, fsync, then rename."""
     path = Path(path)
@@ -427,7 +441,8 @@ def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
         if np.issubdtype(ds[v].dtype, np.floating)
     }
     try:
-        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
+        with _local_locks():
+            ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
         os.chmod(tmp, 0o666 & ~_umask())

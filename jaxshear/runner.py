@@ -32,8 +32,30 @@ from jaxshear.reruns import (
 from jaxshear.scene import Scene
 
 
-def _progress_bar(total: int, enabled: bool | None, initial: int = 0):
-    """A tqdm bar on stderr (steps per second and ETA); quiet unless stderr is a terminal."""
+class _Report:
+    """Progress handed to a callable: ``report(done, total)`` after every chunk, in steps
+    of batches (the bar's units), ``done`` counting from the start of the run."""
+
+    def __init__(self, report, total: int, initial: int):
+        self.report, self.total, self.done = report, total, initial
+        report(initial, total)
+
+    def update(self, n: int) -> None:
+        self.done += n
+        self.report(self.done, self.total)
+
+    def set_description(self, text: str) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress_bar(total: int, enabled, initial: int = 0):
+    """A tqdm bar on stderr (steps per second and ETA); quiet unless stderr is a terminal.
+    ``enabled`` may be a callable instead, given (done, total) after every chunk."""
+    if callable(enabled):
+        return _Report(enabled, total, initial)
     if enabled is None:
         enabled = sys.stderr.isatty()
     if not enabled:
@@ -77,12 +99,15 @@ def run(
     log=None,
     keep_state: bool = False,
     force: bool = False,
+    client=None,
+    task_samples: int | None = None,
 ) -> xr.Dataset:
     """Run a scene and return its observables as an xarray Dataset (see :mod:`jaxshear.io`).
 
     write: write the Dataset to netCDF (atomically) at ``output`` or ``scene.output_path``.
     batch_size, chunk: execution settings (they do not change any result).
-    progress: show a progress bar on stderr (default: when stderr is a terminal).
+    progress: show a progress bar on stderr (default: when stderr is a terminal); or a
+        callable, given (steps done, steps in all) after every chunk (steps of batches).
     checkpoint: when to save the run's state beside the output (:class:`Checkpointing`;
         default ``Checkpointing()`` when writing: every few minutes, and on Ctrl-C), with a
         partial output each time; ``False``: never (a killed run starts over).
@@ -96,6 +121,10 @@ def run(
         so that a longer scene can extend it later with ``resume=True``; by default a
         finished run leaves only its result.
     force: recompute, replacing an existing output and checkpoint.
+    client: a ``dask.distributed.Client``: run the scene's parts (one size, a range of
+        samples each, ``task_samples`` samples at most) as tasks on its workers, then merge
+        them into the output (:func:`jaxshear.cluster.run_on_dask`; the result is the
+        same). ``memory_budget`` is then per worker; ``stop`` is not polled.
 
     An output that already holds the finished result of the same scene is up to date: it
     is returned as it is (``ds.encoding["up_to_date"]`` is True) and nothing runs. An
@@ -103,6 +132,10 @@ def run(
     """
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a jaxshear.Scene, got {type(scene).__name__}")
+    if client is not None:
+        return _run_on_client(scene, client, locals())
+    if task_samples is not None:
+        raise RunError("task_samples applies to runs on a Dask cluster (client=) only")
     if checkpoint is None or checkpoint is True:
         checkpoint = Checkpointing() if write else False
     if (checkpoint or resume or keep_state) and not write:
@@ -156,6 +189,40 @@ def run(
             log,
             keep_state,
         ).go()
+
+
+def _run_on_client(scene, client, kw) -> xr.Dataset:
+    from jaxshear.cluster import run_on_dask
+
+    for name, why in (
+        ("samples", "a cluster run splits the samples itself"),
+        ("keep_state", "a cluster run keeps no final state"),
+        ("stop", "a cluster run is stopped by stopping its client"),
+    ):
+        if kw[name] not in (None, False):
+            raise RunError(f"{name} does not apply to a run on a Dask cluster ({why})")
+    if not kw["write"]:
+        raise RunError("a run on a Dask cluster writes its output (write=False does not apply)")
+    ckpt = kw["checkpoint"]
+    if ckpt is False:
+        raise RunError(
+            "a run on a Dask cluster checkpoints its parts (checkpoint=False does not apply)"
+        )
+    ckpt = ckpt if isinstance(ckpt, Checkpointing) else Checkpointing()
+    return run_on_dask(
+        scene,
+        client,
+        output=kw["output"],
+        task_samples=kw["task_samples"],
+        batch_size=kw["batch_size"],
+        chunk=kw["chunk"],
+        checkpoint_minutes=ckpt.every_minutes,
+        checkpoint_chunks=ckpt.every_chunks,
+        memory_budget=kw["memory_budget"],
+        progress=kw["progress"],
+        log=kw["log"],
+        force=kw["force"],
+    )
 
 
 class _Interrupt:
@@ -356,34 +423,108 @@ class _Run:
         return ds
 
 
-def merge(paths, output=None) -> xr.Dataset:
-    """Join the part files of a scene run with ``samples=(start, stop)`` into one Dataset,
-    identical (data and coordinates) to a single run of all samples."""
+# What parts of one experiment may differ in: their sizes, sample counts and lengths (a
+# part split by size is a scene of its own sizes), and their names and outputs.
+PART_FIELDS = ("sizes", "samples", "steps", "t_over_N", "name", "output")
+
+
+def _physics(scene: Scene) -> dict:
+    d = scene.to_dict()
+    for f in PART_FIELDS:
+        d.pop(f, None)
+    return d
+
+
+def _per_size(scene: Scene) -> dict:
+    """{size: (samples, steps)} of a scene."""
+    return {
+        n: (c, s) for n, c, s in zip(scene.sizes, scene.samples, scene.steps_per_size, strict=True)
+    }
+
+
+def _differs(a: dict, b: dict) -> str:
+    return ", ".join(sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k)))
+
+
+def _merged_scene(paths, scenes, target: Scene | None) -> Scene:
+    """The scene of the merged result: ``target``, or the parts' common scene, or (parts
+    split by size: scenes that differ in their sizes only) the scene of all their sizes,
+    in increasing order. RunError naming the part and the difference otherwise."""
+    ref_path, ref = (paths[0], scenes[0]) if target is None else ("the scene", target)
+    sizes = {} if target is None else _per_size(target)
+    for path, s in zip(paths, scenes, strict=True):
+        if _physics(s) != _physics(ref):
+            raise RunError(
+                f"{path} was made by another scene than {ref_path} (it differs in "
+                f"{_differs(_physics(s), _physics(ref))})"
+            )
+        for n, (count, steps) in _per_size(s).items():
+            if target is not None and n not in sizes:
+                raise RunError(f"{path} holds size {n}, which the scene has not ({list(sizes)})")
+            if n in sizes and sizes[n] != (count, steps):
+                raise RunError(
+                    f"{path} runs size {n} with {count} samples to step {steps}, "
+                    f"{ref_path if target is not None else 'another part'} with "
+                    f"{sizes[n][0]} samples to step {sizes[n][1]}"
+                )
+            sizes[n] = (count, steps)
+    if target is not None:
+        return target
+    if all(s == scenes[0] for s in scenes):
+        return scenes[0]
+    order = sorted(sizes)
+    by_t_over_n = all(s.steps is None for s in scenes) and len({s.t_over_N for s in scenes}) == 1
+    return ref.replace(
+        sizes=tuple(order),
+        samples=tuple(sizes[n][0] for n in order),
+        steps=None if by_t_over_n else tuple(sizes[n][1] for n in order),
+        t_over_N=ref.t_over_N if by_t_over_n else None,
+    )
+
+
+def merge(paths, output=None, scene: Scene | None = None, attrs: dict | None = None):
+    """Join part files into one Dataset, identical (data and coordinates) to a single run
+    of all their samples and sizes.
+
+    Parts are runs of a scene with ``samples=(start, stop)``, or runs of scenes that differ
+    from each other in their sizes only (a scene split by size, each part a scene of its own
+    sizes, itself split by samples or not), in any mix. The merged scene is ``scene`` when
+    given, else the parts' common scene, else the one with all the parts' sizes in
+    increasing order. Every sample of every size must be held exactly once. The attributes
+    are rebuilt (provenance of this merge, ``merged_from``; ``attrs`` adds more); the
+    files are read and joined by jaxshear itself, not by xarray's combine functions."""
     from jaxshear.io import from_dataset, open_result, scene_of
 
+    paths = [str(p) for p in paths]
     if not paths:
         raise RunError("merge needs at least one part file")
+    if scene is not None and not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a jaxshear.Scene, got {type(scene).__name__}")
     parts = [open_result(p) for p in paths]
-    scene = scene_of(parts[0])
+    scenes = [scene_of(ds) for ds in parts]
     for path, ds in zip(paths, parts, strict=True):
-        if scene_of(ds) != scene:
-            raise RunError(f"{path} was made by another scene than {paths[0]}")
         if ds.attrs.get("partial"):
             raise RunError(f"{path} is a partial result (step {ds.attrs.get('step_reached')})")
+    target = _merged_scene(paths, scenes, scene)
     results = {}
-    for n, total in zip(scene.sizes, scene.samples, strict=True):
+    for n, total in zip(target.sizes, target.samples, strict=True):
         pieces = sorted(
-            (r for ds in parts if (r := from_dataset(ds, scene, n)) is not None),
+            (
+                r
+                for ds, s in zip(parts, scenes, strict=True)
+                if n in s.sizes and (r := from_dataset(ds, s, n)) is not None
+            ),
             key=lambda r: r.samples[0],
         )
         ids = [int(i) for r in pieces for i in r.samples]
         if ids != list(range(total)):
+            held = f"samples {ids[:3]}..." if ids else "no sample"
             raise RunError(
-                f"the parts hold samples {ids[:3]}... of size {n}, not each of "
-                f"0..{total - 1} exactly once"
+                f"the parts hold {held} of size {n}, not each of 0..{total - 1} exactly once"
             )
         results[n] = pieces[0].concatenate(pieces[1:])
-    ds = to_dataset(scene, results, extra_attrs={"partial": 0, "merged_from": len(paths)})
+    extra = {"partial": 0, "merged_from": len(paths), **(attrs or {})}
+    ds = to_dataset(target, results, extra_attrs=extra)
     if output is not None:
         write_netcdf(ds, output)
     return ds
