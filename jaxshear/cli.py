@@ -148,12 +148,16 @@ def _parser() -> argparse.ArgumentParser:
 
     m = sub.add_parser(
         "merge",
-        help="join the parts of a run split with --samples",
-        description="Join part files (jaxshear run --samples START:STOP) into one result, "
-        "identical to a single run of all samples.",
+        help="join the parts of a run split by samples or by size",
+        description="Join part files into one result, identical to a single run of all their "
+        "samples and sizes: runs of one scene with --samples START:STOP, or of scenes that "
+        "differ in their sizes only (a scene split by size), in any mix. The merged scene is "
+        "--scene, else the parts' common scene, else the one of all their sizes in "
+        "increasing order.",
     )
     m.add_argument("parts", nargs="+", help="part files")
     m.add_argument("-o", "--output", required=True, help="merged netCDF path")
+    m.add_argument("--scene", help="the scene TOML file the merged result is a run of")
 
     sub.add_parser(
         "scene",
@@ -415,10 +419,11 @@ def cmd_info(args) -> int:
 def cmd_merge(args) -> int:
     from jaxshear.runner import RunError, merge
 
+    scene = None if args.scene is None else _load_scene(args.scene)
     for p in args.parts:
         _open(p)  # one-line errors for missing or foreign files
     try:
-        merge(args.parts, output=args.output)
+        merge(args.parts, output=args.output, scene=scene)
     except RunError as e:
         raise BadInput(str(e)) from None
     print(f"wrote {args.output}")

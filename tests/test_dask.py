@@ -69,6 +69,12 @@ def reference(tmp_path_factory):
     return jaxshear.run(scene(), output=tmp_path_factory.mktemp("ref") / "dk.nc", progress=False)
 
 
+@pytest.fixture(scope="module")
+def long_reference(tmp_path_factory):
+    path = tmp_path_factory.mktemp("ref") / "dl.nc"
+    return jaxshear.run(scene(LONG), output=path, progress=False, chunk=16)
+
+
 def test_split_runs_the_costly_parts_first_and_covers_every_sample():
     parts = cluster.split(scene(), 2)
     assert [p.name for p in parts] == ["N12.0-2", "N8.0-3", "N12.2-3", "N8.3-5"]
@@ -81,10 +87,13 @@ def test_split_runs_the_costly_parts_first_and_covers_every_sample():
         cluster.split(scene(), 2, task_samples=0)
 
 
-def test_two_workers_give_the_single_process_result(tmp_path, client, reference):
+def test_two_workers_give_the_single_process_result(tmp_path, client, reference, capsys):
     out = tmp_path / "dk.nc"
     lines = []
-    ds = jaxshear.run(scene(), output=out, client=client, progress=False, log=lines.append)
+    ds = jaxshear.run(scene(), output=out, client=client, progress=True, log=lines.append)
+    bar = capsys.readouterr().err.replace("\r", "\n").strip().splitlines()[-1]
+    assert "parts 4/4" in bar  # one bar for the whole run, fed by the workers
+    assert "100%" in bar
     assert_same_dataset(ds, reference, attrs=False)
     assert_same_dataset(jaxshear.open_result(out), reference, attrs=False)
     assert ds.attrs["dask_parts"] == 4
@@ -107,8 +116,7 @@ def _pid_running(client, prefix):
     return None
 
 
-def test_a_killed_worker_is_replaced_and_its_part_resumes(tmp_path, client):
-    ref = jaxshear.run(scene(LONG), output=tmp_path / "ref.nc", progress=False, chunk=16)
+def test_a_killed_worker_is_replaced_and_its_part_resumes(tmp_path, client, long_reference):
     out = tmp_path / "dl.nc"
     box = {}
 
@@ -147,7 +155,24 @@ def test_a_killed_worker_is_replaced_and_its_part_resumes(tmp_path, client):
     (report,) = ds.encoding["dask_reports"]
     assert report["pid"] != pid
     assert 0 < done_before <= report["resumed_at"] < 3000  # resumed, not started over
-    assert_same_dataset(ds, ref, attrs=False)
+    assert_same_dataset(ds, long_reference, attrs=False)
+
+
+def test_a_stopped_run_checkpoints_its_parts_and_the_same_run_continues(
+    tmp_path, client, long_reference
+):
+    out = tmp_path / "dl.nc"
+    store = Store(tmp_path / "dl.nc.parts" / "N16.0-2.nc")
+    kw = {"output": out, "chunk": 16, "checkpoint_chunks": 1, "task_samples": 2}
+    with pytest.raises(cluster.Stopped, match="stopped: the parts checkpointed in"):
+        cluster.run_on_dask(scene(LONG), client, stop=lambda: cluster._steps_done(store) > 0, **kw)
+    assert not out.exists()
+    stopped_at = cluster._steps_done(store)
+    assert 0 < stopped_at < 3000
+    ds = cluster.run_on_dask(scene(LONG), client, **kw)
+    (report,) = ds.encoding["dask_reports"]
+    assert report["resumed_at"] >= stopped_at
+    assert_same_dataset(ds, long_reference, attrs=False)
 
 
 def test_a_part_that_kills_every_worker_ends_the_run_and_keeps_the_others(

@@ -224,6 +224,46 @@ def test_split_runs_merge_into_the_whole(tmp_path, reference):
         merge(parts[:2])
 
 
+def test_parts_split_by_size_merge_into_the_whole(tmp_path, reference, capsys):
+    """Parts that are scenes of one size each (one of them split by samples too), as a job
+    array by size would make them, joined by the command line, with and without --scene."""
+    from jaxshear import cli
+    from jaxshear.cluster import part_scene
+
+    whole = scene()
+    parts = []
+    for n, count in zip(whole.sizes, whole.samples, strict=True):
+        one = part_scene(whole, n).replace(name=f"long{n}")
+        ranges = [(0, 2), (2, count)] if n == 8 else [(0, count)]
+        for a, b in ranges:
+            path = tmp_path / f"N{n}.{a}.nc"
+            run(one, output=path, progress=False, samples=(a, b), **KW)
+            parts.append(str(path))
+    (tmp_path / "long.toml").write_text(SCENE)
+    out = tmp_path / "merged.nc"
+    toml = str(tmp_path / "long.toml")
+    assert cli.main(["merge", *parts[::-1], "-o", str(out), "--scene", toml]) == 0
+    merged = jaxshear.open_result(out)
+    assert_same_result(merged, reference, attrs=False)
+    assert jaxshear.scene_of(merged) == whole
+    assert merged.attrs["merged_from"] == 3
+    assert "sample_range" not in merged.attrs  # rebuilt, not the first part's attributes
+    # without --scene: the scene of all the sizes (named after the first part)
+    assert jaxshear.scene_of(merge(parts)) == whole.replace(name="long8")
+    capsys.readouterr()
+    other = tmp_path / "other.nc"
+    run(part_scene(whole, 12).replace(seed=12), output=other, progress=False, **KW)
+    assert cli.main(["merge", parts[0], parts[1], str(other), "-o", str(tmp_path / "x.nc")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"jaxshear: error: {other} was made by another scene than {parts[0]} (it differs in seed)"
+    )
+    with pytest.raises(RunError, match=r"holds size 12, which the scene has not \(\[8\]\)"):
+        merge(parts, scene=part_scene(whole, 8))
+    with pytest.raises(RunError, match=r"the parts hold no sample of size 12"):
+        merge(parts[:2], scene=whole)
+
+
 def test_memory_budget_sizes_batches_and_refuses_what_cannot_fit():
     s = scene(samples=[16, 12])
     p = plan(s, memory_budget=2**40)
