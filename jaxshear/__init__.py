@@ -5,7 +5,8 @@ Public API (everything else may change):
 
 - :class:`Scene` (with :class:`Grid`, :class:`Snapshots`, :class:`Distribution`): one
   declarative experiment, validated, read from and written to TOML; :func:`default_scene`.
-- :func:`run`: run a scene; returns an xarray Dataset (and writes it to netCDF).
+- :func:`run`: run a scene; returns an xarray Dataset (and writes it to netCDF); with
+  ``client=`` its parts run as tasks on a Dask cluster (:mod:`jaxshear.cluster`).
 - :func:`open_result`, :func:`scene_of`, :func:`write_netcdf`: result files.
 - :func:`simulate`: the array-level ensemble entry point (NumPy results), with a
   :class:`Model` (the physics: ``Scene.model(N)`` or :func:`model`), a :class:`Record`
@@ -43,7 +44,7 @@ _LAZY = {
     "open_result": "jaxshear.io",
     "scene_of": "jaxshear.io",
     "write_netcdf": "jaxshear.io",
-    "run": "jaxshear.runner",
+    "run": "jaxshear.cluster",  # in this process (jaxshear.runner.run) or on Dask
 }
 
 

@@ -260,6 +260,12 @@ def _cmd_run_dask(args, scene, out) -> int:
         raise BadInput(f"--task-samples must be >= 1, got {args.task_samples}")
     if args.workers is not None and args.workers < 1:
         raise BadInput(f"--workers must be >= 1, got {args.workers}")
+    import logging
+
+    import distributed  # noqa: F401  (its logging set up first, then changed below)
+
+    # the client's own report of a lost scheduler is a traceback; the run says it in a line
+    logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
     client = cluster = None
     with _StopOnSignal() as stop:
         try:

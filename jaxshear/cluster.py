@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import inspect
 import os
 import shutil
 import sys
@@ -190,7 +191,7 @@ def probe(spec: dict) -> dict:
             "jaxshear": jaxshear.__version__,
             "jax": jax.__version__,
             "devices": len(jax.devices()),
-            "memory_limit": getattr(worker.memory_manager, "memory_limit", None),
+            "memory_limit": getattr(getattr(worker, "memory_manager", None), "memory_limit", None),
             "budget": budget,
             "plans": plans,
         }
@@ -206,7 +207,8 @@ def run_part(spec: dict) -> dict:
         fault_point(f"part_N{spec['size']}")  # test hook (kills this process)
         spec = {**spec, "cores": _worker_cores(worker, spec.get("local_workers"))}
         _configure_process(spec)
-        from jaxshear.runner import Checkpointing, run
+        from jaxshear.runner import Checkpointing
+        from jaxshear.runner import run as run_here
 
         scene = part_scene(Scene.from_toml_string(spec["scene"]), spec["size"])
         out = Path(spec["path"])
@@ -238,7 +240,7 @@ def run_part(spec: dict) -> dict:
             return asked["set"]
 
         t0 = time.perf_counter()
-        ds = run(
+        ds = run_here(
             scene,
             output=out,
             samples=(spec["start"], spec["stop"]),
@@ -266,6 +268,76 @@ def run_part(spec: dict) -> dict:
 
 
 # --- the client side --------------------------------------------------------------------
+def run(scene: Scene, *, client=None, task_samples: int | None = None, **kwargs):
+    """Run a scene and return its observables as an xarray Dataset: ``jaxshear.run``.
+
+    Without ``client``, in this process: :func:`jaxshear.runner.run`, which documents
+    every other keyword. With ``client`` (a ``dask.distributed.Client``), the scene's parts
+    (one size and a range of at most ``task_samples`` of its samples each) run as tasks on
+    its workers and are merged into the output (:func:`run_on_dask`): the same data and
+    coordinates. ``memory_budget`` is then per worker, ``checkpoint`` (a Checkpointing)
+    applies to every part; ``samples``, ``keep_state``, ``stop``, ``write=False`` and
+    ``checkpoint=False`` do not apply and are refused.
+    """
+    from jaxshear import runner
+
+    if client is None:
+        if task_samples is not None:
+            raise RunError("task_samples applies to runs on a Dask cluster (client=) only")
+        return runner.run(scene, **kwargs)
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a jaxshear.Scene, got {type(scene).__name__}")
+    known = set(inspect.signature(runner.run).parameters) - {"scene"}
+    unknown = sorted(set(kwargs) - known)
+    if unknown:
+        raise TypeError(f"run() got unexpected keyword argument(s) {', '.join(unknown)}")
+    for name, why in (
+        ("samples", "a cluster run splits the samples itself"),
+        ("keep_state", "a cluster run keeps no final state"),
+        ("stop", "a cluster run is stopped by stopping its client"),
+        ("resume", "a cluster run always continues its parts"),
+    ):
+        if kwargs.get(name) not in (None, False):
+            raise RunError(f"{name} does not apply to a run on a Dask cluster ({why})")
+    if kwargs.get("write") is False:
+        raise RunError("a run on a Dask cluster writes its output (write=False does not apply)")
+    ckpt = kwargs.get("checkpoint")
+    if ckpt is False:
+        raise RunError(
+            "a run on a Dask cluster checkpoints its parts (checkpoint=False does not apply)"
+        )
+    ckpt = ckpt if isinstance(ckpt, runner.Checkpointing) else runner.Checkpointing()
+    return run_on_dask(
+        scene,
+        client,
+        output=kwargs.get("output"),
+        task_samples=task_samples,
+        batch_size=kwargs.get("batch_size"),
+        chunk=kwargs.get("chunk", 256),
+        checkpoint_minutes=ckpt.every_minutes,
+        checkpoint_chunks=ckpt.every_chunks,
+        memory_budget=kwargs.get("memory_budget"),
+        progress=kwargs.get("progress"),
+        log=kwargs.get("log"),
+        force=kwargs.get("force", False),
+    )
+
+
+def _signature():
+    """run's signature: runner.run's, with client and task_samples."""
+    from jaxshear import runner
+
+    sig = inspect.signature(runner.run)
+    extra = [
+        inspect.Parameter("client", inspect.Parameter.KEYWORD_ONLY, default=None),
+        inspect.Parameter("task_samples", inspect.Parameter.KEYWORD_ONLY, default=None),
+    ]
+    return sig.replace(parameters=[*sig.parameters.values(), *extra])
+
+
+run.__signature__ = _signature()
+
+
 def connect(scheduler: str):
     """A Client of the scheduler at ``scheduler``; RunError (one line) if it cannot be
     reached within CONNECT_SECONDS."""
@@ -569,21 +641,26 @@ def _gather(client, futures: dict, bar: _Bar, folder: Path, stop, event) -> list
             except BaseException as e:
                 for other in futures:
                     other.cancel()
+                kept = (
+                    f"{len(list(folder.glob('N*.nc')))} part file(s) and "
+                    f"{len(list(folder.glob('N*.nc.ckpt')))} checkpoint(s) kept in {folder}"
+                )
                 if isinstance(e, KilledWorker):
                     import dask
 
                     allowed = dask.config.get("distributed.scheduler.allowed-failures")
                     why = (
-                        f"killed every worker that ran it ({allowed + 1} times; "
+                        f"part {p.name} killed every worker that ran it ({allowed + 1} times; "
                         f"distributed.scheduler.allowed-failures = {allowed})"
                     )
+                elif "connection-lost" in str(e) or client.status not in (
+                    "running",
+                    "newly-created",
+                ):
+                    why = f"the connection to the Dask scheduler was lost while part {p.name} ran"
                 else:
-                    why = f"failed ({_cause(e)})"
-                kept = sorted(folder.glob("N*.nc"))
-                raise TaskError(
-                    f"part {p.name} {why}; {len(kept)} part file(s) kept in {folder}: run the "
-                    "same command again to continue"
-                ) from None
+                    why = f"part {p.name} failed ({_cause(e)})"
+                raise TaskError(f"{why}; {kept}: run the same command again to continue") from None
             reports.append(report)
             if not report.get("stopped"):
                 bar.part_done(p.name)

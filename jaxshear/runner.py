@@ -99,8 +99,6 @@ def run(
     log=None,
     keep_state: bool = False,
     force: bool = False,
-    client=None,
-    task_samples: int | None = None,
 ) -> xr.Dataset:
     """Run a scene and return its observables as an xarray Dataset (see :mod:`jaxshear.io`).
 
@@ -121,21 +119,12 @@ def run(
         so that a longer scene can extend it later with ``resume=True``; by default a
         finished run leaves only its result.
     force: recompute, replacing an existing output and checkpoint.
-    client: a ``dask.distributed.Client``: run the scene's parts (one size, a range of
-        samples each, ``task_samples`` samples at most) as tasks on its workers, then merge
-        them into the output (:func:`jaxshear.cluster.run_on_dask`; the result is the
-        same). ``memory_budget`` is then per worker; ``stop`` is not polled.
-
     An output that already holds the finished result of the same scene is up to date: it
     is returned as it is (``ds.encoding["up_to_date"]`` is True) and nothing runs. An
     output or checkpoint of another scene is refused (:class:`RunError`) unless ``force``.
     """
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a jaxshear.Scene, got {type(scene).__name__}")
-    if client is not None:
-        return _run_on_client(scene, client, locals())
-    if task_samples is not None:
-        raise RunError("task_samples applies to runs on a Dask cluster (client=) only")
     if checkpoint is None or checkpoint is True:
         checkpoint = Checkpointing() if write else False
     if (checkpoint or resume or keep_state) and not write:
@@ -189,40 +178,6 @@ def run(
             log,
             keep_state,
         ).go()
-
-
-def _run_on_client(scene, client, kw) -> xr.Dataset:
-    from jaxshear.cluster import run_on_dask
-
-    for name, why in (
-        ("samples", "a cluster run splits the samples itself"),
-        ("keep_state", "a cluster run keeps no final state"),
-        ("stop", "a cluster run is stopped by stopping its client"),
-    ):
-        if kw[name] not in (None, False):
-            raise RunError(f"{name} does not apply to a run on a Dask cluster ({why})")
-    if not kw["write"]:
-        raise RunError("a run on a Dask cluster writes its output (write=False does not apply)")
-    ckpt = kw["checkpoint"]
-    if ckpt is False:
-        raise RunError(
-            "a run on a Dask cluster checkpoints its parts (checkpoint=False does not apply)"
-        )
-    ckpt = ckpt if isinstance(ckpt, Checkpointing) else Checkpointing()
-    return run_on_dask(
-        scene,
-        client,
-        output=kw["output"],
-        task_samples=kw["task_samples"],
-        batch_size=kw["batch_size"],
-        chunk=kw["chunk"],
-        checkpoint_minutes=ckpt.every_minutes,
-        checkpoint_chunks=ckpt.every_chunks,
-        memory_budget=kw["memory_budget"],
-        progress=kw["progress"],
-        log=kw["log"],
-        force=kw["force"],
-    )
 
 
 class _Interrupt:

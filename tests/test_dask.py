@@ -15,7 +15,7 @@ import time
 
 import dask
 import pytest
-from conftest import assert_same_dataset, subprocess_env
+from conftest import assert_same_dataset, jaxshear_process, subprocess_env
 
 import jaxshear
 from jaxshear import cli, cluster
@@ -175,6 +175,43 @@ def test_a_stopped_run_checkpoints_its_parts_and_the_same_run_continues(
     assert_same_dataset(ds, long_reference, attrs=False)
 
 
+def test_the_command_line_stops_on_ctrl_c_and_the_same_command_continues(tmp_path, long_reference):
+    (tmp_path / "dl.toml").write_text(LONG)
+    args = [
+        "run",
+        "dl.toml",
+        "--workers",
+        "2",
+        "--chunk",
+        "16",
+        "--checkpoint-chunks",
+        "1",
+        "--task-samples",
+        "2",
+        "--no-plot",
+    ]
+    proc = jaxshear_process(*args, cwd=tmp_path)
+    store = Store(tmp_path / "dl.nc.parts" / "N16.0-2.nc")
+    deadline = time.monotonic() + 120
+    while not (store.exists() and cluster._steps_done(store)):
+        assert time.monotonic() < deadline
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "jaxshear: stopped: the parts checkpointed in" in err
+    assert not (tmp_path / "dl.nc").exists()
+    stopped_at = cluster._steps_done(store)
+    assert 0 < stopped_at < 3000
+    again = jaxshear_process(*args, cwd=tmp_path)
+    out, err = again.communicate(timeout=180)
+    assert again.returncode == 0, err
+    assert "wrote" in out
+    assert_same_dataset(jaxshear.open_result(tmp_path / "dl.nc"), long_reference, attrs=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dl.nc", "dl.toml"]
+
+
 def test_a_part_that_kills_every_worker_ends_the_run_and_keeps_the_others(
     tmp_path, client, reference
 ):
@@ -203,6 +240,20 @@ def test_a_part_that_kills_every_worker_ends_the_run_and_keeps_the_others(
     assert_same_dataset(ds, reference, attrs=False)
     done = {r["part"]: r["up_to_date"] for r in ds.encoding["dask_reports"]}
     assert done == {"N12.0-3": False, "N8.0-5": finished}
+
+
+def test_a_part_that_raises_ends_the_run_in_one_line(tmp_path, client):
+    """A part whose run fails (here its output path is a folder; a full disk takes the same
+    way): the run ends at once, naming the part and the cause; exceptions are not retried."""
+    out = tmp_path / "dk.nc"
+    (tmp_path / "dk.nc.parts" / "N8.0-5.nc").mkdir(parents=True)
+    with pytest.raises(cluster.TaskError) as err:
+        jaxshear.run(scene(), output=out, client=client, progress=False, task_samples=5)
+    text = str(err.value)
+    assert text.startswith("part N8.0-5 failed (RunError: output ")
+    assert "is a folder" in text
+    assert "\n" not in text
+    assert not out.exists()
 
 
 def test_an_unreachable_scheduler_is_one_line_exit_2(tmp_path, monkeypatch, capsys):

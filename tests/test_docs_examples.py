@@ -33,13 +33,29 @@ def test_the_documents_hold_examples():
     assert len(blocks("python")) >= 2
 
 
+def is_cluster_file(text: str) -> bool:
+    """A cluster file (jaxshear.jobqueue) rather than a scene: it has a ``kind``."""
+    import tomllib
+
+    return "kind" in tomllib.loads(text)
+
+
 @pytest.mark.parametrize(("path", "line", "text"), blocks("toml"), ids=lambda v: str(v))
-def test_every_toml_example_is_a_valid_scene(path, line, text):
-    scene = jaxshear.Scene.from_toml_string(text)
-    # every key in the example is the scene's, at the level it was written for
+def test_every_toml_example_is_a_valid_scene_or_cluster_file(path, line, text):
     import tomllib
 
     data = tomllib.loads(text)
+    if is_cluster_file(text):
+        from jaxshear.jobqueue import ClusterSpec
+
+        spec = ClusterSpec.from_dict(data)
+        for key, value in data.items():
+            if not isinstance(value, dict):
+                got = getattr(spec, key)
+                assert got == value or list(got) == value, (path, line, key)
+        return
+    scene = jaxshear.Scene.from_toml_string(text)
+    # every key in the example is the scene's, at the level it was written for
     for key, value in data.items():
         if not isinstance(value, dict):
             got = getattr(scene, key)
@@ -57,6 +73,8 @@ def test_every_python_example_runs(tmp_path, monkeypatch):
     as ``<name>.toml`` (the API example reads the scene file shown above it)."""
     monkeypatch.chdir(tmp_path)
     for _, _, text in blocks("toml"):
+        if is_cluster_file(text):
+            continue
         name = jaxshear.Scene.from_toml_string(text).name
         (tmp_path / f"{name}.toml").write_text(text)
     for path, line, text in blocks("python"):

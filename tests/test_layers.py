@@ -104,6 +104,7 @@ LAYERS = [
     ("memory", "kernels", "results", "hostloop", "keywords", "statics", "ensemble"),
     ("scene", "provenance", "io", "checkpoint"),
     ("planning", "reruns", "runner"),
+    ("cluster", "jobqueue"),
     ("plots", "cli", "__main__", "__init__"),
 ]
 
