@@ -107,6 +107,7 @@ def _configure_process(spec: dict) -> None:
         return
     from jaxshear import devices
 
+    _one_gpu_each(spec)
     cores = spec.get("cores")
     if cores is not None and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, cores)
@@ -123,6 +124,31 @@ def _configure_process(spec: dict) -> None:
             jax.config.update("jax_compilation_cache_dir", cache)
             jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     _CONFIGURED["devices"] = n
+
+
+def _nvidia_gpus() -> int:
+    """NVIDIA GPUs on this machine, as the driver lists them (0 without the driver)."""
+    try:
+        return len(list(Path("/proc/driver/nvidia/gpus").iterdir()))
+    except OSError:
+        return 0
+
+
+def _one_gpu_each(spec: dict) -> None:
+    """Worker i of a local cluster on a machine with at least as many NVIDIA GPUs as
+    workers sees GPU i alone, and JAX does not take most of its memory at start; a
+    CUDA_VISIBLE_DEVICES of the user's is kept. (Not run here: no GPU machine.)"""
+    workers = spec.get("local_workers")
+    if not workers or "CUDA_VISIBLE_DEVICES" in os.environ or _nvidia_gpus() < workers:
+        return
+    from distributed import get_worker
+
+    try:
+        index = int(get_worker().name)
+    except (TypeError, ValueError):
+        return
+    os.environ["CUDA_VISIBLE_DEVICES"] = str(index)
+    os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 
 
 def _worker_cores(worker, workers: int | None) -> list[int] | None:

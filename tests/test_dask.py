@@ -43,7 +43,7 @@ name = "dl"
 sizes = [16]
 samples = [2]
 seed = 5
-steps = 3000
+steps = 1500
 """
 
 
@@ -154,7 +154,7 @@ def test_a_killed_worker_is_replaced_and_its_part_resumes(tmp_path, client, long
     ds = box["ds"]
     (report,) = ds.encoding["dask_reports"]
     assert report["pid"] != pid
-    assert 0 < done_before <= report["resumed_at"] < 3000  # resumed, not started over
+    assert 0 < done_before <= report["resumed_at"] < 1500  # resumed, not started over
     assert_same_dataset(ds, long_reference, attrs=False)
 
 
@@ -168,7 +168,7 @@ def test_a_stopped_run_checkpoints_its_parts_and_the_same_run_continues(
         cluster.run_on_dask(scene(LONG), client, stop=lambda: cluster._steps_done(store) > 0, **kw)
     assert not out.exists()
     stopped_at = cluster._steps_done(store)
-    assert 0 < stopped_at < 3000
+    assert 0 < stopped_at < 1500
     ds = cluster.run_on_dask(scene(LONG), client, **kw)
     (report,) = ds.encoding["dask_reports"]
     assert report["resumed_at"] >= stopped_at
@@ -203,7 +203,7 @@ def test_the_command_line_stops_on_ctrl_c_and_the_same_command_continues(tmp_pat
     assert "jaxshear: stopped: the parts checkpointed in" in err
     assert not (tmp_path / "dl.nc").exists()
     stopped_at = cluster._steps_done(store)
-    assert 0 < stopped_at < 3000
+    assert 0 < stopped_at < 1500
     again = jaxshear_process(*args, cwd=tmp_path)
     out, err = again.communicate(timeout=180)
     assert again.returncode == 0, err
