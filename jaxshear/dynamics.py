@@ -8,6 +8,7 @@ docs/model.md ("Time and observables"); only what is asked: docs/scenes.md.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from typing import NamedTuple
 
 import jax
@@ -43,10 +44,12 @@ class Model:
     objective: str = "min"
     start_row: int | None = None
     end_row: int | None = None
+    waiting_times: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         lat, arith = self.lattice, self.arithmetic
         object.__setattr__(self, "observables", check_observables(self.observables, lat))
+        object.__setattr__(self, "waiting_times", self._checked_waiting_times())
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
         if self.initial.grid(arith.bits) != self.refresh.grid(arith.bits):
@@ -64,6 +67,24 @@ class Model:
                     f"{self.arithmetic.mode}: use exact arithmetic or fewer bits"
                 )
         arith.check_size(lat.n_cells, self.max_level, self._top_law())
+
+    def _checked_waiting_times(self) -> tuple[int, ...]:
+        tw = self.waiting_times
+        if isinstance(tw, int | np.integer) and not isinstance(tw, bool):
+            tw = (tw,)
+        tw = tuple(tw)
+        for i, v in enumerate(tw):
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
+                raise ValueError(f"waiting_times[{i}] must be an integer >= 0, got {v!r}")
+        tw = tuple(int(v) for v in tw)
+        if any(b <= a for a, b in itertools.pairwise(tw)):
+            raise ValueError(f"waiting_times must increase strictly, got {list(tw)}")
+        needs = [o.name for o in observables.entries(self.observables) if o.waiting_times]
+        if needs and not tw:
+            raise ValueError(f"{', '.join(needs)} need waiting times (waiting_times is empty)")
+        if tw and not needs:
+            return ()  # no observable reads them: the same model as without
+        return tw
 
     # --- the value map: stored numbers <-> levels <-> densities ---------------------------
     @property
@@ -166,7 +187,7 @@ class Model:
     @property
     def record_shapes(self) -> dict[str, tuple[int, ...]]:
         """Extra dimensions of each record's entry per step."""
-        return {o.record: o.shape for o in self.entries}
+        return {o.record: o.shape_of(self) for o in self.entries}
 
     @property
     def missing_records(self) -> tuple[str, ...]:
@@ -176,7 +197,7 @@ class Model:
     @property
     def record_width(self) -> int:
         """Integers recorded per sample and step, over all records."""
-        return sum(o.width for o in self.entries)
+        return sum(o.width_of(self) for o in self.entries)
 
     @property
     def carries(self) -> tuple[observables.Carry, ...]:
@@ -194,7 +215,11 @@ class Model:
     def scale(self) -> observables.Scale:
         lat = self.lattice
         return observables.Scale(
-            self.grid, lat.band_cells, lat.n_cells - lat.band_cells, lat.length
+            self.grid,
+            lat.band_cells,
+            lat.n_cells - lat.band_cells,
+            lat.length,
+            lat.length - 1 if lat.has_bond_steps else lat.length,
         )
 
 
@@ -350,22 +375,23 @@ def band_sum_of(model: Model, band: transfer.Band, levels) -> jax.Array:
     return jnp.sum(levels)
 
 
-def records_of(model: Model, state: State, band: transfer.Band, band_sum) -> dict:
-    """The per-step records of the requested observables for band B_t of ``state`` (each
-    observable's ``compute``)."""
-    step = Step(model, state.carry, band, band_sum)
+def records_of(model: Model, state: State, band: transfer.Band, band_sum, t=None) -> dict:
+    """The per-step records of the requested observables for band B_t of ``state`` at
+    step ``t`` (each observable's ``compute``)."""
+    step = Step(model, state.carry, band, band_sum, t=t)
     return {o.record: jnp.asarray(o.compute(step), jnp.int64) for o in model.entries}
 
 
-def measure(model: Model, state: State):
-    """Find the band of the state's field. Returns (band, its level sum, records)."""
+def measure(model: Model, state: State, t=None):
+    """Find the band of the state's field (at step ``t``). Returns (band, its level sum,
+    records)."""
     lat = model.lattice
     band, _ = find(model, state)
     levels = None
     if not model.arithmetic.exact:
         levels = band_levels(model, state.field, band_index(lat, band))
     band_sum = band_sum_of(model, band, levels)
-    return band, band_sum, records_of(model, state, band, band_sum)
+    return band, band_sum, records_of(model, state, band, band_sum, t)
 
 
 def draw(model: Model, key, t) -> jax.Array:
@@ -373,10 +399,10 @@ def draw(model: Model, key, t) -> jax.Array:
     return model.draw(rng.refresh_words(key, t, model.lattice.band_cells), "refresh")
 
 
-def advance(model: Model, state: State, band: transfer.Band, band_sum, new_levels) -> State:
-    """The state after the band's refresh, except the field (see :func:`refresh_field`):
-    each carry's ``update``."""
-    step = Step(model, state.carry, band, band_sum, new_levels)
+def advance(model: Model, state: State, band: transfer.Band, band_sum, new_levels, t=None) -> State:
+    """The state after the band's refresh at step ``t``, except the field (see
+    :func:`refresh_field`): each carry's ``update``."""
+    step = Step(model, state.carry, band, band_sum, new_levels, t)
     carry = {}
     for c in model.carries:
         carry.update(c.update(step))
@@ -435,11 +461,11 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
     if not model.arithmetic.exact:  # has their sum in the band's energy)
         levels = how.band_levels(model, state, found, index)  # (B, cells)
     band_sum = jax.vmap(lambda b, lv: band_sum_of(model, b, lv))(band, levels)
-    records = jax.vmap(lambda st, b, s: records_of(model, st, b, s), in_axes=(axes, 0, 0))(
+    records = jax.vmap(lambda st, b, s: records_of(model, st, b, s, t), in_axes=(axes, 0, 0))(
         state, band, band_sum
     )
     new = jax.vmap(
-        lambda st, b, s, lv: advance(model, st, b, s, lv),
+        lambda st, b, s, lv: advance(model, st, b, s, lv, t),
         in_axes=(axes, 0, 0, 0),
         out_axes=axes,
     )(state, band, band_sum, new_levels)

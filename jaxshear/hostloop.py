@@ -318,7 +318,7 @@ class _BatchRun:
 
     def finish(self) -> None:
         """Measure the final field (t = steps) without refreshing it."""
-        out = self.ens._kernels()["measure"](self.state)
+        out = self.ens._kernels()["measure"](self.state, jnp.int64(self.t))
         self.final = {k: np.asarray(v) for k, v in out.items()}
         if not self.ens.keep_states:
             self.state = None  # its records and snapshots are all that is kept

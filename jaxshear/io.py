@@ -103,8 +103,9 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
     data, extra = {}, {}
     for name in scene.observables:
         obs = OBSERVABLES[name]
-        dims, shape = tuple(d.name for d in obs.dims), obs.shape
-        for d in obs.dims:
+        model_dims = obs.dims_of(scene.model(sizes[0]))  # the same for every size
+        dims, shape = tuple(d.name for d in model_dims), obs.shape_of(scene.model(sizes[0]))
+        for d in model_dims:
             extra[d.name] = (
                 d.name,
                 np.asarray(d.values),
@@ -133,6 +134,12 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
                 _attrs(name, f"{kind}_per_sample"),
             )
     data.update(_derived(scene, data))
+    if any(OBSERVABLES[name].waiting_times for name in scene.observables):
+        data["waiting_time_steps"] = (
+            ("size", "waiting_time"),
+            np.array([scene.model(n).waiting_times for n in sizes], dtype=np.int64),
+            {"long_name": "waiting time t_w of the two-time observables, in steps", "units": "1"},
+        )
     data["n_samples"] = (
         "size",
         np.array([results[n].samples.size for n in sizes]),

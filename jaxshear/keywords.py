@@ -47,6 +47,7 @@ def make_model(
     objective="min",
     start_row=None,
     end_row=None,
+    waiting_times=(),
 ) -> Model:
     """The validated Model of the keyword form of :func:`jaxshear.simulate` (the refresh
     law defaults to the initial one)."""
@@ -59,6 +60,7 @@ def make_model(
         objective=objective,
         start_row=start_row,
         end_row=end_row,
+        waiting_times=waiting_times,
     )
 
 

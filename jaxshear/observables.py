@@ -26,15 +26,15 @@ class Step:
     """What one step gives the observables and carries to compute from (inside the traced
     step, for one sample): the model, the carried leaves of the state before the step
     (``carry``, a dict), the band B_t (``band``: a :class:`jaxshear.transfer.Band`, rows
-    ``j`` and steps ``k``), its level sum ``band_sum`` (int64) and, for the updates of the
-    carries after the refresh, the band's fresh levels ``new_levels`` (None while
-    measuring)."""
+    ``j`` and steps ``k``), its level sum ``band_sum`` (int64), the step ``t`` (None where
+    no step is being taken) and, for the updates of the carries after the refresh, the
+    band's fresh levels ``new_levels`` (None while measuring)."""
 
-    __slots__ = ("band", "band_sum", "carry", "model", "new_levels")
+    __slots__ = ("band", "band_sum", "carry", "model", "new_levels", "t")
 
-    def __init__(self, model, carry: dict, band, band_sum, new_levels=None):
+    def __init__(self, model, carry: dict, band, band_sum, new_levels=None, t=None):
         self.model, self.carry, self.band = model, carry, band
-        self.band_sum, self.new_levels = band_sum, new_levels
+        self.band_sum, self.new_levels, self.t = band_sum, new_levels, t
 
     @property
     def lattice(self):
@@ -77,6 +77,7 @@ class Scale:
     band_cells: int
     off_cells: int
     length: int
+    positions: int = 0  # a band's positions: columns for sites, bond positions for bonds
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,8 +99,13 @@ class Observable:
     compute(step) -> its record for the band of one step (int64, the shape of ``dims``).
     value(raw_sum, count, scale) -> the mean over ``count`` steps from the summed record
     (Python ints in, a float out: formed exactly and rounded once).
-    carries: names of the :class:`Carry` entries it reads. dims: its extra dimensions.
+    carries: names of the :class:`Carry` entries it reads. dims: its extra dimensions, or
+    a callable(model) -> them (dimensions set by the model, e.g. its waiting times).
     missing_at_zero: it compares with the previous band (no value at t = 0).
+    first_step(model): None, or the first step of every entry (an int array of the
+    entry's shape): the value at t and the average over a window are missing (NaN) where
+    the step, or the window's first step, comes before it (the waiting times).
+    waiting_times: it needs the model's waiting times.
     lattices: the lattices it is defined on. bound(model): an upper bound of one step's
     record (None: the cells times the larger of the top level and the width).
     derived: variables derived from its mean.
@@ -118,15 +124,30 @@ class Observable:
     lattices: tuple[str, ...] = ("square", "tilted", "hierarchical")
     bound: Callable | None = None
     derived: tuple[Derived, ...] = ()
+    first_step: Callable | None = None
+    waiting_times: bool = False
+
+    def dims_of(self, model=None) -> tuple[Dim, ...]:
+        if callable(self.dims):
+            if model is None:
+                raise ValueError(f"the dimensions of {self.name} depend on the model")
+            return self.dims(model)
+        return self.dims
+
+    def shape_of(self, model=None) -> tuple[int, ...]:
+        return tuple(len(d.values) for d in self.dims_of(model))
+
+    def width_of(self, model=None) -> int:
+        """Entries of one step's record."""
+        return math.prod(self.shape_of(model))
 
     @property
     def shape(self) -> tuple[int, ...]:
-        return tuple(len(d.values) for d in self.dims)
+        return self.shape_of()
 
     @property
     def width(self) -> int:
-        """Entries of one step's record."""
-        return math.prod(self.shape)
+        return self.width_of()
 
 
 # --- the built-in carries ---------------------------------------------------------------
@@ -159,7 +180,38 @@ def _band_bytes(model) -> int:
     return 4 * lat.length + (lat.length - 1 if lat.has_bond_steps else 0)
 
 
+def _waiting_init(model, levels):
+    lat, n = model.lattice, len(model.waiting_times)
+    leaves = {"tw_j": jnp.zeros((n, lat.length), jnp.int32)}
+    if lat.has_bond_steps:
+        leaves["tw_k"] = jnp.zeros((n, lat.length - 1), CHOICE_DTYPE)
+    return leaves
+
+
+def _waiting_bands(step: Step):
+    """The bands B_{t_w} of every waiting time, (n_tw, L) rows and (n_tw, L - 1) steps
+    (None for sites): those stored, and this step's band at its own waiting time. A
+    waiting time not reached yet holds zeros (its entries are missing, first_step)."""
+    now = (jnp.asarray(step.model.waiting_times, jnp.int64) == step.t)[:, None]
+    j = jnp.where(now, step.band.j[None, :], step.carry["tw_j"])
+    k = None
+    if "tw_k" in step.carry:
+        k = jnp.where(now, step.band.k[None, :], step.carry["tw_k"])
+    return j, k
+
+
+def _waiting_update(step: Step):
+    j, k = _waiting_bands(step)
+    return {"tw_j": j} if k is None else {"tw_j": j, "tw_k": k}
+
+
+def _waiting_bytes(model) -> int:
+    lat, n = model.lattice, len(model.waiting_times)
+    return n * (4 * lat.length + (lat.length - 1 if lat.has_bond_steps else 0))
+
+
 TOTAL = Carry("total", _total_init, _total_update, lambda model: 8)
+WAITING_BANDS = Carry("waiting_bands", _waiting_init, _waiting_update, _waiting_bytes)
 PREVIOUS_BAND = Carry("previous_band", _band_init, _band_update, _band_bytes)
 
 
@@ -201,6 +253,31 @@ def band_hash(lat, band) -> jax.Array:
         powers.append(powers[-1] * HASH_BASE % HASH_PRIME)
     terms = (cells + 1) * jnp.asarray(powers, jnp.int64) % HASH_PRIME
     return jnp.sum(terms) % HASH_PRIME
+
+
+def _overlap(step: Step):
+    """Per waiting time, the positions where B_t and B_{t_w} coincide (the positions of
+    the Hamming distance: columns for sites, bond positions for bonds)."""
+    j, k = _waiting_bands(step)
+    same = step.band.j[None, :] == j
+    if k is not None:
+        same = same[:, 1:] & (step.band.k[None, :] == k)
+    return jnp.sum(same, axis=1, dtype=jnp.int64)
+
+
+def _waiting_dims(model) -> tuple[Dim, ...]:
+    return (
+        Dim(
+            "waiting_time",
+            tuple(range(len(model.waiting_times))),
+            "index of the waiting time t_w (waiting_time_steps: t_w in steps, per size)",
+        ),
+    )
+
+
+def per_position(raw: int, count: int, scale: Scale) -> float:
+    """The mean fraction of the band's positions."""
+    return raw / (count * scale.positions)
 
 
 def per_step(raw: int, count: int, scale: Scale) -> float:
@@ -324,12 +401,29 @@ BUILTIN = (
         value=per_step,
     ),
 )
+AGING = (
+    Observable(
+        "band_overlap",
+        "band overlap q(t_w, t): the fraction of the band's positions (columns for sites, "
+        "bond positions for bonds) where B_t coincides with B_{t_w}",
+        "1",
+        "none (two-time quantity: the aging of the title)",
+        record="overlap",
+        compute=_overlap,
+        value=per_position,
+        carries=("waiting_bands",),
+        dims=_waiting_dims,
+        first_step=lambda model: np.asarray(model.waiting_times, np.int64),
+        waiting_times=True,
+    ),
+)
+BUILTIN = BUILTIN + AGING
 NAMES = tuple(o.name for o in BUILTIN)  # the built-in observables
 DEFAULT = ("mean_density", "hamming_distance", "band_density")  # the paper's figures
 
 # The registries, in canonical order (the order of registration).
 OBSERVABLES: dict[str, Observable] = {o.name: o for o in BUILTIN}
-CARRIES: dict[str, Carry] = {c.name: c for c in (TOTAL, PREVIOUS_BAND)}
+CARRIES: dict[str, Carry] = {c.name: c for c in (TOTAL, PREVIOUS_BAND, WAITING_BANDS)}
 
 
 def names() -> tuple[str, ...]:
@@ -409,6 +503,8 @@ def check_observables(requested, lattice=None) -> tuple[str, ...]:
             )
     dims: dict[str, Dim] = {}
     for n in requested:
+        if callable(OBSERVABLES[n].dims):
+            continue  # set by the model (checked where the model is made)
         for d in OBSERVABLES[n].dims:
             if dims.setdefault(d.name, d).values != d.values:
                 raise ValueError(

@@ -205,6 +205,15 @@ def _validated_manifest(store: Store, scene: Scene, samples) -> dict:
             f"differs in {', '.join(diff)}; only the length (steps or t_over_N) "
             "may change on resume"
         )
+    for n in scene.sizes:
+        if n in old.sizes and old.model(n).waiting_times != scene.model(n).waiting_times:
+            raise RunError(
+                f"the checkpoint at {str(store.folder)!r} has the waiting times "
+                f"{list(old.model(n).waiting_times)} at size {n}, this scene "
+                f"{list(scene.model(n).waiting_times)} (the default ones follow the run's "
+                "length): give [aging] t_over_N or steps to extend a run with two-time "
+                "observables"
+            )
     old_samples = manifest.get("samples")
     new_samples = None if samples is None else list(samples)
     if old_samples != new_samples:

@@ -86,8 +86,8 @@ def assemble(ens, runs, return_final) -> EnsembleResult:
     scale = model.scale
     lengths = np.diff(grid, prepend=-1)
     n = ids.size
-    values = {o.name: np.full((n, grid.size, *o.shape), np.nan) for o in model.entries}
-    window = {o.name: np.full((n, grid.size, *o.shape), np.nan) for o in model.entries}
+    values = {o.name: np.full((n, grid.size, *o.shape_of(model)), np.nan) for o in model.entries}
+    window = {o.name: np.full((n, grid.size, *o.shape_of(model)), np.nan) for o in model.entries}
     for i, run in enumerate(runs):
         if run is None:
             continue
@@ -103,6 +103,12 @@ def assemble(ens, runs, return_final) -> EnsembleResult:
         if o.missing_at_zero:
             values[o.name][:, grid == 0] = np.nan
             window[o.name][:, grid == 0] = np.nan
+        if o.first_step is not None:  # entries defined from a step on (waiting times)
+            first = np.asarray(o.first_step(model))
+            extra = (1,) * first.ndim
+            starts = np.concatenate([[0], grid[:-1] + 1]).reshape(-1, *extra)
+            values[o.name][:, grid.reshape(-1, *extra) < first] = np.nan
+            window[o.name][:, starts < first] = np.nan
 
     def density(stored):
         return lat.to_public(model.values_of(model.decode(np.asarray(stored))))

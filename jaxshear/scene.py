@@ -17,6 +17,7 @@ Rounding rule, every key, its default and its rule: docs/scenes.md.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import tomllib
 from pathlib import Path
@@ -138,6 +139,64 @@ class Snapshots:
         return self.steps if self.steps else tuple(steps_of(v, n) for v in self.t_over_N)
 
 
+@dataclasses.dataclass(frozen=True)
+class Aging:
+    """The waiting times t_w of the two-time observables (band_overlap): at ``steps`` or
+    at ``t_over_N`` values (rounded per size like t_over_N); neither: the default
+    (:data:`DEFAULT_WAITING`)."""
+
+    steps: tuple[int, ...] = ()
+    t_over_N: tuple[float, ...] = ()
+
+    def __post_init__(self):
+        steps = tuple(
+            _int(f"aging.steps[{i}]", v, 0) for i, v in enumerate(_seq("aging.steps", self.steps))
+        )
+        tn = tuple(
+            _number(f"aging.t_over_N[{i}]", v)
+            for i, v in enumerate(_seq("aging.t_over_N", self.t_over_N))
+        )
+        if steps and tn:
+            _fail(
+                "aging", "must give steps or t_over_N, not both", {"steps": steps, "t_over_N": tn}
+            )
+        for field, values in (("aging.steps", steps), ("aging.t_over_N", tn)):
+            if any(b <= a for a, b in itertools.pairwise(values)):
+                _fail(field, "must increase strictly", list(values))
+        object.__setattr__(self, "steps", steps)
+        object.__setattr__(self, "t_over_N", tn)
+
+    def t_over_n(self, shortest: float) -> tuple[float, ...]:
+        """The waiting times in units of N (``shortest``: the shortest run in t/N)."""
+        if self.t_over_N:
+            return self.t_over_N
+        return default_waiting(shortest)
+
+    def steps_for(self, n: int, shortest: float) -> tuple[int, ...]:
+        if self.steps:
+            return self.steps
+        return tuple(steps_of(v, n) for v in self.t_over_n(shortest))
+
+
+WAITING_PER_DECADE = 3
+WAITING_FIRST = 0.1  # t_w / N
+
+
+def default_waiting(shortest: float) -> tuple[float, ...]:
+    """The default waiting times in units of N: 0.1, then 3 per decade (10**(k/3)) up to a
+    tenth of the shortest run (at least the first)."""
+    top = shortest / 10
+    out = [WAITING_FIRST]
+    k = 1
+    while True:
+        v = round(WAITING_FIRST * 10 ** (k / WAITING_PER_DECADE), 6)
+        if v > top:
+            break
+        out.append(v)
+        k += 1
+    return tuple(out)
+
+
 Distribution = Family  # a named distribution with parameters (jaxshear.distributions)
 
 
@@ -174,6 +233,7 @@ class Scene:
     bits: int | None = None
     grid: Grid = dataclasses.field(default_factory=Grid)
     snapshots: Snapshots = dataclasses.field(default_factory=Snapshots)
+    aging: Aging = dataclasses.field(default_factory=Aging)
     initial: Family = UNIFORM
     refresh: Family = UNIFORM
     objective: str = "min"  # or "max": the band maximises the summed density
@@ -262,8 +322,24 @@ class Scene:
             arith = Arithmetic(self.arithmetic, self.bits)
         except (TypeError, ValueError) as e:
             raise SceneError(str(e)) from None
+        aging = any(registry.OBSERVABLES[o].waiting_times for o in self.observables)
+        shortest = min(s / n for n, s in zip(self.sizes, self.steps_per_size, strict=True))
         models = {}
-        for n in self.sizes:
+        for n, run in zip(self.sizes, self.steps_per_size, strict=True):
+            waiting = self.aging.steps_for(n, shortest) if aging else ()
+            if any(t > run for t in waiting):
+                _fail(
+                    "aging",
+                    f"waiting times must lie within the run (size {n} runs {run} steps)",
+                    list(waiting),
+                )
+            if any(b <= a for a, b in itertools.pairwise(waiting)):
+                _fail(
+                    "aging.t_over_N",
+                    f"must give distinct waiting times at size {n} after "
+                    f"rounding to steps (got {list(waiting)}): use fewer or aging.steps",
+                    list(self.aging.t_over_n(shortest)),
+                )
             try:
                 models[n] = Model(
                     lattice_of(
@@ -280,6 +356,7 @@ class Scene:
                     objective=self.objective,
                     start_row=self.start_row,
                     end_row=self.end_row,
+                    waiting_times=waiting,
                 )
             except ValueError as e:
                 raise SceneError(f"{e} (at size {n})") from None
@@ -337,8 +414,8 @@ class Scene:
         out = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if v is None:
-                continue
+            if v is None or (f.name == "aging" and v == Aging()):
+                continue  # (an empty aging table is left out: scenes without one read as before)
             if isinstance(v, Family):
                 v = v.to_dict()
             elif dataclasses.is_dataclass(v):
@@ -402,7 +479,7 @@ class Scene:
         return cls.from_dict(data)
 
 
-_FIELD_TYPES = {"grid": Grid, "snapshots": Snapshots}
+_FIELD_TYPES = {"grid": Grid, "snapshots": Snapshots, "aging": Aging}
 
 
 def _table(field: str, table: dict, kind):

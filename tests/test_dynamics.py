@@ -27,6 +27,9 @@ def level_of(values, bits):
     return np.floor(values * 2.0**bits).astype(np.int64)
 
 
+WAITING = (0, 7, 40, 299)
+
+
 @pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
 def test_matches_numpy_reference_step_by_step(lattice, disorder):
     length, width, steps, seed, bits = 9, 6, 300, 5, 20
@@ -43,6 +46,7 @@ def test_matches_numpy_reference_step_by_step(lattice, disorder):
         return_final=True,
         snapshot_steps=[0, 17, steps],
         observables=jaxshear.OBSERVABLES,
+        waiting_times=WAITING,
     )
     assert np.array_equal(res.t, np.arange(steps + 1))
     n_band = lat.band_cells
@@ -51,9 +55,20 @@ def test_matches_numpy_reference_step_by_step(lattice, disorder):
     for s in range(2):
         m0 = np.asarray(words_of(seed, s, shape=lat.public_shape)) >> (32 - bits)
         dyn = ref.Dynamics(m0, lattice, disorder, bits)
+        stored = {}
         for t in range(steps + 1):
             words = None if t == steps else words_of(seed, s, step=t, n=n_band)
             band_sum, off_sum, hamming, jump = dyn.step(words)
+            band = dyn.prev  # the band's positions: rows, or (row, step) of each bond
+            if t in WAITING:
+                stored[t] = band
+            for i, tw in enumerate(WAITING):  # q(t_w, t): positions where B_t = B_{t_w}
+                got = res.values["band_overlap"][s, t, i]
+                if t < tw:
+                    assert np.isnan(got)
+                else:
+                    same = sum(a == b for a, b in zip(band, stored[tw], strict=True))
+                    assert got == same / len(band), (t, tw)
             assert res.values["band_density"][s, t] == (2 * band_sum + n_band) / (scale * n_band)
             assert res.values["mean_density"][s, t] == (2 * off_sum + n_off) / (scale * n_off)
             if t == 0:

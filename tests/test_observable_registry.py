@@ -34,11 +34,11 @@ HISTORY = Carry(
     nbytes=lambda model: 4 * len(LAGS) * model.lattice.length,
 )
 OVERLAP = Observable(
-    "band_overlap",
+    "lag_overlap",
     "columns where the shear band is where it was lag steps before",
     "1",
     "none (a test of the registry)",
-    record="overlap",
+    record="lag_overlap",
     compute=lambda step: jnp.sum(step.band.j[None] == step.carry["history"], axis=1),
     value=observables.per_step,
     carries=("band_history",),
@@ -54,7 +54,7 @@ sizes = [6]
 samples = 3
 seed = 11
 steps = 10
-observables = ["band_overlap", "hamming_distance"]
+observables = ["lag_overlap", "hamming_distance"]
 """
 
 
@@ -102,12 +102,12 @@ def test_a_toy_observable_runs_through_simulate(registered):
     r = jaxshear.simulate(
         scene.model(6), samples=3, steps=10, seed=11, execution=jaxshear.Execution(chunk=4)
     )
-    assert r.values["band_overlap"].shape == (3, 11, len(LAGS))
+    assert r.values["lag_overlap"].shape == (3, 11, len(LAGS))
     for s in range(3):
         want = numpy_overlaps(6, 11, s, 10)
-        np.testing.assert_array_equal(r.values["band_overlap"][s], want)
-        np.testing.assert_array_equal(r.window["band_overlap"][s], want)  # windows of 1 step
-    np.testing.assert_array_equal(r.mean("band_overlap"), r.values["band_overlap"].mean(0))
+        np.testing.assert_array_equal(r.values["lag_overlap"][s], want)
+        np.testing.assert_array_equal(r.window["lag_overlap"][s], want)  # windows of 1 step
+    np.testing.assert_array_equal(r.mean("lag_overlap"), r.values["lag_overlap"].mean(0))
 
 
 def test_a_toy_observable_runs_through_the_runner_and_the_file(registered, tmp_path):
@@ -116,17 +116,17 @@ def test_a_toy_observable_runs_through_the_runner_and_the_file(registered, tmp_p
     ds = jaxshear.run(scene, output=out, progress=False, **EXECUTION)
     back = jaxshear.open_result(out)
     for d in (ds, back):
-        assert d["band_overlap"].dims == ("size", "point", "lag")
-        assert d["band_overlap_per_sample"].dims == ("size", "sample", "point", "lag")
+        assert d["lag_overlap"].dims == ("size", "point", "lag")
+        assert d["lag_overlap_per_sample"].dims == ("size", "sample", "point", "lag")
         np.testing.assert_array_equal(d["lag"].values, LAGS)
         assert d["lag"].attrs["long_name"] == "steps between the two bands"
-        per = d["band_overlap_per_sample"].sel(size=6).values
+        per = d["lag_overlap_per_sample"].sel(size=6).values
         for s in range(3):
             np.testing.assert_array_equal(per[s], numpy_overlaps(6, 11, s, 10))
         # the lag-1 overlap of sites is the number of columns the band kept
         ham = d["hamming_distance_per_sample"].sel(size=6).values[:, 1:]
         np.testing.assert_array_equal(per[:, 1:, 0], 6 - ham)
-    assert scene.observables == ("hamming_distance", "band_overlap")  # canonical order
+    assert scene.observables == ("hamming_distance", "lag_overlap")  # canonical order
 
 
 def test_a_toy_observable_survives_checkpoint_and_resume(registered, tmp_path):
@@ -136,7 +136,7 @@ def test_a_toy_observable_survives_checkpoint_and_resume(registered, tmp_path):
     kw = {"output": out, "progress": False, "checkpoint": Checkpointing(1), **EXECUTION}
     partial = jaxshear.run(scene, stop=StopAfter(1), keep_state=True, **kw)
     assert partial.attrs["partial"] == 1
-    assert _saved_arrays(tmp_path / "overlap.nc.ckpt") >= {"state.history", "rec.value.overlap"}
+    assert _saved_arrays(tmp_path / "overlap.nc.ckpt") >= {"state.history", "rec.value.lag_overlap"}
     resumed = jaxshear.run(scene, resume=True, **kw)
     for var in whole.data_vars:
         np.testing.assert_array_equal(resumed[var].values, whole[var].values, err_msg=var)
@@ -164,9 +164,9 @@ def test_registering_refuses_clashes_and_unregistering_forgets():
     toy = dataclasses.replace(OVERLAP, name="toy", record="toy")
     with observables.registered(toy, HISTORY):
         assert "toy" in observables.names()
-        assert jaxshear.Scene.from_toml_string(SCENE.replace("band_overlap", "toy"))
+        assert jaxshear.Scene.from_toml_string(SCENE.replace("lag_overlap", "toy"))
     assert "toy" not in observables.names()
     with pytest.raises(ValueError, match="unknown observable 'toy'"):
         Model(Lattice("square", "site", 6, 6), Arithmetic(), ("toy",))
     with pytest.raises(ValueError, match=r"observables\[0\]"):
-        jaxshear.Scene.from_toml_string(SCENE.replace("band_overlap", "toy"))
+        jaxshear.Scene.from_toml_string(SCENE.replace("lag_overlap", "toy"))

@@ -15,7 +15,7 @@ from conftest import python
 
 import jaxshear
 from jaxshear import io, plots, provenance
-from jaxshear.observables import NAMES
+from jaxshear.observables import NAMES, OBSERVABLES
 
 FORMAT1 = Path(__file__).resolve().parent / "data" / "format1_partial.nc"
 # The format-1 fixture is the tiny scene of conftest.py stopped early by jaxshear 0.1.0
@@ -115,6 +115,11 @@ def test_each_size_is_one_series_on_its_own_grid(files):
             np.testing.assert_array_equal(s["t_over_N"], grid / n)
             for name in scene.observables:
                 values = s[name].values
+                if OBSERVABLES[name].waiting_times:  # values from each waiting time on
+                    reached = grid[:, None] >= one["waiting_time_steps"].values[None, :]
+                    assert np.isfinite(values[reached]).all(), (kind, n, name)
+                    assert np.isnan(values[~reached]).all(), (kind, n, name)
+                    continue
                 first = 1 if name in ("hamming_distance", "band_jump") else 0
                 assert np.isfinite(values[first:]).all(), (kind, n, name)  # no holes
                 assert np.isnan(one[name].values[grid.size :]).all()  # padding

@@ -1,0 +1,167 @@
+"""Two-time observables (issue: aging): the band overlap q(t_w, t) and its waiting times.
+Its values against a plain NumPy reference are in test_dynamics.py (step by step, every
+lattice and disorder); here: the waiting times of a scene, what is refused, q's window
+averages and missing entries, invariance under batching, devices, split runs and
+resume, and that a scene without it carries nothing for it."""
+
+import numpy as np
+import pytest
+from conftest import StopAfter, assert_same_dataset, assert_same_simulation
+
+import jaxshear
+from jaxshear import kernels
+from jaxshear.runner import Checkpointing, RunError, merge, run
+from jaxshear.scene import SceneError, default_waiting
+
+SCENE = """\
+name = "ag"
+sizes = [8, 12]
+samples = [3, 2]
+seed = 3
+steps = 200
+observables = ["band_overlap", "hamming_distance"]
+
+[grid]
+linear_until = 4
+points_per_decade = 6
+"""
+
+
+def scene(text=SCENE, **changes):
+    return jaxshear.Scene.from_toml_string(text).replace(**changes)
+
+
+def test_the_default_waiting_times_are_a_log_grid_to_a_tenth_of_the_shortest_run():
+    assert default_waiting(1000.0) == (
+        0.1,
+        0.215443,
+        0.464159,
+        1.0,
+        2.154435,
+        4.641589,
+        10.0,
+        21.544347,
+        46.415888,
+        100.0,
+    )
+    assert default_waiting(0.5) == (0.1,)  # at least the first
+    s = scene()  # t/N = 200/12 = 16.7 for the shorter run
+    assert s.model(8).waiting_times == (1, 2, 4, 8)  # 0.1, 0.215, 0.464, 1.0 times 8
+    assert s.model(12).waiting_times == (1, 3, 6, 12)
+    given = scene(aging={"t_over_N": [0.5, 2.0]})
+    assert given.model(8).waiting_times == (4, 16)
+    assert scene(aging={"steps": [0, 5]}).model(12).waiting_times == (0, 5)
+    plain = scene(observables=("hamming_distance",), aging={"steps": [0, 5]})
+    assert plain.model(8).waiting_times == ()  # nothing reads them: the same model
+    assert plain.model(8) == scene(observables=("hamming_distance",)).model(8)
+
+
+@pytest.mark.parametrize(
+    ("aging", "message"),
+    [
+        ({"steps": [5], "t_over_N": [1.0]}, "aging must give steps or t_over_N, not both"),
+        ({"steps": [5, 5]}, "aging.steps must increase strictly, got [5, 5]"),
+        ({"t_over_N": [2.0, 1.0]}, "aging.t_over_N must increase strictly"),
+        ({"steps": [-1]}, "aging.steps[0] must be"),
+        ({"steps": [201]}, "aging waiting times must lie within the run (size 8 runs 200 steps)"),
+        ({"t_over_N": [0.1, 0.12]}, "aging.t_over_N must give distinct waiting times at size 8"),
+        ({"every": 2}, "aging: unknown key 'every'"),
+    ],
+)
+def test_bad_waiting_times_are_refused_in_one_line(aging, message):
+    with pytest.raises(SceneError) as err:
+        scene(aging=aging)
+    assert message in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_overlap_is_one_at_its_waiting_time_missing_before_and_windows_only_after():
+    s = scene(aging={"steps": [0, 3, 10]})  # on the grid
+    ds = run(s, write=False, progress=False)
+    for n in s.sizes:
+        one = ds.sel(size=n)
+        t = one["t"].values
+        tw = one["waiting_time_steps"].values
+        np.testing.assert_array_equal(tw, [0, 3, 10])
+        q = one["band_overlap_per_sample"].values  # (sample, point, waiting_time)
+        win = one["band_overlap_window_per_sample"].values
+        for i, w in enumerate(tw):
+            at = np.flatnonzero(t == w)[0]
+            assert np.all(q[: s.samples[s.sizes.index(n)], at, i] == 1.0)
+            assert np.isnan(q[:, t < w, i]).all()
+            starts = np.concatenate([[0], t[:-1] + 1])
+            ok = (starts >= w) & (t >= 0)
+            real = slice(0, s.samples[s.sizes.index(n)])
+            assert np.isfinite(win[real][:, ok, i]).all()
+            assert np.isnan(win[:, starts < w, i]).all()
+            assert np.all((q[real][:, t >= w, i] >= 0) & (q[real][:, t >= w, i] <= 1))
+
+
+def test_invariant_under_batches_chunks_and_devices():
+    kw = {
+        "samples": 5,
+        "steps": 90,
+        "seed": 2,
+        "observables": ("band_overlap",),
+        "waiting_times": (0, 9, 30),
+        "linear_until": 90,
+    }
+    ref = jaxshear.simulate("tilted", "bond", 8, **kw)
+    for batch, chunk in [(1, 7), (2, 256), (5, 13)]:
+        assert_same_simulation(
+            ref, jaxshear.simulate("tilted", "bond", 8, batch_size=batch, chunk=chunk, **kw)
+        )
+    import jax
+
+    two = jax.devices()[:2]
+    assert_same_simulation(ref, jaxshear.simulate("tilted", "bond", 8, devices=two, **kw))
+
+
+def test_split_runs_and_resume_give_the_whole(tmp_path):
+    s = scene(aging={"steps": [0, 3, 20]})
+    whole = run(s, output=tmp_path / "whole.nc", progress=False, chunk=16)
+    parts = []
+    for a, b in [(0, 1), (1, 3)]:
+        path = tmp_path / f"p{a}.nc"
+        run(s, output=path, progress=False, samples=(a, b), chunk=16)
+        parts.append(path)
+    assert_same_dataset(merge(parts), whole, attrs=False)
+    out = tmp_path / "resumed.nc"
+    ck = Checkpointing(every_chunks=2, every_minutes=None)
+    partial = run(s, output=out, progress=False, chunk=16, checkpoint=ck, stop=StopAfter(3))
+    assert partial.attrs["partial"] == 1
+    done = run(s, output=out, progress=False, chunk=16, checkpoint=ck, resume=True)
+    assert_same_dataset(done, whole, attrs=False)
+
+
+def test_extending_a_run_with_default_waiting_times_is_refused(tmp_path):
+    out = tmp_path / "ag.nc"
+    run(scene(), output=out, progress=False, keep_state=True)
+    longer = scene(steps=400)  # the default waiting times follow the run's length
+    assert longer.model(12).waiting_times != scene().model(12).waiting_times
+    with pytest.raises(RunError, match=r"give \[aging\] t_over_N or steps to extend a run"):
+        run(longer, output=out, progress=False, resume=True)
+    fixed = {"t_over_N": [0.1, 1.0]}
+    run(scene(aging=fixed), output=tmp_path / "f.nc", progress=False, keep_state=True)
+    run(scene(steps=400, aging=fixed), output=tmp_path / "f.nc", progress=False, resume=True)
+
+
+def test_a_scene_without_it_carries_nothing_for_it():
+    from jaxshear import dynamics
+
+    plain = jaxshear.model("square", "site", 10, observables=("hamming_distance",))
+    with_it = jaxshear.model(
+        "square", "site", 10, observables=("band_overlap",), waiting_times=(0, 4, 9)
+    )
+    import jax
+
+    with jax.enable_x64(True):
+        carry = jax.eval_shape(lambda: dynamics.initial_state(plain, 0, 0)).carry
+        assert not {"tw_j", "tw_k"} & set(carry)
+        carry = jax.eval_shape(lambda: dynamics.initial_state(with_it, 0, 0)).carry
+        assert carry["tw_j"].shape == (3, 10)
+    # in the compiled step: the (3 waiting times, L = 10) bands only where asked
+    assert "3,10]" not in str(kernels.chunk_jaxpr(plain)).replace(" ", "")
+    assert "3,10]" in str(kernels.chunk_jaxpr(with_it)).replace(" ", "")
+    with pytest.raises(ValueError, match="band_overlap need waiting times"):
+        jaxshear.model("square", "site", 8, observables=("band_overlap",))
