@@ -374,24 +374,27 @@ def _after_run(args, ds, out) -> int:
         return 0
     print(f"wrote {out}")
     if not args.no_plot:
-        from jaxshear.plots import plot_observables, plot_snapshots  # matplotlib: only now
-
-        print(f"wrote {plot_observables(ds, out.with_suffix('.png'))}")
-        snap = plot_snapshots(ds, out.with_name(out.stem + "-snapshots.png"))
-        if snap is not None:
-            print(f"wrote {snap}")
+        _write_figures(ds, out.with_suffix(".png"))
     return 0
 
 
-def cmd_plot(args) -> int:
-    from jaxshear.plots import plot_observables, plot_snapshots
+def _write_figures(ds, png: Path) -> None:
+    """The figures of a result: observables (PNG), snapshots and the two-time panels
+    (PNG-snapshots, PNG-aging) where the result has them."""
+    from jaxshear.plots import PANELS, plot_aging, plot_observables, plot_snapshots
 
+    if any(n in ds.data_vars for n in PANELS):
+        print(f"wrote {plot_observables(ds, png)}")
+    for suffix, plot in (("-snapshots", plot_snapshots), ("-aging", plot_aging)):
+        made = plot(ds, png.with_name(png.stem + suffix + ".png"))
+        if made is not None:
+            print(f"wrote {made}")
+
+
+def cmd_plot(args) -> int:
     ds = _open(args.result)
     png = Path(args.output) if args.output else Path(args.result).with_suffix(".png")
-    print(f"wrote {plot_observables(ds, png)}")
-    snap = plot_snapshots(ds, png.with_name(png.stem + "-snapshots.png"))
-    if snap is not None:
-        print(f"wrote {snap}")
+    _write_figures(ds, png)
     return 0
 
 

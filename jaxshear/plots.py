@@ -120,6 +120,45 @@ def observables_figure(ds: xr.Dataset):
     return fig
 
 
+def plot_aging(ds: xr.Dataset, path: str | Path) -> Path | None:
+    """The two-time panels of the band overlap (None if the result has none)."""
+    fig = aging_figure(ds)
+    return None if fig is None else _save(fig, path)
+
+
+def aging_figure(ds: xr.Dataset):
+    """q(t_w, t_w + tau) against tau / N and against tau / t_w, one curve per waiting time,
+    one row per size (a matplotlib Figure not managed by pyplot, or None without
+    band_overlap). Points with tau = 0 (q = 1) are left out of the log axes."""
+    from jaxshear.io import series
+
+    if "band_overlap" not in ds.data_vars:
+        return None
+    sizes = ds["size"].values
+    fig = _figure(figsize=(9.2, 3.4 * len(sizes)))
+    axes = fig.subplots(len(sizes), 2, squeeze=False)
+    for row, n in zip(axes, sizes, strict=True):
+        sel = series(ds, n)
+        t = sel["t"].values
+        q = sel["band_overlap"].values  # (point, waiting_time)
+        steps = ds["waiting_time_steps"].sel(size=n).values
+        for i, tw in enumerate(steps):
+            tau = t - tw
+            keep = (tau > 0) & np.isfinite(q[:, i])
+            label = f"t_w = {tw / n:g} N"
+            row[0].plot(tau[keep] / n, q[keep, i], lw=1, label=label)
+            if tw > 0:
+                row[1].plot(tau[keep] / tw, q[keep, i], lw=1, label=label)
+        for ax, xlabel in zip(row, (r"$(t - t_w) / N$", r"$(t - t_w) / t_w$"), strict=True):
+            ax.set_xscale("log")
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(rf"$q(t_w, t)$, N = {n}")
+            ax.legend(fontsize=6)
+    fig.suptitle(title(ds), fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
 def _image(field: np.ndarray, disorder: str) -> np.ndarray:
     """A site image (L, W) of a snapshot: bonds averaged over their steps; on the tilted
     lattice the cells off the lattice take the mean of their neighbours in x."""

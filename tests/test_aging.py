@@ -165,3 +165,18 @@ def test_a_scene_without_it_carries_nothing_for_it():
     assert "3,10]" in str(kernels.chunk_jaxpr(with_it)).replace(" ", "")
     with pytest.raises(ValueError, match="band_overlap need waiting times"):
         jaxshear.model("square", "site", 8, observables=("band_overlap",))
+
+
+def test_the_two_time_panels_are_plotted_when_present(tmp_path, capsys):
+    from jaxshear import cli
+
+    out = tmp_path / "ag.nc"
+    run(scene(), output=out, progress=False)
+    assert cli.main(["plot", str(out)]) == 0
+    printed = capsys.readouterr().out.split()
+    assert str(tmp_path / "ag-aging.png") in printed
+    assert (tmp_path / "ag-aging.png").stat().st_size > 10_000
+    plain = tmp_path / "plain.nc"
+    run(scene(observables=("hamming_distance",)), output=plain, progress=False)
+    assert cli.main(["plot", str(plain)]) == 0
+    assert not (tmp_path / "plain-aging.png").exists()
