@@ -348,9 +348,7 @@ def initial_state(model: Model, seed, sample) -> State:
 def band_index(lat: Lattice, band: transfer.Band) -> tuple[jax.Array, ...]:
     """Internal-layout index of the band's cells: (x, j_x) for sites and for the bonds of
     the hierarchical lattice, (x, k, j_{x+1}) for bond position x."""
-    if lat.has_bond_steps:
-        return (jnp.arange(lat.length - 1), band.k, band.j[1:])
-    return (jnp.arange(lat.length), band.j)
+    return lat.band_index(band.j, band.k)
 
 
 def find(model: Model, state: State):
@@ -469,6 +467,13 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
         in_axes=(axes, 0, 0, 0),
         out_axes=axes,
     )(state, band, band_sum, new_levels)
+    written = [c for c in model.carries if c.write is not None]
+    if written:  # carries with field-shaped leaves, at the band's cells (at batch level)
+        at = _batch_index(jax.vmap(lambda b: band_index(lat, b))(band), 0)
+        carry = dict(new.carry)
+        for c in written:
+            carry.update(c.write(model, carry, at, t))
+        new = new._replace(carry=carry)
     # the band's cells get their fresh levels, and what the lattice derives from the field
     # (the hierarchical pyramid) follows them (at batch level: Recursion)
     new = how.refresh(model, new, found, index, new_levels)

@@ -250,6 +250,14 @@ class Lattice:
             return (self.length - 1, self.n_steps, self.compact_width)
         return (self.length, self.compact_width)
 
+    def band_index(self, j, k) -> tuple:
+        """Internal-layout index of a band's cells from its compact sites ``j`` (L,) and
+        steps ``k`` (L - 1,): (x, j_x) for sites and for the bonds of the hierarchical
+        lattice, (x, k_x, j_{x+1}) for bond position x (NumPy or JAX arrays)."""
+        if self.has_bond_steps:
+            return (np.arange(self.length - 1), k, j[1:])
+        return (np.arange(self.length), j)
+
     def rows(self, x: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Public row y of compact site j in column x (works on NumPy and JAX arrays)."""
         return self.geometry.rows(x, j, self.width)

@@ -19,6 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxshear import cells
 from jaxshear.ties import CHOICE_DTYPE
 
 
@@ -49,12 +50,19 @@ class Carry:
     integer levels m, internal layout); update(step) -> the leaves after the step's refresh;
     nbytes(model) -> device bytes of the leaves of one sample. Leaf names are unique over
     all carries (they name the checkpoint's arrays ``state.<leaf>``).
+    write(model, leaves, index, t) -> leaves: for carries with field-shaped leaves, their
+    update at the band's cells at step t, at batch level (``leaves``: the batch's, sample
+    axis first, after ``update``; ``index``: one integer array per axis of a sample's
+    field, sample indices first, each (samples, cells)), written without a scatter
+    (:func:`jaxshear.cells.write`), which would keep XLA from compiling the steps of a
+    chunk into one kernel.
     """
 
     name: str
     init: Callable
     update: Callable
     nbytes: Callable
+    write: Callable | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -210,7 +218,75 @@ def _waiting_bytes(model) -> int:
     return n * (4 * lat.length + (lat.length - 1 if lat.has_bond_steps else 0))
 
 
+def _times_init(model, levels):
+    shape = model.lattice.internal_shape
+    return {
+        "last_refresh": jnp.full(shape, -1, jnp.int32),  # -1: not refreshed yet
+        "refreshed_since": jnp.zeros(len(model.waiting_times), jnp.int64),
+    }
+
+
+def _unchanged(leaves: tuple[str, ...]) -> Callable:
+    """The update of a carry that changes only where its ``write`` writes."""
+    return lambda step: {name: step.carry[name] for name in leaves}
+
+
+def _times_write(model, leaves, index, t):
+    """Per waiting time, the cells refreshed for the first time since t_w (those of this
+    step's band whose last refresh came before t_w), then the band's cells get t. One read
+    of the band's cells, and a write that depends on it (max(old, t) = t, old < t): XLA
+    then orders the read before the in-place write instead of copying the array."""
+    old = leaves["last_refresh"][index]  # (samples, cells)
+    tw = jnp.asarray(model.waiting_times, jnp.int64)[None, :, None]
+    first_time = (old.astype(jnp.int64)[:, None, :] < tw) & (t >= tw)
+    new = jnp.maximum(old, jnp.asarray(t, jnp.int32))
+    return {
+        "last_refresh": cells.write(leaves["last_refresh"], index, new),
+        "refreshed_since": leaves["refreshed_since"] + jnp.sum(first_time, axis=2),
+    }
+
+
+def _times_bytes(model) -> int:
+    return 4 * model.lattice.n_cells + 8 * len(model.waiting_times)
+
+
+REFRESH_K = tuple(2**i for i in range(16))  # refreshed at least k times, k = 1, 2, 4, ...
+
+
+def _counts_init(model, levels):
+    return {
+        "refresh_count": jnp.zeros(model.lattice.internal_shape, jnp.int32),
+        "refreshed_at_least": jnp.zeros(len(REFRESH_K), jnp.int64),
+    }
+
+
+def _counts_write(model, leaves, index, t):
+    """The cells whose count of refreshes reaches k with this step's refresh, and the
+    counts of the band's cells one up."""
+    new = leaves["refresh_count"][index] + 1  # (samples, cells)
+    k = jnp.asarray(REFRESH_K, jnp.int32)[None, :, None]
+    reached = jnp.sum(new[:, None, :] == k, axis=2, dtype=jnp.int64)
+    return {
+        "refresh_count": cells.write(leaves["refresh_count"], index, new),
+        "refreshed_at_least": leaves["refreshed_at_least"] + reached,
+    }
+
+
 TOTAL = Carry("total", _total_init, _total_update, lambda model: 8)
+REFRESH_TIMES = Carry(
+    "refresh_times",
+    _times_init,
+    _unchanged(("last_refresh", "refreshed_since")),
+    _times_bytes,
+    write=_times_write,
+)
+REFRESH_COUNTS = Carry(
+    "refresh_counts",
+    _counts_init,
+    _unchanged(("refresh_count", "refreshed_at_least")),
+    lambda model: 4 * model.lattice.n_cells + 8 * len(REFRESH_K),
+    write=_counts_write,
+)
 WAITING_BANDS = Carry("waiting_bands", _waiting_init, _waiting_update, _waiting_bytes)
 PREVIOUS_BAND = Carry("previous_band", _band_init, _band_update, _band_bytes)
 
@@ -273,6 +349,17 @@ def _waiting_dims(model) -> tuple[Dim, ...]:
             "index of the waiting time t_w (waiting_time_steps: t_w in steps, per size)",
         ),
     )
+
+
+def per_cell(raw: int, count: int, scale: Scale) -> float:
+    """The mean fraction of the lattice's cells."""
+    return raw / (count * (scale.band_cells + scale.off_cells))
+
+
+def not_per_cell(raw: int, count: int, scale: Scale) -> float:
+    """1 minus the mean fraction of the lattice's cells."""
+    n = scale.band_cells + scale.off_cells
+    return (count * n - raw) / (count * n)
 
 
 def per_position(raw: int, count: int, scale: Scale) -> float:
@@ -416,6 +503,32 @@ AGING = (
         first_step=lambda model: np.asarray(model.waiting_times, np.int64),
         waiting_times=True,
     ),
+    Observable(
+        "persistence",
+        "persistence p(t_w, t): the fraction of the cells not refreshed in the steps "
+        "t_w..t-1 (the field at t has had t refreshes)",
+        "1",
+        "none (two-time quantity: the age of the material)",
+        record="not_persistent",
+        compute=lambda step: step.carry["refreshed_since"],
+        value=not_per_cell,
+        carries=("refresh_times",),
+        dims=_waiting_dims,
+        first_step=lambda model: np.asarray(model.waiting_times, np.int64),
+        waiting_times=True,
+    ),
+    Observable(
+        "refresh_count",
+        "the fraction of the cells refreshed at least k times in the steps 0..t-1",
+        "1",
+        "text: until on average all sites have been refreshed a few times, a number of "
+        "time steps of the order of N",
+        record="refreshed_at_least",
+        compute=lambda step: step.carry["refreshed_at_least"],
+        value=per_cell,
+        carries=("refresh_counts",),
+        dims=(Dim("refreshes", REFRESH_K, "k: the cells refreshed at least k times"),),
+    ),
 )
 BUILTIN = BUILTIN + AGING
 NAMES = tuple(o.name for o in BUILTIN)  # the built-in observables
@@ -423,7 +536,9 @@ DEFAULT = ("mean_density", "hamming_distance", "band_density")  # the paper's fi
 
 # The registries, in canonical order (the order of registration).
 OBSERVABLES: dict[str, Observable] = {o.name: o for o in BUILTIN}
-CARRIES: dict[str, Carry] = {c.name: c for c in (TOTAL, PREVIOUS_BAND, WAITING_BANDS)}
+CARRIES: dict[str, Carry] = {
+    c.name: c for c in (TOTAL, PREVIOUS_BAND, WAITING_BANDS, REFRESH_TIMES, REFRESH_COUNTS)
+}
 
 
 def names() -> tuple[str, ...]:

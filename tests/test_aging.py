@@ -157,7 +157,7 @@ def test_a_scene_without_it_carries_nothing_for_it():
 
     with jax.enable_x64(True):
         carry = jax.eval_shape(lambda: dynamics.initial_state(plain, 0, 0)).carry
-        assert not {"tw_j", "tw_k"} & set(carry)
+        assert not {"tw_j", "tw_k", "last_refresh", "refresh_count"} & set(carry)
         carry = jax.eval_shape(lambda: dynamics.initial_state(with_it, 0, 0)).carry
         assert carry["tw_j"].shape == (3, 10)
     # in the compiled step: the (3 waiting times, L = 10) bands only where asked
@@ -165,6 +165,29 @@ def test_a_scene_without_it_carries_nothing_for_it():
     assert "3,10]" in str(kernels.chunk_jaxpr(with_it)).replace(" ", "")
     with pytest.raises(ValueError, match="band_overlap need waiting times"):
         jaxshear.model("square", "site", 8, observables=("band_overlap",))
+
+
+@pytest.mark.parametrize(
+    ("lattice", "disorder", "size"), [("square", "site", 8), ("hierarchical", "bond", 8)]
+)
+def test_persistence_falls_and_refresh_counts_grow(lattice, disorder, size):
+    model = jaxshear.model(
+        lattice,
+        disorder,
+        size,
+        waiting_times=(0, 5, 20),
+        observables=("persistence", "refresh_count"),
+    )
+    r = jaxshear.simulate(model, samples=3, steps=120, seed=4, linear_until=120)
+    p, c = r.values["persistence"], r.values["refresh_count"]  # (sample, t, ...)
+    for i, tw in enumerate((0, 5, 20)):
+        assert np.all(p[:, tw, i] == 1.0)
+        assert np.all(np.diff(p[:, tw:, i], axis=1) <= 0)  # non-increasing in t
+    assert np.all(np.diff(c, axis=1) >= 0)  # non-decreasing in t
+    assert np.all(np.diff(c, axis=2) <= 0)  # fewer cells refreshed at least 2k than k times
+    lat = model.lattice
+    assert np.all(c[:, 1, 0] == lat.band_cells / lat.n_cells)  # one band: its cells, once
+    assert np.all(p[:, 1, 0] == 1 - lat.band_cells / lat.n_cells)
 
 
 def test_the_two_time_panels_are_plotted_when_present(tmp_path, capsys):

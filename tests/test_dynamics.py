@@ -28,6 +28,7 @@ def level_of(values, bits):
 
 
 WAITING = (0, 7, 40, 299)
+REFRESH_K = (1, 2, 4, 8, 16, 32, 64)
 
 
 @pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
@@ -56,10 +57,28 @@ def test_matches_numpy_reference_step_by_step(lattice, disorder):
         m0 = np.asarray(words_of(seed, s, shape=lat.public_shape)) >> (32 - bits)
         dyn = ref.Dynamics(m0, lattice, disorder, bits)
         stored = {}
+        valid = lat.valid_mask()
+        last = np.full(lat.public_shape, -1)  # the step of each cell's last refresh
+        count = np.zeros(lat.public_shape, np.int64)  # and its number of refreshes
+        n_cells = int(valid.sum())
         for t in range(steps + 1):
+            for i, tw in enumerate(WAITING):  # p(t_w, t): not refreshed in t_w..t-1
+                got = res.values["persistence"][s, t, i]
+                want = np.sum(valid & (last < tw)) / n_cells if t >= tw else np.nan
+                np.testing.assert_equal(got, want)
+            for i, k in enumerate(REFRESH_K):
+                assert (
+                    res.values["refresh_count"][s, t, i] == np.sum(valid & (count >= k)) / n_cells
+                )
             words = None if t == steps else words_of(seed, s, step=t, n=n_band)
             band_sum, off_sum, hamming, jump = dyn.step(words)
             band = dyn.prev  # the band's positions: rows, or (row, step) of each bond
+            rows = np.asarray(dyn.prev_rows)
+            ks = None if disorder == "site" else np.asarray([k for _, k in band])
+            cells = ref.band_cells(lattice, disorder, rows, ks)
+            if words is not None:
+                last[cells] = t
+                count[cells] += 1
             if t in WAITING:
                 stored[t] = band
             for i, tw in enumerate(WAITING):  # q(t_w, t): positions where B_t = B_{t_w}
