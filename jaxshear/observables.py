@@ -300,6 +300,18 @@ def _hamming(step: Step):
     return jnp.sum(differs, dtype=jnp.int64)
 
 
+JUMP_FRACTION = (1, 2)  # a jump: B_t differs from B_{t-1} at more than 1/2 of its positions
+
+
+def _is_jump(step: Step):
+    """1 if B_t differs from B_{t-1} at more than half of the band's positions (the
+    Hamming distance's positions), else 0."""
+    lat = step.lattice
+    positions = lat.length - 1 if lat.has_bond_steps else lat.length
+    a, b = JUMP_FRACTION
+    return (b * _hamming(step) > a * positions).astype(jnp.int64)
+
+
 def _jump(step: Step):
     lat = step.lattice
     x = jnp.arange(lat.length)
@@ -502,6 +514,18 @@ AGING = (
         dims=_waiting_dims,
         first_step=lambda model: np.asarray(model.waiting_times, np.int64),
         waiting_times=True,
+    ),
+    Observable(
+        "jump_rate",
+        "rate of jumps per step: steps where the shear band differs from the previous one "
+        "at more than half of its positions (Hamming distance > positions / 2)",
+        "1",
+        "text: the jump probability decreases faster than exponentially with the density",
+        record="jumps",
+        compute=_is_jump,
+        value=per_step,
+        carries=("previous_band",),
+        missing_at_zero=True,
     ),
     Observable(
         "persistence",

@@ -93,9 +93,12 @@ def test_matches_numpy_reference_step_by_step(lattice, disorder):
             if t == 0:
                 assert np.isnan(res.values["hamming_distance"][s, t])
                 assert np.isnan(res.values["band_jump"][s, t])
+                assert np.isnan(res.values["jump_rate"][s, t])
             else:
                 assert res.values["hamming_distance"][s, t] == hamming
                 assert res.values["band_jump"][s, t] == jump
+                positions = length - 1 if disorder == "bond" else length
+                assert res.values["jump_rate"][s, t] == float(hamming > positions / 2)
             if t == 16:  # the snapshot at 17 is the field after 17 refreshes
                 snap = res.snapshots[s, 1]
                 np.testing.assert_array_equal(
