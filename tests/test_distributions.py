@@ -109,6 +109,7 @@ def test_dynamics_with_fixed_ends_and_maximisation_are_exact_and_monotone():
         "linear_until": 300,
         "start_row": 2,
         "observables": jaxshear.OBSERVABLES,
+        "waiting_times": (0, 30),
     }
     for objective in ("min", "max"):
         res = jaxshear.simulate("square", "site", objective=objective, **kw)

@@ -45,6 +45,7 @@ def test_tie_heavy_fields_give_the_documented_band_in_every_mode(lattice, disord
             batch_size=batch,
             linear_until=40,
             observables=jaxshear.OBSERVABLES,
+            waiting_times=(0, 10),
         )
         for name in jaxshear.DEFAULT_OBSERVABLES:
             assert np.isfinite(res.values[name][:, 1:]).all()

@@ -120,7 +120,7 @@ def test_each_size_is_one_series_on_its_own_grid(files):
                     assert np.isfinite(values[reached]).all(), (kind, n, name)
                     assert np.isnan(values[~reached]).all(), (kind, n, name)
                     continue
-                first = 1 if name in ("hamming_distance", "band_jump") else 0
+                first = 1 if OBSERVABLES[name].missing_at_zero else 0
                 assert np.isfinite(values[first:]).all(), (kind, n, name)  # no holes
                 assert np.isnan(one[name].values[grid.size :]).all()  # padding
     tiny = files["tilted site"]
