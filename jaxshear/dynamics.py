@@ -195,6 +195,12 @@ class Model:
         return tuple(o.record for o in self.entries if o.missing_at_zero)
 
     @property
+    def at_points(self) -> bool:
+        """Whether an observable is computed at the recorded grid points only (the chunk
+        then takes the grid)."""
+        return any(o.at_points for o in self.entries)
+
+    @property
     def record_width(self) -> int:
         """Integers recorded per sample and step, over all records."""
         return sum(o.width_of(self) for o in self.entries)
@@ -373,11 +379,25 @@ def band_sum_of(model: Model, band: transfer.Band, levels) -> jax.Array:
     return jnp.sum(levels)
 
 
-def records_of(model: Model, state: State, band: transfer.Band, band_sum, t=None) -> dict:
+def records_of(
+    model: Model, state: State, band: transfer.Band, band_sum, t=None, at_point=None
+) -> dict:
     """The per-step records of the requested observables for band B_t of ``state`` at
-    step ``t`` (each observable's ``compute``)."""
-    step = Step(model, state.carry, band, band_sum, t=t)
-    return {o.record: jnp.asarray(o.compute(step), jnp.int64) for o in model.entries}
+    step ``t`` (each observable's ``compute``; those computed at grid points only, where
+    ``at_point`` is true, or always when it is None)."""
+    step = Step(model, state.carry, band, band_sum, t=t, at_point=at_point)
+    out = {}
+    for o in model.entries:
+        if o.at_points and at_point is not None:
+            shape = o.shape_of(model)
+            out[o.record] = jax.lax.cond(
+                at_point,
+                lambda o=o: jnp.asarray(o.compute(step), jnp.int64),
+                lambda shape=shape: jnp.zeros(shape, jnp.int64),
+            )
+        else:
+            out[o.record] = jnp.asarray(o.compute(step), jnp.int64)
+    return out
 
 
 def measure(model: Model, state: State, t=None):
@@ -445,7 +465,7 @@ def _batch_index(index, axis: int):
     return (*index[:axis], rows, *index[axis:])
 
 
-def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
+def step_batch(model: Model, state: State, keys, t, at_point=None) -> tuple[State, dict]:
     """One time step at time t of every sample of a batch (``keys``: one per sample): find
     each sample's band B_t, record the requested observables, refresh B_t's cells. This is
     the one definition of the dynamics, for every lattice; :func:`step` runs it on a batch
@@ -459,9 +479,9 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
     if not model.arithmetic.exact:  # has their sum in the band's energy)
         levels = how.band_levels(model, state, found, index)  # (B, cells)
     band_sum = jax.vmap(lambda b, lv: band_sum_of(model, b, lv))(band, levels)
-    records = jax.vmap(lambda st, b, s: records_of(model, st, b, s, t), in_axes=(axes, 0, 0))(
-        state, band, band_sum
-    )
+    records = jax.vmap(
+        lambda st, b, s: records_of(model, st, b, s, t, at_point), in_axes=(axes, 0, 0)
+    )(state, band, band_sum)
     new = jax.vmap(
         lambda st, b, s, lv: advance(model, st, b, s, lv, t),
         in_axes=(axes, 0, 0, 0),

@@ -301,10 +301,11 @@ class _BatchRun:
         """Run chunks until t == stop."""
         kernels = self.ens._kernels()
         seed = jnp.asarray(self.ens.seed, jnp.int64)
+        points = (jnp.asarray(self.ens.grid, jnp.int64),) if self.ens.model.at_points else ()
         while self.t < stop:
             n = min(self.ens.chunk, stop - self.t)
             self.state, out = kernels["chunk"](
-                self.state, seed, self.ids, jnp.int64(self.t), jnp.int64(n)
+                self.state, seed, self.ids, jnp.int64(self.t), jnp.int64(n), *points
             )
             self.recorder.add(self.t, n, {k: np.asarray(v) for k, v in out.items()})
             self.t += n

@@ -31,11 +31,14 @@ class Step:
     no step is being taken) and, for the updates of the carries after the refresh, the
     band's fresh levels ``new_levels`` (None while measuring)."""
 
-    __slots__ = ("band", "band_sum", "carry", "model", "new_levels", "t")
+    __slots__ = ("at_point", "band", "band_sum", "carry", "model", "new_levels", "t")
 
-    def __init__(self, model, carry: dict, band, band_sum, new_levels=None, t=None):
+    def __init__(
+        self, model, carry: dict, band, band_sum, new_levels=None, t=None, at_point=None
+    ):
         self.model, self.carry, self.band = model, carry, band
         self.band_sum, self.new_levels, self.t = band_sum, new_levels, t
+        self.at_point = at_point  # whether t is a recorded grid point (None: it is)
 
     @property
     def lattice(self):
@@ -114,6 +117,8 @@ class Observable:
     entry's shape): the value at t and the average over a window are missing (NaN) where
     the step, or the window's first step, comes before it (the waiting times).
     waiting_times: it needs the model's waiting times.
+    at_points: computed only where t is a recorded grid point (its O(cells) work there
+    only, under a conditional; 0 elsewhere), so its window averages are missing.
     lattices: the lattices it is defined on. bound(model): an upper bound of one step's
     record (None: the cells times the larger of the top level and the width).
     derived: variables derived from its mean.
@@ -134,6 +139,7 @@ class Observable:
     derived: tuple[Derived, ...] = ()
     first_step: Callable | None = None
     waiting_times: bool = False
+    at_points: bool = False
 
     def dims_of(self, model=None) -> tuple[Dim, ...]:
         if callable(self.dims):
@@ -248,6 +254,19 @@ def _times_write(model, leaves, index, t):
 
 def _times_bytes(model) -> int:
     return 4 * model.lattice.n_cells + 8 * len(model.waiting_times)
+
+
+AGE_BINS = tuple(2**b for b in range(33))  # ages in [2**b, 2**(b + 1)): b = 0..32
+
+
+def _age_histogram(step: Step):
+    """The cells per age bin at t: age t - (the step of the cell's last refresh), t + 1
+    for a cell not refreshed yet (at least 1: the field at t has had t refreshes); bin b
+    holds the ages in [2**b, 2**(b + 1))."""
+    age = step.t - step.carry["last_refresh"].astype(jnp.int64)
+    b = 63 - jax.lax.clz(age)  # floor(log2(age)), exact in integers
+    bins = jnp.arange(len(AGE_BINS), dtype=jnp.int64)
+    return jnp.sum(b.reshape(-1, 1) == bins, axis=0, dtype=jnp.int64)
 
 
 REFRESH_K = tuple(2**i for i in range(16))  # refreshed at least k times, k = 1, 2, 4, ...
@@ -540,6 +559,19 @@ AGING = (
         dims=_waiting_dims,
         first_step=lambda model: np.asarray(model.waiting_times, np.int64),
         waiting_times=True,
+    ),
+    Observable(
+        "age_distribution",
+        "distribution of the cells' ages (steps since their last refresh, t + 1 for a "
+        "cell not refreshed yet): the fraction of the cells with ages in [2**b, 2**(b+1))",
+        "1",
+        "text: an inhomogeneous aging of the material",
+        record="age_histogram",
+        compute=_age_histogram,
+        value=per_cell,
+        carries=("refresh_times",),
+        dims=(Dim("age_bin", AGE_BINS, "lower edge 2**b of the age bin [2**b, 2**(b+1))"),),
+        at_points=True,
     ),
     Observable(
         "refresh_count",

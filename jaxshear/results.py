@@ -103,6 +103,8 @@ def assemble(ens, runs, return_final) -> EnsembleResult:
         if o.missing_at_zero:
             values[o.name][:, grid == 0] = np.nan
             window[o.name][:, grid == 0] = np.nan
+        if o.at_points:  # computed at the grid points only: no window averages
+            window[o.name][:] = np.nan
         if o.first_step is not None:  # entries defined from a step on (waiting times)
             first = np.asarray(o.first_step(model))
             extra = (1,) * first.ndim

@@ -118,7 +118,7 @@ def test_invariant_under_batches_chunks_and_devices():
 
 
 def test_split_runs_and_resume_give_the_whole(tmp_path):
-    s = scene(aging={"steps": [0, 3, 20]})
+    s = scene(aging={"steps": [0, 3, 20]}, observables=("band_overlap", "age_distribution"))
     whole = run(s, output=tmp_path / "whole.nc", progress=False, chunk=16)
     parts = []
     for a, b in [(0, 1), (1, 3)]:
@@ -188,6 +188,20 @@ def test_persistence_falls_and_refresh_counts_grow(lattice, disorder, size):
     lat = model.lattice
     assert np.all(c[:, 1, 0] == lat.band_cells / lat.n_cells)  # one band: its cells, once
     assert np.all(p[:, 1, 0] == 1 - lat.band_cells / lat.n_cells)
+
+
+def test_the_age_distribution_sums_to_one_at_the_grid_points_only():
+    model = jaxshear.model("tilted", "bond", 8, observables=("age_distribution",))
+    r = jaxshear.simulate(model, samples=2, steps=300, seed=6, points_per_decade=4)
+    h = r.values["age_distribution"]  # (sample, point, age bin)
+    np.testing.assert_array_equal(h.sum(axis=2), 1.0)
+    assert np.all(h[:, 0, 0] == 1.0)  # t = 0: every cell has age 1 (t + 1)
+    assert np.isnan(r.window["age_distribution"]).all()  # no window averages
+    # the oldest cells: a cell not refreshed by t has age t + 1, in bin floor(log2(t + 1))
+    t = r.t
+    top = np.floor(np.log2(t + 1)).astype(int)
+    assert np.all(h[:, np.arange(t.size), top] > 0)
+    assert np.all(h[:, np.arange(t.size), top + 1] == 0)
 
 
 def test_the_two_time_panels_are_plotted_when_present(tmp_path, capsys):

@@ -66,6 +66,9 @@ def test_matches_numpy_reference_step_by_step(lattice, disorder):
                 got = res.values["persistence"][s, t, i]
                 want = np.sum(valid & (last < tw)) / n_cells if t >= tw else np.nan
                 np.testing.assert_equal(got, want)
+            ages = t - last[valid]  # t + 1 where not refreshed yet
+            hist = np.bincount(np.floor(np.log2(ages)).astype(int), minlength=33)
+            np.testing.assert_array_equal(res.values["age_distribution"][s, t], hist / n_cells)
             for i, k in enumerate(REFRESH_K):
                 assert (
                     res.values["refresh_count"][s, t, i] == np.sum(valid & (count >= k)) / n_cells
