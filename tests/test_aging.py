@@ -4,6 +4,8 @@ lattice and disorder); here: the waiting times of a scene, what is refused, q's 
 averages and missing entries, invariance under batching, devices, split runs and
 resume, and that a scene without it carries nothing for it."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import StopAfter, assert_same_dataset, assert_same_simulation
@@ -13,6 +15,7 @@ from jaxshear import kernels
 from jaxshear.runner import Checkpointing, RunError, merge, run
 from jaxshear.scene import SceneError, default_waiting
 
+ROOT = Path(__file__).resolve().parent.parent
 SCENE = """\
 name = "ag"
 sizes = [8, 12]
@@ -217,3 +220,16 @@ def test_the_two_time_panels_are_plotted_when_present(tmp_path, capsys):
     run(scene(observables=("hamming_distance",)), output=plain, progress=False)
     assert cli.main(["plot", str(plain)]) == 0
     assert not (tmp_path / "plain-aging.png").exists()
+
+
+def test_the_aging_experiment_runs_at_smoke_sizes(tmp_path):
+    from conftest import python
+
+    run_all = ROOT / "experiments" / "aging" / "run_all.py"
+    proc = python(run_all, "--smoke", "--only", "aging_hierarchical", "--out", tmp_path)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    ds = jaxshear.open_result(tmp_path / "aging_hierarchical.nc")
+    assert ds.attrs["partial"] == 0
+    assert {"band_overlap", "persistence", "age_distribution", "jump_rate"} <= set(ds)
+    again = python(run_all, "--smoke", "--only", "aging_hierarchical", "--out", tmp_path)
+    assert "done already" in again.stdout
