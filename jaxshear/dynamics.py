@@ -195,10 +195,9 @@ class Model:
         return tuple(o.record for o in self.entries if o.missing_at_zero)
 
     @property
-    def at_points(self) -> bool:
-        """Whether an observable is computed at the recorded grid points only (the chunk
-        then takes the grid)."""
-        return any(o.at_points for o in self.entries)
+    def point_records(self) -> tuple[str, ...]:
+        """The records of the observables computed at the recorded grid points only."""
+        return tuple(o.record for o in self.entries if o.at_points)
 
     @property
     def record_width(self) -> int:
@@ -380,21 +379,17 @@ def band_sum_of(model: Model, band: transfer.Band, levels) -> jax.Array:
 
 
 def records_of(
-    model: Model, state: State, band: transfer.Band, band_sum, t=None, at_point=None
+    model: Model, state: State, band: transfer.Band, band_sum, t=None, at_points=True
 ) -> dict:
     """The per-step records of the requested observables for band B_t of ``state`` at
-    step ``t`` (each observable's ``compute``; those computed at grid points only, where
-    ``at_point`` is true, or always when it is None)."""
-    step = Step(model, state.carry, band, band_sum, t=t, at_point=at_point)
+    step ``t`` (each observable's ``compute``). ``at_points=False``: the observables
+    computed at the recorded grid points only get zeros (the time step; the host measures
+    them at the grid points, :meth:`jaxshear.hostloop._BatchRun.advance`)."""
+    step = Step(model, state.carry, band, band_sum, t=t)
     out = {}
     for o in model.entries:
-        if o.at_points and at_point is not None:
-            shape = o.shape_of(model)
-            out[o.record] = jax.lax.cond(
-                at_point,
-                lambda o=o: jnp.asarray(o.compute(step), jnp.int64),
-                lambda shape=shape: jnp.zeros(shape, jnp.int64),
-            )
+        if o.at_points and not at_points:
+            out[o.record] = jnp.zeros(o.shape_of(model), jnp.int64)
         else:
             out[o.record] = jnp.asarray(o.compute(step), jnp.int64)
     return out
@@ -465,7 +460,7 @@ def _batch_index(index, axis: int):
     return (*index[:axis], rows, *index[axis:])
 
 
-def step_batch(model: Model, state: State, keys, t, at_point=None) -> tuple[State, dict]:
+def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
     """One time step at time t of every sample of a batch (``keys``: one per sample): find
     each sample's band B_t, record the requested observables, refresh B_t's cells. This is
     the one definition of the dynamics, for every lattice; :func:`step` runs it on a batch
@@ -480,7 +475,7 @@ def step_batch(model: Model, state: State, keys, t, at_point=None) -> tuple[Stat
         levels = how.band_levels(model, state, found, index)  # (B, cells)
     band_sum = jax.vmap(lambda b, lv: band_sum_of(model, b, lv))(band, levels)
     records = jax.vmap(
-        lambda st, b, s: records_of(model, st, b, s, t, at_point), in_axes=(axes, 0, 0)
+        lambda st, b, s: records_of(model, st, b, s, t, at_points=False), in_axes=(axes, 0, 0)
     )(state, band, band_sum)
     new = jax.vmap(
         lambda st, b, s, lv: advance(model, st, b, s, lv, t),

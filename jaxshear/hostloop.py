@@ -298,16 +298,32 @@ class _BatchRun:
         return self.final is not None
 
     def advance(self, stop: int, progress=None) -> None:
-        """Run chunks until t == stop."""
+        """Run chunks until t == stop. The observables computed at the grid points only
+        (their records are zeros in the chunk) are measured on the state at every grid
+        point, which the chunks then end at: their record of that step."""
         kernels = self.ens._kernels()
         seed = jnp.asarray(self.ens.seed, jnp.int64)
-        points = (jnp.asarray(self.ens.grid, jnp.int64),) if self.ens.model.at_points else ()
+        points = self.ens.model.point_records
+        grid = self.ens.grid
         while self.t < stop:
             n = min(self.ens.chunk, stop - self.t)
+            measured = None
+            if points:
+                later = grid[grid > self.t]
+                if later.size:
+                    n = min(n, int(later[0]) - self.t)
+                if np.any(grid == self.t):
+                    got = kernels["measure"](self.state, jnp.int64(self.t))
+                    measured = {k: np.asarray(got[k]) for k in points}
             self.state, out = kernels["chunk"](
-                self.state, seed, self.ids, jnp.int64(self.t), jnp.int64(n), *points
+                self.state, seed, self.ids, jnp.int64(self.t), jnp.int64(n)
             )
-            self.recorder.add(self.t, n, {k: np.asarray(v) for k, v in out.items()})
+            out = {k: np.asarray(v) for k, v in out.items()}
+            if measured is not None:
+                for k, v in measured.items():
+                    out[k] = out[k].copy()
+                    out[k][:, 0] = v
+            self.recorder.add(self.t, n, out)
             self.t += n
             self.chunk_calls += 1
             if progress is not None:

@@ -20,10 +20,8 @@ from jaxshear.dynamics import Model
 SAMPLES = "samples"  # mesh axis name: samples are split over devices
 
 
-def _chunk_local(model: Model, chunk: int, state, seed, samples, t0, n, points=None):
-    """Advance a batch by n <= chunk steps from t0 (n is data). Records: (B, chunk).
-    ``points``: the recorded grid steps, for a model with observables computed there only
-    (:attr:`jaxshear.dynamics.Model.at_points`)."""
+def _chunk_local(model: Model, chunk: int, state, seed, samples, t0, n):
+    """Advance a batch by n <= chunk steps from t0 (n is data). Records: (B, chunk)."""
     keys = jax.vmap(lambda s: rng.sample_key(seed, s))(samples)
     buffers = {
         name: jnp.zeros((samples.shape[0], chunk, *shape), jnp.int64)
@@ -32,8 +30,7 @@ def _chunk_local(model: Model, chunk: int, state, seed, samples, t0, n, points=N
 
     def body(i, carry):
         st, buf = carry
-        at_point = None if points is None else jnp.any(points == t0 + i)
-        st, rec = dynamics.step_batch(model, st, keys, t0 + i, at_point)
+        st, rec = dynamics.step_batch(model, st, keys, t0 + i)
         buf = {k: jax.lax.dynamic_update_index_in_dim(buf[k], rec[k], i, 1) for k in buf}
         return st, buf
 
@@ -125,7 +122,7 @@ def kernels(model: Model, chunk: int, devices: tuple):
     chunk_kernel = _sharded(
         mesh,
         functools.partial(_chunk_local, model, chunk),
-        (st, rep, s, rep, rep, rep) if model.at_points else (st, rep, s, rep, rep),
+        (st, rep, s, rep, rep),
         (st, s),
         donate=(0,),
     )

@@ -33,9 +33,7 @@ class Step:
 
     __slots__ = ("at_point", "band", "band_sum", "carry", "model", "new_levels", "t")
 
-    def __init__(
-        self, model, carry: dict, band, band_sum, new_levels=None, t=None, at_point=None
-    ):
+    def __init__(self, model, carry: dict, band, band_sum, new_levels=None, t=None, at_point=None):
         self.model, self.carry, self.band = model, carry, band
         self.band_sum, self.new_levels, self.t = band_sum, new_levels, t
         self.at_point = at_point  # whether t is a recorded grid point (None: it is)
@@ -118,7 +116,8 @@ class Observable:
     the step, or the window's first step, comes before it (the waiting times).
     waiting_times: it needs the model's waiting times.
     at_points: computed only where t is a recorded grid point (its O(cells) work there
-    only, under a conditional; 0 elsewhere), so its window averages are missing.
+    only: the host measures the state at every grid point; the time step records 0), so
+    its window averages are missing.
     lattices: the lattices it is defined on. bound(model): an upper bound of one step's
     record (None: the cells times the larger of the top level and the width).
     derived: variables derived from its mean.
