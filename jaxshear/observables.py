@@ -381,6 +381,11 @@ def _waiting_dims(model) -> tuple[Dim, ...]:
     )
 
 
+def _from_waiting_times(model) -> np.ndarray:
+    """The first step of each entry of a two-time observable: its waiting time."""
+    return np.asarray(model.waiting_times, np.int64)
+
+
 def per_cell(raw: int, count: int, scale: Scale) -> float:
     """The mean fraction of the lattice's cells."""
     return raw / (count * (scale.band_cells + scale.off_cells))
@@ -530,7 +535,7 @@ AGING = (
         value=per_position,
         carries=("waiting_bands",),
         dims=_waiting_dims,
-        first_step=lambda model: np.asarray(model.waiting_times, np.int64),
+        first_step=_from_waiting_times,
         waiting_times=True,
     ),
     Observable(
@@ -556,7 +561,7 @@ AGING = (
         value=not_per_cell,
         carries=("refresh_times",),
         dims=_waiting_dims,
-        first_step=lambda model: np.asarray(model.waiting_times, np.int64),
+        first_step=_from_waiting_times,
         waiting_times=True,
     ),
     Observable(
