@@ -31,6 +31,10 @@ class CheckpointError(Exception):
     """A checkpoint that cannot be used (missing, corrupted, or made by another run)."""
 
 
+class LockHeld(CheckpointError):
+    """Another process holds the output's lock (a run of it is going)."""
+
+
 def fault_point(name: str) -> None:
     """Test hook: kill this process with SIGKILL at the named point when the environment
     variable JAXSHEAR_TEST_KILL_AT names it ("name" or "name:k" for its k-th passage)."""
@@ -225,7 +229,7 @@ def output_lock(output: str | Path):
             holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
             os.close(fd)
             if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise CheckpointError(
+                raise LockHeld(
                     f"another jaxshear run (pid {holder}) is writing {str(output)!r}; "
                     "wait for it to finish or stop it"
                 ) from None

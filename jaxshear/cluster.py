@@ -24,7 +24,7 @@ import threading
 import time
 from pathlib import Path
 
-from jaxshear.checkpoint import Store, fault_point, output_lock
+from jaxshear.checkpoint import LockHeld, Store, fault_point, output_lock
 from jaxshear.planning import RunError, human_bytes
 from jaxshear.scene import Scene
 
@@ -34,6 +34,10 @@ CONNECT_SECONDS = 10.0  # how long to try to reach a scheduler
 # Dask's nanny kills a worker at 95% of its memory limit (distributed.worker.memory
 # .terminate); a part plans with this fraction of the limit.
 WORKER_BUDGET_FRACTION = 0.8
+# A part rescheduled while its previous attempt still runs on a retiring worker (its
+# lifetime, a walltime) finds the part's lock held: it waits, up to this long, for that
+# attempt to checkpoint and let go.
+LOCK_WAIT_SECONDS = 600.0
 IMPORT_CHECK = "__import__('jaxshear.cluster').__version__"
 
 
@@ -239,7 +243,6 @@ def run_part(spec: dict) -> dict:
         scene = part_scene(Scene.from_toml_string(spec["scene"]), spec["size"])
         out = Path(spec["path"])
         store = Store(out)
-        resumed_at = _steps_done(store)
         name = Path(out).stem
         last = [0.0]
 
@@ -266,20 +269,29 @@ def run_part(spec: dict) -> dict:
             return asked["set"]
 
         t0 = time.perf_counter()
-        ds = run_here(
-            scene,
-            output=out,
-            samples=(spec["start"], spec["stop"]),
-            resume=store.exists(),
-            batch_size=spec["batch_size"],
-            chunk=spec["chunk"],
-            checkpoint=Checkpointing(
-                every_chunks=spec["checkpoint_chunks"], every_minutes=spec["checkpoint_minutes"]
-            ),
-            memory_budget=_budget(spec, worker),
-            progress=report,
-            stop=stop,
-        )
+        while True:
+            resumed_at = _steps_done(store)  # what this attempt starts from
+            try:
+                ds = run_here(
+                    scene,
+                    output=out,
+                    samples=(spec["start"], spec["stop"]),
+                    resume=store.exists(),
+                    batch_size=spec["batch_size"],
+                    chunk=spec["chunk"],
+                    checkpoint=Checkpointing(
+                        every_chunks=spec["checkpoint_chunks"],
+                        every_minutes=spec["checkpoint_minutes"],
+                    ),
+                    memory_budget=_budget(spec, worker),
+                    progress=report,
+                    stop=stop,
+                )
+                break
+            except LockHeld:  # the previous attempt is still leaving (a retiring worker)
+                if time.perf_counter() - t0 > LOCK_WAIT_SECONDS:
+                    raise
+                time.sleep(0.5)
         if ds.attrs.get("partial") and not asked["set"]:
             raise Reschedule()  # checkpointed: run it again elsewhere
         return {

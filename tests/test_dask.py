@@ -158,6 +158,49 @@ def test_a_killed_worker_is_replaced_and_its_part_resumes(tmp_path, client, long
     assert_same_dataset(ds, long_reference, attrs=False)
 
 
+def test_a_retiring_worker_hands_its_part_on(tmp_path, long_reference):
+    """A worker that retires (its lifetime: a job's walltime) while it runs a part: the part
+    checkpoints and stops there, the scheduler runs it again on another worker, which waits
+    for the first attempt to let go of the part and resumes from its checkpoint."""
+    c, cl = cluster.local_cluster(2, env=worker_env())
+    box = {}
+
+    def go():
+        try:
+            box["ds"] = jaxshear.run(
+                scene(LONG),
+                output=tmp_path / "dl.nc",
+                client=cl,
+                progress=False,
+                chunk=16,
+                checkpoint=jaxshear.runner.Checkpointing(every_chunks=1),
+                task_samples=2,
+            )
+        except BaseException as e:
+            box["error"] = e
+
+    try:
+        thread = threading.Thread(target=go)
+        thread.start()
+        store = Store(tmp_path / "dl.nc.parts" / "N16.0-2.nc")
+        deadline = time.monotonic() + 120
+        while not (store.exists() and cluster._steps_done(store)):
+            assert time.monotonic() < deadline, box
+            time.sleep(0.02)
+        running = [a for a, keys in cl.processing().items() if keys]
+        assert len(running) == 1
+        cl.retire_workers(running)
+        thread.join(180)
+    finally:
+        cl.close()
+        c.close()
+    assert "error" not in box, box.get("error")
+    (report,) = box["ds"].encoding["dask_reports"]
+    assert report["worker"] != running[0]
+    assert 0 < report["resumed_at"] < 1500
+    assert_same_dataset(box["ds"], long_reference, attrs=False)
+
+
 def test_a_stopped_run_checkpoints_its_parts_and_the_same_run_continues(
     tmp_path, client, long_reference
 ):
