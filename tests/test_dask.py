@@ -116,8 +116,10 @@ def _pid_running(client, prefix):
     return None
 
 
-def test_a_killed_worker_is_replaced_and_its_part_resumes(tmp_path, client, long_reference):
-    out = tmp_path / "dl.nc"
+def _long_run_checkpointed(client, out):
+    """Start the LONG scene on ``client`` in a thread (one part, a checkpoint every chunk)
+    and wait for the part's first checkpoint. Returns (thread, box, part store): box gets
+    "ds" or "error"."""
     box = {}
 
     def go():
@@ -136,12 +138,18 @@ def test_a_killed_worker_is_replaced_and_its_part_resumes(tmp_path, client, long
 
     thread = threading.Thread(target=go)
     thread.start()
-    store = Store(tmp_path / "dl.nc.parts" / "N16.0-2.nc")
+    store = Store(out.with_name(out.name + ".parts") / "N16.0-2.nc")
     deadline = time.monotonic() + 120
     while not (store.exists() and cluster._steps_done(store)):
         assert time.monotonic() < deadline, box
         assert thread.is_alive(), box
         time.sleep(0.02)
+    return thread, box, store
+
+
+def test_a_killed_worker_is_replaced_and_its_part_resumes(tmp_path, client, long_reference):
+    out = tmp_path / "dl.nc"
+    thread, box, store = _long_run_checkpointed(client, out)
     # the same output, at once: refused while the first run holds it
     with pytest.raises(CheckpointError, match="another jaxshear run"):
         jaxshear.run(scene(LONG), output=out, client=client, progress=False)
@@ -163,30 +171,8 @@ def test_a_retiring_worker_hands_its_part_on(tmp_path, long_reference):
     checkpoints and stops there, the scheduler runs it again on another worker, which waits
     for the first attempt to let go of the part and resumes from its checkpoint."""
     c, cl = cluster.local_cluster(2, env=worker_env())
-    box = {}
-
-    def go():
-        try:
-            box["ds"] = jaxshear.run(
-                scene(LONG),
-                output=tmp_path / "dl.nc",
-                client=cl,
-                progress=False,
-                chunk=16,
-                checkpoint=jaxshear.runner.Checkpointing(every_chunks=1),
-                task_samples=2,
-            )
-        except BaseException as e:
-            box["error"] = e
-
     try:
-        thread = threading.Thread(target=go)
-        thread.start()
-        store = Store(tmp_path / "dl.nc.parts" / "N16.0-2.nc")
-        deadline = time.monotonic() + 120
-        while not (store.exists() and cluster._steps_done(store)):
-            assert time.monotonic() < deadline, box
-            time.sleep(0.02)
+        thread, box, _ = _long_run_checkpointed(cl, tmp_path / "dl.nc")
         running = [a for a, keys in cl.processing().items() if keys]
         assert len(running) == 1
         cl.retire_workers(running)
