@@ -119,6 +119,40 @@ def crossing_time_bootstrap(
     return value, err
 
 
+def value_at(t, per_sample: np.ndarray, at: float, log: bool = True) -> tuple[float, float]:
+    """Ensemble mean and standard error at the time ``at``, which need not be a grid point:
+    each sample's series is interpolated between the two recorded grid points that bracket
+    ``at`` (linearly in log t when ``log``, else in t), then averaged over the samples
+    (NaN entries skipped; the error is the standard error of the interpolated values).
+    ``at`` on a grid point gives that point's values exactly; outside the recorded range,
+    or with no finite value at the bracketing points, (nan, nan).
+
+    per_sample: (samples, times) or (times,). Points with a negative or non-finite t
+    (padding) are skipped."""
+    t = np.asarray(t, dtype=float)
+    y = np.atleast_2d(np.asarray(per_sample, dtype=float))
+    keep = np.isfinite(t) & (t >= 0)
+    if log:
+        keep &= t > 0
+    t, y = t[keep], y[:, keep]
+    order = np.argsort(t)
+    t, y = t[order], y[:, order]
+    if t.size == 0 or not (t[0] <= at <= t[-1]):
+        return float("nan"), float("nan")
+    k = int(np.searchsorted(t, at))
+    if t[k] == at:
+        v = y[:, k]
+    else:
+        x0, x1, x = (np.log(t[k - 1]), np.log(t[k]), np.log(at)) if log else (t[k - 1], t[k], at)
+        w = (x - x0) / (x1 - x0)
+        v = (1 - w) * y[:, k - 1] + w * y[:, k]
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return float("nan"), float("nan")
+    err = float(np.std(v, ddof=1) / np.sqrt(v.size)) if v.size > 1 else float("nan")
+    return float(np.mean(v)), err
+
+
 def _mean_recorded(x: np.ndarray) -> np.ndarray:
     """Mean over axis 0 of the finite entries (NaN where there is none), as np.nanmean
     computes it but without its warning for a column with no finite entry."""

@@ -128,3 +128,18 @@ def test_helpers_take_a_padded_series_of_a_result_as_it_is(tiny_result):
     fit = fit_power_laws(one["t"], y, np.full(y.shape, 0.01), exponents=e, n_terms=1)
     fit_own = fit_power_laws(own["t"], y[:-1], np.full(y.size - 1, 0.01), exponents=e, n_terms=1)
     assert fit[0] == fit_own[0]
+
+
+def test_value_at_interpolates_each_sample_on_the_log_grid():
+    from jaxshear.analysis import value_at
+
+    t = np.array([0.0, 1.0, 10.0, 100.0, -1.0])  # t = 0 and the padding skipped in log
+    y = np.array([[9.0, 1.0, 2.0, 3.0, np.nan], [9.0, 3.0, 4.0, 5.0, np.nan]])
+    assert value_at(t, y, 10.0) == (3.0, 1.0)  # a grid point: its values exactly
+    m, e = value_at(t, y, 10**0.25)  # a quarter of the way from 1 to 10 in log t
+    assert np.isclose(m, 2.25) and np.isclose(e, 1.0)
+    m, _ = value_at(t, y, 5.5, log=False)  # halfway from 1 to 10 in t
+    assert np.isclose(m, 2.5)
+    assert np.isnan(value_at(t, y, 1000.0)[0]) and np.isnan(value_at(t, y, 0.5)[0])
+    m, e = value_at(t, np.array([[1.0, 1.0, 2.0, 3.0, 0.0], [np.nan] * 5]), 100.0)
+    assert m == 3.0 and np.isnan(e)  # one finite sample: no error
