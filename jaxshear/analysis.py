@@ -212,14 +212,112 @@ def fit_power_laws(t, y, dy, exponents=None, n_terms: int = 2):
             if chi2 < best[0]:
                 best = (chi2, (e,), (a,))
     else:
-        for i in range(grid.size):
-            for j in range(i + 1, grid.size):
-                m = np.stack([cols[i], cols[j]], axis=1)
-                a, *_ = np.linalg.lstsq(m, target, rcond=None)
-                if np.any(a < 0):
-                    continue
-                chi2 = float(np.sum((target - m @ a) ** 2))
-                if chi2 < best[0]:
-                    best = (chi2, (grid[i], grid[j]), tuple(a))
+        # every pair (i < j) at once: column j orthogonalised against column i (one
+        # Gram-Schmidt step), the amplitudes from the two projections, chi^2 from the
+        # residual; pairs with a negative amplitude are out. argmin takes the first of
+        # equal minima in (i, j) order, as a loop over the pairs would.
+        i, j = np.triu_indices(grid.size, 1)
+        ci, cj = cols[i], cols[j]
+        nii = np.einsum("kp,kp->k", ci, ci)
+        pij = np.einsum("kp,kp->k", ci, cj) / nii
+        r = cj - pij[:, None] * ci
+        aj = (r @ target) / np.einsum("kp,kp->k", r, r)
+        ai = (ci @ target) / nii - pij * aj
+        res = target[None, :] - ai[:, None] * ci - aj[:, None] * cj
+        chi2 = np.where((ai < 0) | (aj < 0), np.inf, np.einsum("kp,kp->k", res, res))
+        k = int(np.argmin(chi2)) if chi2.size else 0
+        if chi2.size and np.isfinite(chi2[k]):
+            best = (float(chi2[k]), (grid[i[k]], grid[j[k]]), (float(ai[k]), float(aj[k])))
     dof = max(t.size - 2 * n_terms, 1)
     return np.array(best[1]), np.array(best[2]), best[0] / dof
+
+
+def rise_time(t, y, level: float, log: bool = True) -> float:
+    """First t at which y rises to ``level`` or above, interpolated linearly in y (and in
+    log t when ``log``) between the grid points that bracket it; nan if it never does or
+    if y already lies at or above ``level`` at the first point. Non-finite entries and
+    t < 0 (padding), and t = 0 when ``log``, are skipped. Linear in y, so ``level`` may
+    be the largest value y can take (e.g. a fraction reaching 1: the first grid point
+    where it does)."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    keep = np.isfinite(t) & np.isfinite(y) & (t >= 0)
+    if log:
+        keep &= t > 0
+    t, y = t[keep], y[keep]
+    above = np.flatnonzero(y >= level)
+    if above.size == 0 or above[0] == 0:
+        return float("nan")
+    k = above[0]
+    w = (level - y[k - 1]) / (y[k] - y[k - 1])
+    if log:
+        return float(np.exp(np.log(t[k - 1]) + w * (np.log(t[k]) - np.log(t[k - 1]))))
+    return float(t[k - 1] + w * (t[k] - t[k - 1]))
+
+
+def homogeneous_age_distribution(t: int, f: float, n_bins: int = 33) -> np.ndarray:
+    """Expected age distribution at time t of the homogeneous null model, in the bins of
+    the ``age_distribution`` observable ([2^b, 2^(b+1)), b = 0..n_bins-1): every step
+    refreshes the same number of cells, chosen uniformly at random, so that each cell is
+    refreshed at each step with probability f, independently across steps. The age is
+    the steps since the last refresh (1 .. t) or t + 1 for a cell never refreshed, so
+    P(age >= a) = (1 - f)^(a - 1) for 1 <= a <= t + 1 and 0 beyond: ages are geometric,
+    truncated at t + 1. Exact; sums to 1."""
+    edges = 2.0 ** np.arange(n_bins + 1)
+
+    def survival(a):
+        return np.where(a <= t + 1, (1.0 - f) ** (a - 1), 0.0)
+
+    return survival(edges[:-1]) - survival(edges[1:])
+
+
+def homogeneous_refresh_fraction(t, f: float, k: int) -> np.ndarray:
+    """Expected fraction of the cells refreshed at least k times in t steps in the
+    homogeneous null model (see :func:`homogeneous_age_distribution`): P(Binomial(t, f)
+    >= k), exact, for an array of t >= 0 and a small k >= 1."""
+    t = np.asarray(t, dtype=float)
+    below = np.zeros_like(t)
+    binom = np.ones_like(t)  # C(t, j), built up j by j
+    for j in range(k):
+        if j > 0:
+            binom = binom * (t - (j - 1)) / j
+        below = below + np.where(t >= j, binom * f**j * (1.0 - f) ** np.maximum(t - j, 0), 0.0)
+    return np.clip(1.0 - below, 0.0, 1.0)
+
+
+def fit_log_linear(g, y, dy) -> tuple[float, float, float, int]:
+    """Weighted least-squares fit of ln y = a + b g (g: any transform of the abscissa, e.g.
+    rho, rho^2, 1/(1 - rho), ln(1 - rho)), with the error of ln y taken as dy / y.
+    Points with non-finite values, y <= 0 or dy <= 0 are dropped. Returns (a, b,
+    chi^2 per degree of freedom, degrees of freedom = points - 2); with fewer than 3
+    points the chi^2 per degree of freedom is nan."""
+    g, y, dy = (np.asarray(v, dtype=float) for v in (g, y, dy))
+    keep = np.isfinite(g) & np.isfinite(y) & np.isfinite(dy) & (y > 0) & (dy > 0)
+    g, ly, s = g[keep], np.log(y[keep]), dy[keep] / y[keep]
+    if g.size < 2:
+        return float("nan"), float("nan"), float("nan"), 0
+    m = np.stack([np.ones_like(g), g], axis=1) / s[:, None]
+    (a, b), *_ = np.linalg.lstsq(m, ly / s, rcond=None)
+    chi2 = float(np.sum((ly - a - b * g) ** 2 / s**2))
+    dof = g.size - 2
+    return float(a), float(b), (chi2 / dof if dof > 0 else float("nan")), dof
+
+
+def best_collapse_exponent(curves_of, grid, refine: int = 10) -> tuple[float, float]:
+    """The exponent mu that minimises the collapse quality S (:func:`collapse_quality`)
+    of ``curves_of(mu)`` (a function returning the curves for a trial exponent): S on
+    the grid ``grid`` (ascending), then on ``refine`` + 1 evenly spaced points between the
+    grid neighbours of the best grid value. Returns (mu, S at mu); (nan, nan) if S is
+    nowhere finite."""
+    grid = np.asarray(grid, dtype=float)
+
+    def s_of(mu):
+        return collapse_quality(curves_of(mu))[0]
+
+    s = np.array([s_of(m) for m in grid])
+    if not np.any(np.isfinite(s)):
+        return float("nan"), float("nan")
+    i = int(np.nanargmin(s))
+    fine = np.linspace(grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)], refine + 1)
+    sf = np.array([s_of(m) for m in fine])
+    j = int(np.nanargmin(sf))
+    return (float(fine[j]), float(sf[j])) if sf[j] <= s[i] else (float(grid[i]), float(s[i]))

@@ -285,8 +285,7 @@ class Recursion:
     dynamic_update_slice (:func:`jaxshear.cells.write`), not by scatters: a
     scatter keeps XLA:CPU from compiling a chunk's loop into one function (small while
     loop hoisting), and where the byte threshold of that hoisting admits the chunk
-    (:mod:`jaxshear.devices`) a step runs about 2x faster (docs/hierarchical/README.md,
-    "Cost per step")."""
+    (:mod:`jaxshear.devices`) a step runs about 2x faster (docs/hierarchical-cost.md)."""
 
     field_axis = 0
 

@@ -12,7 +12,7 @@ neighbours in memory. Level n is the bond field itself, in its (s**n, b**n) layo
 branch a block chooses is not stored: it is the first minimum over the branch sums of its
 children's window, which the band reads on its way down anyway (a block's children
 change only when it is on the band, and then it is recomputed). Cost per step and its
-growth with n: docs/hierarchical/README.md ("Cost per step").
+growth with n: docs/hierarchical-cost.md.
 """
 
 from __future__ import annotations

@@ -137,9 +137,83 @@ def test_value_at_interpolates_each_sample_on_the_log_grid():
     y = np.array([[9.0, 1.0, 2.0, 3.0, np.nan], [9.0, 3.0, 4.0, 5.0, np.nan]])
     assert value_at(t, y, 10.0) == (3.0, 1.0)  # a grid point: its values exactly
     m, e = value_at(t, y, 10**0.25)  # a quarter of the way from 1 to 10 in log t
-    assert np.isclose(m, 2.25) and np.isclose(e, 1.0)
+    assert np.isclose(m, 2.25)
+    assert np.isclose(e, 1.0)
     m, _ = value_at(t, y, 5.5, log=False)  # halfway from 1 to 10 in t
     assert np.isclose(m, 2.5)
-    assert np.isnan(value_at(t, y, 1000.0)[0]) and np.isnan(value_at(t, y, 0.5)[0])
+    assert np.isnan(value_at(t, y, 1000.0)[0])
+    assert np.isnan(value_at(t, y, 0.5)[0])
     m, e = value_at(t, np.array([[1.0, 1.0, 2.0, 3.0, 0.0], [np.nan] * 5]), 100.0)
-    assert m == 3.0 and np.isnan(e)  # one finite sample: no error
+    assert m == 3.0
+    assert np.isnan(e)
+
+
+def test_rise_time_interpolates_linearly_in_y_and_log_t():
+    from jaxshear.analysis import rise_time
+
+    t = np.array([0, 1, 10, 100])
+    y = np.array([0.0, 0.2, 0.6, 1.0])
+    # level 0.4: halfway from 0.2 to 0.6, i.e. at sqrt(1 * 10) in log t
+    assert rise_time(t, y, 0.4) == pytest.approx(np.sqrt(10))
+    assert rise_time(t, y, 0.4, log=False) == pytest.approx(5.5)
+    assert rise_time(t, y, 1.0) == pytest.approx(100)  # the largest value: first point there
+    assert np.isnan(rise_time(t, y, 1.1))
+    assert np.isnan(rise_time(t[1:], y[1:], 0.1))  # already above at the first point
+
+
+def test_homogeneous_null_model_matches_a_direct_simulation():
+    from jaxshear.analysis import homogeneous_age_distribution, homogeneous_refresh_fraction
+
+    f, t = 0.05, 40
+    dist = homogeneous_age_distribution(t, f)
+    assert dist.sum() == pytest.approx(1.0)
+    # direct enumeration: P(age = a) = f (1-f)^(a-1), a = 1..t; P(age = t + 1) = (1-f)^t
+    ages = np.arange(1, t + 2)
+    p = np.where(ages <= t, f * (1 - f) ** (ages - 1), (1 - f) ** t)
+    bins = np.floor(np.log2(ages)).astype(int)
+    assert np.allclose(dist[:7], np.bincount(bins, weights=p, minlength=7))
+    assert homogeneous_age_distribution(0, f)[0] == pytest.approx(1.0)  # age 1 at t = 0
+    # refreshed at least k times: binomial tail, against a small Monte Carlo
+    rng = np.random.default_rng(3)
+    counts = rng.binomial(t, f, size=200_000)
+    for k in (1, 2, 4):
+        assert homogeneous_refresh_fraction([t], f, k)[0] == pytest.approx(
+            np.mean(counts >= k), abs=0.005
+        )
+    assert homogeneous_refresh_fraction([t], f, 1)[0] == pytest.approx(1 - (1 - f) ** t)
+    assert homogeneous_refresh_fraction([0, 1], f, 2).tolist() == [0.0, 0.0]
+
+
+def test_fit_log_linear_recovers_the_parameters_and_a_unit_chi2():
+    from jaxshear.analysis import fit_log_linear
+
+    rng = np.random.default_rng(1)
+    rho = np.linspace(0.7, 0.95, 40)
+    y = 3.0 * np.exp(-12.0 * rho)
+    dy = 0.02 * y
+    a, b, chi2, dof = fit_log_linear(rho, y * (1 + rng.normal(0, 0.02, rho.size)), dy)
+    assert dof == 38
+    assert a == pytest.approx(np.log(3.0), abs=0.1)
+    assert b == pytest.approx(-12.0, abs=0.15)
+    assert 0.5 < chi2 < 1.6
+    # a wrong form (a power law in 1 - rho) fits the exact exponential badly
+    assert fit_log_linear(np.log(1 - rho), y, dy)[2] > 10
+
+
+def test_best_collapse_exponent_finds_the_scaling_exponent():
+    from jaxshear.analysis import best_collapse_exponent
+
+    rng = np.random.default_rng(2)
+    tws = [10.0, 100.0, 1000.0]
+    data = []
+    for tw in tws:
+        tau = np.geomspace(1, 10 * tw, 40)
+        q = 1 / (1 + (tau / tw**0.7) ** 1.2)
+        data.append((tw, tau, q + rng.normal(0, 0.005, tau.size)))
+
+    def curves_of(mu):
+        return [(np.log(tau / tw**mu), q, np.full(q.size, 0.005)) for tw, tau, q in data]
+
+    mu, s = best_collapse_exponent(curves_of, np.linspace(0, 1.5, 16))
+    assert mu == pytest.approx(0.7, abs=0.02)
+    assert s < 2
