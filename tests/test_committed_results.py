@@ -76,9 +76,23 @@ def rerun(scene, n: int, steps: int, start: int, stop: int):
         else jaxshear.Snapshots()
     )
     short = scene.replace(
-        sizes=(n,), samples=(count,), steps=(steps,), t_over_N=None, snapshots=snapshots
+        sizes=(n,),
+        samples=(count,),
+        steps=(steps,),
+        t_over_N=None,
+        snapshots=snapshots,
+        aging=jaxshear.scene.Aging(steps=waiting_within(scene, n, steps)),
     )
     return jaxshear.run(short, write=False, progress=False, samples=(start, stop))
+
+
+def waiting_within(scene, n: int, steps: int) -> tuple[int, ...]:
+    """Size n's waiting times (in steps) that lie within a run of ``steps`` steps: the
+    first ones of the full scene's (none if it asks for no two-time observable)."""
+    waiting = scene.model(n).waiting_times
+    kept = tuple(t for t in waiting if t <= steps)
+    assert kept or not waiting, (scene.name, n, "no waiting time within the short run")
+    return kept
 
 
 def check_size(path: Path, n: int, **changes) -> dict:
@@ -109,12 +123,17 @@ def check_size(path: Path, n: int, **changes) -> dict:
         ids = list(range(start, stop))
         np.testing.assert_array_equal(got["sample"].values, ids)
         assert sorted(v for v in got.data_vars if v.endswith("_per_sample")) == per_sample
+        kept = len(waiting_within(scene, n, steps))
         for name in per_sample:
             # windows too: a shared last point ends the same window (t_prev, t] in both
-            # grids, since the points below it are the same
+            # grids, since the points below it are the same; the two-time observables at
+            # the waiting times within the short run (the first ones)
+            want = full[name].sel(sample=ids)
+            if "waiting_time" in want.dims:
+                want = want.isel(waiting_time=slice(0, kept))
             np.testing.assert_array_equal(
                 got[name].values[:, i_got],
-                full[name].sel(sample=ids).values[:, i_full],
+                want.values[:, i_full],
                 err_msg=f"{label(path)} N={n} samples {start}..{stop - 1} {name}",
             )
         snap = f"snapshots_N{n}"
@@ -172,4 +191,7 @@ def test_the_committed_results_are_all_there():
         "hierarchical/results/hier_b2s2.nc",
         "hierarchical/results/hier_b2s3.nc",
         "hierarchical/results/hier_b3s2.nc",
+        "aging/results/aging_square_site.nc",
+        "aging/results/aging_tilted_site.nc",
+        "aging/results/aging_hierarchical.nc",
     }
