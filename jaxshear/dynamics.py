@@ -186,8 +186,8 @@ class Model:
 
     @property
     def record_shapes(self) -> dict[str, tuple[int, ...]]:
-        """Extra dimensions of each record's entry per step."""
-        return {o.record: o.shape_of(self) for o in self.entries}
+        """Extra dimensions of each record's entry per step (an observable's moments last)."""
+        return {o.record: o.record_shape_of(self) for o in self.entries}
 
     @property
     def missing_records(self) -> tuple[str, ...]:
@@ -203,6 +203,12 @@ class Model:
     def record_width(self) -> int:
         """Integers recorded per sample and step, over all records."""
         return sum(o.width_of(self) for o in self.entries)
+
+    @property
+    def value_width(self) -> int:
+        """Values per sample and grid point, over all observables (a record's moments
+        reduce to one value)."""
+        return sum(o.value_width_of(self) for o in self.entries)
 
     @property
     def carries(self) -> tuple[observables.Carry, ...]:
@@ -225,6 +231,7 @@ class Model:
             lat.n_cells - lat.band_cells,
             lat.length,
             lat.length - 1 if lat.has_bond_steps else lat.length,
+            self.max_level,
         )
 
 
@@ -385,11 +392,11 @@ def records_of(
     step ``t`` (each observable's ``compute``). ``at_points=False``: the observables
     computed at the recorded grid points only get zeros (the time step; the host measures
     them at the grid points, :meth:`jaxshear.hostloop._BatchRun.advance`)."""
-    step = Step(model, state.carry, band, band_sum, t=t)
+    step = Step(model, state.carry, band, band_sum, t=t, field=state.field)
     out = {}
     for o in model.entries:
         if o.at_points and not at_points:
-            out[o.record] = jnp.zeros(o.shape_of(model), jnp.int64)
+            out[o.record] = jnp.zeros(o.record_shape_of(model), jnp.int64)
         else:
             out[o.record] = jnp.asarray(o.compute(step), jnp.int64)
     return out
@@ -487,7 +494,7 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
         at = _batch_index(jax.vmap(lambda b: band_index(lat, b))(band), 0)
         carry = dict(new.carry)
         for c in written:
-            carry.update(c.write(model, carry, at, t))
+            carry.update(c.write(model, carry, at, t, new_levels))
         new = new._replace(carry=carry)
     # the band's cells get their fresh levels, and what the lattice derives from the field
     # (the hierarchical pyramid) follows them (at batch level: Recursion)

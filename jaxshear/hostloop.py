@@ -15,6 +15,7 @@ from jaxshear.kernels import kernels
 from jaxshear.memory import (
     auto_batch,
     batch_cache_bytes,
+    carry_notes,
     default_budget,
     device_available_bytes,
     device_bytes,
@@ -113,6 +114,7 @@ class Ensemble:
             raise ValueError(
                 f"memory_budget {budget:g} bytes is less than one sample needs on a device "
                 f"({device_bytes(model, 1, self.chunk)} bytes at chunk={self.chunk})"
+                f"{carry_notes(model)}"
             )
         if execution.batch_size is None:
             cache = batch_cache_bytes(devices)

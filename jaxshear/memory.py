@@ -102,6 +102,13 @@ def state_bytes(model) -> int:
     return total + sum(c.nbytes(model) for c in model.carries)
 
 
+def carry_notes(model) -> str:
+    """What the large carries of one sample hold, for the message that refuses a sample
+    that does not fit ("; ..." for each carry that says, else "")."""
+    notes = [c.memory(model) for c in model.carries if c.memory is not None]
+    return "".join(f"; {n}" for n in notes if n)
+
+
 def _public_cells(lat) -> int:
     return math.prod(lat.public_shape)
 
@@ -120,6 +127,8 @@ def device_parts(model, chunk: int = 256) -> dict:
     initial = 12 * _public_cells(lat) + lat.n_cells * item + 2 * pyramid_bytes(model) + small
     if "total" in {c.name for c in model.carries}:
         initial += 8 * lat.n_cells  # the levels summed in int64
+    # carries that write whole fields (density_correlation's levels per waiting time)
+    initial += sum(c.nbytes(model) for c in model.carries if c.memory is not None)
     return {"chunk": chunk_bytes, "initial": initial}
 
 
@@ -155,7 +164,8 @@ def host_parts(
     two batches' recorder copies)."""
     lat, item = model.lattice, _item(model)
     samples, batch, points = int(samples), int(batch), int(points)
-    n_rec = n_obs = model.record_width  # one value per record entry
+    n_rec = model.record_width  # record entries (moments included)
+    n_obs = model.value_width  # values (a record's moments reduce to one)
     n_batches = -(-samples // batch)
     padded = n_batches * batch
     recorders = RECORD_ENTRY * padded * points * n_rec

@@ -28,15 +28,20 @@ class Step:
     step, for one sample): the model, the carried leaves of the state before the step
     (``carry``, a dict), the band B_t (``band``: a :class:`jaxshear.transfer.Band`, rows
     ``j`` and steps ``k``), its level sum ``band_sum`` (int64), the step ``t`` (None where
-    no step is being taken) and, for the updates of the carries after the refresh, the
-    band's fresh levels ``new_levels`` (None while measuring)."""
+    no step is being taken), for the updates of the carries after the refresh, the band's
+    fresh levels ``new_levels`` (None while measuring), and the stored field ``field``
+    (internal layout; for the observables computed at the grid points only, ``at_points``:
+    None in the time step)."""
 
-    __slots__ = ("at_point", "band", "band_sum", "carry", "model", "new_levels", "t")
+    __slots__ = ("at_point", "band", "band_sum", "carry", "field", "model", "new_levels", "t")
 
-    def __init__(self, model, carry: dict, band, band_sum, new_levels=None, t=None, at_point=None):
+    def __init__(
+        self, model, carry: dict, band, band_sum, new_levels=None, t=None, at_point=None, field=None
+    ):
         self.model, self.carry, self.band = model, carry, band
         self.band_sum, self.new_levels, self.t = band_sum, new_levels, t
         self.at_point = at_point  # whether t is a recorded grid point (None: it is)
+        self.field = field
 
     @property
     def lattice(self):
@@ -51,12 +56,15 @@ class Carry:
     integer levels m, internal layout); update(step) -> the leaves after the step's refresh;
     nbytes(model) -> device bytes of the leaves of one sample. Leaf names are unique over
     all carries (they name the checkpoint's arrays ``state.<leaf>``).
-    write(model, leaves, index, t) -> leaves: for carries with field-shaped leaves, their
-    update at the band's cells at step t, at batch level (``leaves``: the batch's, sample
-    axis first, after ``update``; ``index``: one integer array per axis of a sample's
-    field, sample indices first, each (samples, cells)), written without a scatter
+    write(model, leaves, index, t, new_levels) -> leaves: for carries with field-shaped
+    leaves, their update at the band's cells at step t, at batch level (``leaves``: the
+    batch's, sample axis first, after ``update``; ``index``: one integer array per axis of
+    a sample's field, sample indices first, each (samples, cells); ``new_levels``: the
+    band's fresh integer levels, (samples, cells)), written without a scatter
     (:func:`jaxshear.cells.write`), which would keep XLA from compiling the steps of a
     chunk into one kernel.
+    memory(model) -> None, or a phrase that says what its bytes are and what sets them
+    (for the message that refuses a sample that does not fit the memory budget).
     """
 
     name: str
@@ -64,6 +72,7 @@ class Carry:
     update: Callable
     nbytes: Callable
     write: Callable | None = None
+    memory: Callable | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,6 +96,7 @@ class Scale:
     off_cells: int
     length: int
     positions: int = 0  # a band's positions: columns for sites, bond positions for bonds
+    max_level: int = 0  # the largest level of the model's laws
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,10 +114,17 @@ class Derived:
 class Observable:
     """One observable.
 
-    record: the name of its raw per-step record (exact int64, shape ``shape``).
-    compute(step) -> its record for the band of one step (int64, the shape of ``dims``).
+    record: the name of its raw per-step record (exact int64, shape ``shape``, or
+    ``shape + (len(moments),)`` with moments).
+    compute(step) -> its record for the band of one step (int64, the shape of ``dims``,
+    with a last axis of its moments if it has them).
     value(raw_sum, count, scale) -> the mean over ``count`` steps from the summed record
-    (Python ints in, a float out: formed exactly and rounded once).
+    (Python ints in, a float out: formed exactly and rounded once); with moments,
+    ``raw_sum`` is the tuple of the summed moments of one entry (Python ints) and the
+    value reduces them to one number.
+    moments: names of the integer sums an entry's value is formed from (a last axis of the
+    record, not of the value: the record of an entry is several exact sums, e.g. the
+    moments of a correlation), or a callable(model) -> them; () for one sum per entry.
     carries: names of the :class:`Carry` entries it reads. dims: its extra dimensions, or
     a callable(model) -> them (dimensions set by the model, e.g. its waiting times).
     missing_at_zero: it compares with the previous band (no value at t = 0).
@@ -139,6 +156,19 @@ class Observable:
     first_step: Callable | None = None
     waiting_times: bool = False
     at_points: bool = False
+    moments: tuple[str, ...] | Callable = ()
+
+    def moments_of(self, model=None) -> tuple[str, ...]:
+        if callable(self.moments):
+            if model is None:
+                raise ValueError(f"the moments of {self.name} depend on the model")
+            return tuple(self.moments(model))
+        return tuple(self.moments)
+
+    def record_shape_of(self, model=None) -> tuple[int, ...]:
+        """Shape of one step's record: the value's, with the moments' axis last if any."""
+        moments = self.moments_of(model)
+        return self.shape_of(model) + ((len(moments),) if moments else ())
 
     def dims_of(self, model=None) -> tuple[Dim, ...]:
         if callable(self.dims):
@@ -151,7 +181,11 @@ class Observable:
         return tuple(len(d.values) for d in self.dims_of(model))
 
     def width_of(self, model=None) -> int:
-        """Entries of one step's record."""
+        """Entries of one step's record (its moments included)."""
+        return math.prod(self.record_shape_of(model))
+
+    def value_width_of(self, model=None) -> int:
+        """Entries of its value at one point (one per entry of ``dims``)."""
         return math.prod(self.shape_of(model))
 
     @property
@@ -236,7 +270,7 @@ def _unchanged(leaves: tuple[str, ...]) -> Callable:
     return lambda step: {name: step.carry[name] for name in leaves}
 
 
-def _times_write(model, leaves, index, t):
+def _times_write(model, leaves, index, t, new_levels=None):
     """Per waiting time, the cells refreshed for the first time since t_w (those of this
     step's band whose last refresh came before t_w), then the band's cells get t. One read
     of the band's cells, and a write that depends on it (max(old, t) = t, old < t): XLA
@@ -278,7 +312,7 @@ def _counts_init(model, levels):
     }
 
 
-def _counts_write(model, leaves, index, t):
+def _counts_write(model, leaves, index, t, new_levels=None):
     """The cells whose count of refreshes reaches k with this step's refresh, and the
     counts of the band's cells one up."""
     new = leaves["refresh_count"][index] + 1  # (samples, cells)
@@ -288,6 +322,158 @@ def _counts_write(model, leaves, index, t):
         "refresh_count": cells.write(leaves["refresh_count"], index, new),
         "refreshed_at_least": leaves["refreshed_at_least"] + reached,
     }
+
+
+INT64_MAX = 2**63 - 1
+
+
+def slot_dtype(model) -> np.dtype:
+    """dtype of the levels kept per waiting time (density_correlation): the smallest
+    unsigned integer with room for the levels 0..max_level and an empty mark above them
+    (uint8, uint16, uint32), int64 with the mark -1 beyond 2**32 - 2."""
+    for dt in (np.uint8, np.uint16, np.uint32):
+        if model.max_level < np.iinfo(dt).max:
+            return np.dtype(dt)
+    return np.dtype(np.int64)
+
+
+def _empty_mark(dtype: np.dtype) -> int:
+    """The mark of a cell a slot has not written (not a level)."""
+    return -1 if dtype == np.dtype(np.int64) else int(np.iinfo(dtype).max)
+
+
+def level_split(max_level: int, n_cells: int) -> tuple[int, int]:
+    """(h, p): density_correlation splits each level m < 2**B (B = max_level's bit length)
+    into p parts of h bits, m = sum_i m_i 2**(h i), so that every sum over the cells of a
+    product of two parts fits int64: n_cells (2**h - 1)**2 <= 2**63 - 1. p is the smallest
+    from 2 on that allows it (2 for every lattice below 2**31 cells at 32 bits: h = 16);
+    p = B, h = 1 always does (n_cells <= 2**63 - 1)."""
+    bits = max(1, int(max_level).bit_length())
+    for p in range(2, bits + 1):
+        h = -(-bits // p)
+        if n_cells * (2**h - 1) ** 2 <= INT64_MAX:
+            return h, p
+    h, p = 1, max(2, bits)
+    assert n_cells * (2**h - 1) ** 2 <= INT64_MAX, n_cells
+    return h, p
+
+
+def _split_of(model) -> tuple[int, int]:
+    return level_split(model.max_level, model.lattice.n_cells)
+
+
+def _correlation_moments(model) -> tuple[str, ...]:
+    """The sums over the cells of a record entry of density_correlation (a = the levels
+    at t_w, b = at t, a_i and b_i their h-bit parts): sum a, sum b, sum a_i a_j (i <= j)
+    and sum a_i b_j (every i, j)."""
+    _h, p = _split_of(model)
+    aa = [f"a{i}a{j}" for i in range(p) for j in range(i, p)]
+    ab = [f"a{i}b{j}" for i in range(p) for j in range(p)]
+    return ("a", "b", *aa, *ab)
+
+
+def _correlation_bound(model) -> int:
+    """The largest moment: the level sums (<= n max_level) or a sum of part products."""
+    n = model.lattice.n_cells
+    h, _p = _split_of(model)
+    return max(n * model.max_level, n * (2**h - 1) ** 2)
+
+
+def _slots_init(model, levels):
+    """Per waiting time t_i a slot, a field of levels: slot 0 holds the initial field and
+    gets the refreshes of the steps before t_0; slot i > 0 gets those of the steps t_{i-1}
+    .. t_i - 1 and is empty (the mark) elsewhere. The field at t_i is then, cell by cell,
+    the level of the last slot 0..i that has one."""
+    dt = slot_dtype(model)
+    n = len(model.waiting_times)
+    first = levels.astype(dt)[None]
+    rest = jnp.full((n - 1, *levels.shape), _empty_mark(dt), dt)
+    return {"tw_levels": jnp.concatenate([first, rest])}
+
+
+def _slots_write(model, leaves, index, t, new_levels):
+    """The band's fresh levels into the slot of step t (the first waiting time after t):
+    one read of the band's cells there and a write that depends on it (after the last
+    waiting time the read levels are written back: nothing changes), so that XLA writes
+    in place. O(L) per step whatever the number of waiting times."""
+    tw = jnp.asarray(model.waiting_times, jnp.int64)
+    slots = leaves["tw_levels"]
+    slot = jnp.minimum(jnp.sum(tw <= t), tw.shape[0] - 1).astype(jnp.int32)
+    at = (index[0], jnp.full(index[0].shape, slot, jnp.int32), *index[1:])
+    old = slots[at]  # (samples, cells)
+    new = jnp.where(t < tw[-1], new_levels.astype(slots.dtype), old)
+    return {"tw_levels": cells.write(slots, at, new)}
+
+
+def _slots_bytes(model) -> int:
+    return len(model.waiting_times) * model.lattice.n_cells * slot_dtype(model).itemsize
+
+
+def _slots_memory(model) -> str:
+    n, cells_, item = len(model.waiting_times), model.lattice.n_cells, slot_dtype(model).itemsize
+    return (
+        f"density_correlation keeps a field of levels per waiting time: {n} waiting times x "
+        f"{cells_} cells x {item} bytes per level = {n * cells_ * item} bytes per sample "
+        "(waiting times x cells x bytes per level; fewer [aging] waiting times need less)"
+    )
+
+
+def _correlation(step: Step):
+    """Per waiting time, the moments of the levels a at t_w (from the slots) and b at t
+    (the stored field), summed over the cells (int64, exact: see level_split). Column by
+    column (the first axis of the internal layout), every waiting time at once: the
+    temporaries are a column's, not a field's (a field-wide pass kept some ten int64
+    arrays of the field's size, 80 bytes per cell per sample, measured)."""
+    model = step.model
+    h, p = _split_of(model)
+    slots = step.carry["tw_levels"]  # (waiting times, *internal)
+    n_tw = slots.shape[0]
+    mark = jnp.asarray(_empty_mark(slots.dtype), slots.dtype)
+    low = jnp.int64(2**h - 1)
+
+    def parts(v):
+        return [(v >> (h * i)) & low for i in range(p)]
+
+    def column(x, out):
+        b = model.decode(jax.lax.dynamic_index_in_dim(step.field, x, 0, False)).reshape(1, -1)
+        s = jax.lax.dynamic_index_in_dim(slots, x, 1, False).reshape(n_tw, -1)
+        # the level at t_w: that of the last slot 0..w holding one (slot 0 always does)
+        filled = [s[0]]
+        for w in range(1, n_tw):
+            filled.append(jnp.where(s[w] != mark, s[w], filled[-1]))
+        a = jnp.stack(filled).astype(jnp.int64)  # (waiting times, cells)
+        a_parts, b_parts = parts(a), parts(b)
+        sums = [jnp.sum(a, axis=1), jnp.broadcast_to(jnp.sum(b), (n_tw,))]
+        sums += [jnp.sum(a_parts[i] * a_parts[j], axis=1) for i in range(p) for j in range(i, p)]
+        sums += [jnp.sum(a_parts[i] * b_parts[j], axis=1) for i in range(p) for j in range(p)]
+        return out + jnp.stack(sums, axis=1)
+
+    out = jnp.zeros((n_tw, len(_correlation_moments(model))), jnp.int64)
+    return jax.lax.fori_loop(0, step.field.shape[0], column, out)  # (waiting times, moments)
+
+
+def correlation_value(raw, count: int, scale: Scale) -> float:
+    """C(t_w, t) of one sample from its moments at one step (``count`` 1; NaN for the sums
+    over a window, which give no correlation): the connected correlation over the n cells,
+    [n sum ab - sum a sum b] / [n sum a**2 - (sum a)**2], numerator and denominator in
+    Python integers, rounded once; NaN where the field at t_w is uniform (denominator 0)."""
+    if count != 1:
+        return math.nan
+    n = scale.band_cells + scale.off_cells
+    h, p = level_split(scale.max_level, n)
+    sa, sb, *rest = (int(r) for r in raw)
+    n_aa = p * (p + 1) // 2
+    aa, ab = rest[:n_aa], rest[n_aa:]
+    pairs = [(i, j) for i in range(p) for j in range(i, p)]
+    saa = sum(
+        (1 if i == j else 2) * (v << (h * (i + j))) for (i, j), v in zip(pairs, aa, strict=True)
+    )
+    cross = [(i, j) for i in range(p) for j in range(p)]
+    sab = sum(v << (h * (i + j)) for (i, j), v in zip(cross, ab, strict=True))
+    den = n * saa - sa * sa
+    if den == 0:
+        return math.nan
+    return (n * sab - sa * sb) / den
 
 
 TOTAL = Carry("total", _total_init, _total_update, lambda model: 8)
@@ -306,6 +492,14 @@ REFRESH_COUNTS = Carry(
     write=_counts_write,
 )
 WAITING_BANDS = Carry("waiting_bands", _waiting_init, _waiting_update, _waiting_bytes)
+WAITING_FIELDS = Carry(
+    "waiting_fields",
+    _slots_init,
+    _unchanged(("tw_levels",)),
+    _slots_bytes,
+    write=_slots_write,
+    memory=_slots_memory,
+)
 PREVIOUS_BAND = Carry("previous_band", _band_init, _band_update, _band_bytes)
 
 
@@ -589,6 +783,23 @@ AGING = (
         carries=("refresh_counts",),
         dims=(Dim("refreshes", REFRESH_K, "k: the cells refreshed at least k times"),),
     ),
+    Observable(
+        "density_correlation",
+        "two-time density correlation C(t_w, t): the connected correlation over the "
+        "lattice's cells of the density at t_w and at t, normalised by its value at t = t_w",
+        "1",
+        "none (two-time quantity: the aging of the density field)",
+        record="density_moments",
+        compute=_correlation,
+        value=correlation_value,
+        carries=("waiting_fields",),
+        dims=_waiting_dims,
+        first_step=_from_waiting_times,
+        waiting_times=True,
+        at_points=True,
+        moments=_correlation_moments,
+        bound=_correlation_bound,
+    ),
 )
 BUILTIN = BUILTIN + AGING
 NAMES = tuple(o.name for o in BUILTIN)  # the built-in observables
@@ -597,7 +808,8 @@ DEFAULT = ("mean_density", "hamming_distance", "band_density")  # the paper's fi
 # The registries, in canonical order (the order of registration).
 OBSERVABLES: dict[str, Observable] = {o.name: o for o in BUILTIN}
 CARRIES: dict[str, Carry] = {
-    c.name: c for c in (TOTAL, PREVIOUS_BAND, WAITING_BANDS, REFRESH_TIMES, REFRESH_COUNTS)
+    c.name: c
+    for c in (TOTAL, PREVIOUS_BAND, WAITING_BANDS, REFRESH_TIMES, REFRESH_COUNTS, WAITING_FIELDS)
 }
 
 
@@ -708,15 +920,23 @@ def to_value(name: str, raw_sum, count, scale: Scale) -> np.ndarray:
     """Mean over ``count`` steps of an observable from its summed raw record (float64).
 
     raw_sum: integer sums over the steps of the record, (sample, point, *dims) (any array
-    of ints, Python ints included); count: number of steps (>= 1), a scalar or one per
+    of ints, Python ints included), with a last axis of moments for an observable that has
+    them (its value reduces them); count: number of steps (>= 1), a scalar or one per
     point. Each ratio is formed in Python integers and rounded once, so it is exact to the
     last bit whatever the size.
     """
-    value = OBSERVABLES[name].value
+    obs = OBSERVABLES[name]
+    value = obs.value
     raw = np.asarray(raw_sum, dtype=object)
+    shape = raw.shape[:-1] if obs.moments else raw.shape
     counts = np.asarray(count, dtype=object)
     if counts.ndim == 1:  # one per point: axis 1 of raw
-        counts = counts.reshape((1, -1) + (1,) * (raw.ndim - 2))
-    counts = np.broadcast_to(counts, raw.shape)
+        counts = counts.reshape((1, -1) + (1,) * (len(shape) - 2))
+    counts = np.broadcast_to(counts, shape)
+    if obs.moments:
+        out = np.empty(shape, dtype=np.float64)
+        for idx in np.ndindex(*shape):
+            out[idx] = value(tuple(int(v) for v in raw[idx]), int(counts[idx]), scale)
+        return out
     ratio = np.frompyfunc(lambda r, c: value(int(r), int(c), scale), 2, 1)
     return ratio(raw, counts).astype(np.float64)

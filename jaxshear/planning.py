@@ -123,7 +123,7 @@ def plan(
         cache = batch_cache_bytes(devices)
         batch = min(batch_size or auto_batch(model, count, n_dev, chunk, None, cache), count)
         host = _host_estimate(
-            acc, model, count, batch, points, chunk, snap_t, snap_q, model.record_width
+            acc, model, count, batch, points, chunk, snap_t, snap_q, model.value_width
         )[2]
         if host_budget is not None and host + compiled > host_budget:
             raise RunError(
@@ -150,7 +150,7 @@ def plan(
                         f"{need} memory per sample, more than the {human_bytes(max(room, 0))} "
                         f"left of {words} beside {human_bytes(host + compiled)} for the host"
                     )
-                raise RunError(f"{msg}; {HINT}")
+                raise RunError(f"{msg}{memory.carry_notes(model)}; {HINT}")
             if batch_size is None:  # with the finished states waiting to be saved
                 while (
                     batch > 1
@@ -166,7 +166,7 @@ def plan(
             model, batch, chunk, n_used, kept_samples=_waiting(model, count - batch)
         )
         kept, transient, host = _host_estimate(
-            acc, model, count, batch, points, chunk, snap_t, snap_q, model.record_width
+            acc, model, count, batch, points, chunk, snap_t, snap_q, model.value_width
         )
         if host_budget is not None:
             need = host + compiled + (n_used * device + kept_states if shared else 0)
