@@ -17,7 +17,10 @@ and float64, sizes 32..1024, batches of 1..16 samples and chunks of 16..256 step
 - the initial state: one uint32 word per public cell and its int64 level (12 bytes per
   public cell), the internal-layout field, and the int64 levels summed for the running
   total: 24 bytes per cell with ``mean_density`` (measured 23.7-24.0 for N >= 64; 16.4
-  at N = 32), 16 without it.
+  at N = 32), 16 without it; and the carries that hold whole fields per waiting time
+  (``density_correlation``: waiting times x cells x bytes per level, in both kernels;
+  its measurement at the grid points, column by column, takes less than a chunk:
+  measured on the square, tilted and hierarchical lattices, N = 32 and 64).
 
 The formulas below bound these terms (they exceed the measured totals by at most 1.5x)
 and are multiplied by :data:`DEVICE_SAFETY`. States kept on the device after a batch

@@ -121,38 +121,45 @@ def observables_figure(ds: xr.Dataset):
 
 
 def plot_aging(ds: xr.Dataset, path: str | Path) -> Path | None:
-    """The two-time panels of the band overlap (None if the result has none)."""
+    """The two-time panels of the band overlap and the density correlation (None if the
+    result has neither)."""
     fig = aging_figure(ds)
     return None if fig is None else _save(fig, path)
 
 
 def aging_figure(ds: xr.Dataset):
-    """q(t_w, t_w + tau) against tau / N and against tau / t_w, one curve per waiting time,
-    one row per size (a matplotlib Figure not managed by pyplot, or None without
-    band_overlap). Points with tau = 0 (q = 1) are left out of the log axes."""
+    """The two-time observables, one curve per waiting time, one row per size: q(t_w, t_w
+    + tau) against tau / N and against tau / t_w (with band_overlap), C(t_w, t_w + tau)
+    against tau / N (with density_correlation); a matplotlib Figure not managed by pyplot,
+    or None without either. Points with tau = 0 (q = C = 1) are left out of the log axes."""
     from jaxshear.io import series
 
-    if "band_overlap" not in ds.data_vars:
+    panels = []  # (variable, y label, x scaled by t_w)
+    if "band_overlap" in ds.data_vars:
+        panels += [("band_overlap", "q", False), ("band_overlap", "q", True)]
+    if "density_correlation" in ds.data_vars:
+        panels += [("density_correlation", "C", False)]
+    if not panels:
         return None
     sizes = ds["size"].values
-    fig = _figure(figsize=(9.2, 3.4 * len(sizes)))
-    axes = fig.subplots(len(sizes), 2, squeeze=False)
+    fig = _figure(figsize=(4.6 * len(panels), 3.4 * len(sizes)))
+    axes = fig.subplots(len(sizes), len(panels), squeeze=False)
     for row, n in zip(axes, sizes, strict=True):
         sel = series(ds, n)
         t = sel["t"].values
-        q = sel["band_overlap"].values  # (point, waiting_time)
         steps = ds["waiting_time_steps"].sel(size=n).values
-        for i, tw in enumerate(steps):
-            tau = t - tw
-            keep = (tau > 0) & np.isfinite(q[:, i])
-            label = f"t_w = {tw / n:g} N"
-            row[0].plot(tau[keep] / n, q[keep, i], lw=1, label=label)
-            if tw > 0:
-                row[1].plot(tau[keep] / tw, q[keep, i], lw=1, label=label)
-        for ax, xlabel in zip(row, (r"$(t - t_w) / N$", r"$(t - t_w) / t_w$"), strict=True):
+        for ax, (name, y, by_tw) in zip(row, panels, strict=True):
+            v = sel[name].values  # (point, waiting_time)
+            for i, tw in enumerate(steps):
+                tau = t - tw
+                keep = (tau > 0) & np.isfinite(v[:, i])
+                if by_tw and tw == 0:
+                    continue
+                x = tau[keep] / (tw if by_tw else n)
+                ax.plot(x, v[keep, i], lw=1, label=f"t_w = {tw / n:g} N")
             ax.set_xscale("log")
-            ax.set_xlabel(xlabel)
-            ax.set_ylabel(rf"$q(t_w, t)$, N = {n}")
+            ax.set_xlabel(r"$(t - t_w) / t_w$" if by_tw else r"$(t - t_w) / N$")
+            ax.set_ylabel(rf"${y}(t_w, t)$, N = {n}")
             ax.legend(fontsize=6)
     fig.suptitle(title(ds), fontsize=9)
     fig.tight_layout()

@@ -1,8 +1,10 @@
-"""Two-time observables (issue: aging): the band overlap q(t_w, t) and its waiting times.
-Its values against a plain NumPy reference are in test_dynamics.py (step by step, every
-lattice and disorder); here: the waiting times of a scene, what is refused, q's window
-averages and missing entries, invariance under batching, devices, split runs and
-resume, and that a scene without it carries nothing for it."""
+"""Two-time observables (issue: aging): the band overlap q(t_w, t), the persistence, the
+density correlation C(t_w, t) and their waiting times. Their values against a plain
+NumPy reference are in test_dynamics.py (step by step, square and tilted lattices, site
+and bond); here: the waiting times of a scene, what is refused, q's window averages and
+missing entries, C against the snapshots (the hierarchical lattice too) and its exact
+sums at the highest bit depth, invariance under batching, devices, split runs and resume,
+the memory refusal, and that a scene without them carries nothing for them."""
 
 from pathlib import Path
 
@@ -11,7 +13,7 @@ import pytest
 from conftest import StopAfter, assert_same_dataset, assert_same_simulation
 
 import jaxshear
-from jaxshear import kernels
+from jaxshear import kernels, memory, observables
 from jaxshear.runner import Checkpointing, RunError, merge, run
 from jaxshear.scene import SceneError, default_waiting
 
@@ -105,7 +107,7 @@ def test_invariant_under_batches_chunks_and_devices():
         "samples": 5,
         "steps": 90,
         "seed": 2,
-        "observables": ("band_overlap",),
+        "observables": ("band_overlap", "density_correlation"),
         "waiting_times": (0, 9, 30),
         "linear_until": 90,
     }
@@ -121,7 +123,10 @@ def test_invariant_under_batches_chunks_and_devices():
 
 
 def test_split_runs_and_resume_give_the_whole(tmp_path):
-    s = scene(aging={"steps": [0, 3, 20]}, observables=("band_overlap", "age_distribution"))
+    s = scene(
+        aging={"steps": [0, 3, 20]},
+        observables=("band_overlap", "age_distribution", "density_correlation"),
+    )
     whole = run(s, output=tmp_path / "whole.nc", progress=False, chunk=16)
     parts = []
     for a, b in [(0, 1), (1, 3)]:
@@ -216,6 +221,10 @@ def test_the_two_time_panels_are_plotted_when_present(tmp_path, capsys):
     printed = capsys.readouterr().out.split()
     assert str(tmp_path / "ag-aging.png") in printed
     assert (tmp_path / "ag-aging.png").stat().st_size > 10_000
+    dc = tmp_path / "dc.nc"
+    run(scene(observables=("density_correlation",)), output=dc, progress=False)
+    assert cli.main(["plot", str(dc)]) == 0
+    assert (tmp_path / "dc-aging.png").stat().st_size > 10_000
     plain = tmp_path / "plain.nc"
     run(scene(observables=("hamming_distance",)), output=plain, progress=False)
     assert cli.main(["plot", str(plain)]) == 0
@@ -233,3 +242,150 @@ def test_the_aging_experiment_runs_at_smoke_sizes(tmp_path):
     assert {"band_overlap", "persistence", "age_distribution", "jump_rate"} <= set(ds)
     again = python(run_all, "--smoke", "--only", "aging_hierarchical", "--out", tmp_path)
     assert "done already" in again.stdout
+
+
+def correlation(a, b) -> float:
+    """C of two level arrays (the cells of the lattice), in Python integers."""
+    a, b = a.astype(np.int64).astype(object), b.astype(np.int64).astype(object)
+    n = a.size
+    den = n * np.sum(a * a) - np.sum(a) ** 2
+    return np.nan if den == 0 else (n * np.sum(a * b) - np.sum(a) * np.sum(b)) / den
+
+
+@pytest.mark.parametrize(
+    ("lattice", "disorder", "size", "arithmetic"),
+    [("hierarchical", "bond", 8, "exact"), ("tilted", "site", 8, "float32")],
+)
+def test_density_correlation_is_that_of_the_snapshots(lattice, disorder, size, arithmetic):
+    tws, steps, bits = (0, 5, 20), 40, 20
+    model = jaxshear.model(
+        lattice,
+        disorder,
+        size,
+        arithmetic=arithmetic,
+        bits=bits,
+        observables=("density_correlation",),
+        waiting_times=tws,
+    )
+    r = jaxshear.simulate(
+        model, samples=2, steps=steps, seed=1, linear_until=steps, snapshot_steps=range(41)
+    )
+    c = r.values["density_correlation"]  # (sample, t, waiting time)
+    valid = model.lattice.valid_mask()
+    levels = np.floor(r.snapshots[:, :, valid] * 2.0**bits)  # (sample, t, cells)
+    assert levels.shape[2] == model.lattice.n_cells
+    for s in range(2):
+        for i, tw in enumerate(tws):
+            assert c[s, tw, i] == 1.0
+            assert np.isnan(c[s, :tw, i]).all()
+            want = [correlation(levels[s, tw], levels[s, t]) for t in range(tw, steps + 1)]
+            np.testing.assert_array_equal(c[s, tw:, i], want)
+    assert np.isnan(r.window["density_correlation"]).all()  # at the grid points only
+
+
+@pytest.mark.parametrize("bits", [7, 24, 32])
+def test_density_correlation_sums_exactly_at_high_bit_depths(bits):
+    """Levels near 2**bits: a product of two is about 2**(2 bits), beyond int64 at 32 bits,
+    and the sums over the cells further; the split levels give C exactly."""
+    model = jaxshear.model(
+        "square", "bond", 6, bits=bits, observables=("density_correlation",), waiting_times=(0, 3)
+    )
+    h, p = observables.level_split(model.max_level, model.lattice.n_cells)
+    assert (h, p) == (-(-bits // 2), 2)
+    assert observables.slot_dtype(model) == {7: np.uint8, 24: np.uint32, 32: np.int64}[bits]
+    rng = np.random.default_rng(bits)
+    field = 1 - rng.random(model.lattice.public_shape) * 2.0**-6  # levels above 2**bits (1 - 2**-6)
+    r = jaxshear.simulate(
+        model, steps=12, seed=3, initial_field=field, linear_until=12, snapshot_steps=range(13)
+    )
+    valid = model.lattice.valid_mask()
+    levels = np.floor(r.snapshots[0][:, valid] * 2.0**bits)  # exact: bits + 1 <= 53
+    assert levels[0].min() >= 2**bits - 2 ** (bits - 6)
+    for i, tw in enumerate((0, 3)):
+        want = [correlation(levels[tw], levels[t]) for t in range(tw, 13)]
+        np.testing.assert_array_equal(r.values["density_correlation"][0, tw:, i], want)
+        assert r.values["density_correlation"][0, tw, i] == 1.0
+
+
+def test_density_correlation_combines_any_split_exactly():
+    """The value from the moments of p parts of h bits against the direct Python-integer
+    correlation: 45-bit levels (2 parts) and 57-bit levels (3 parts: 2 of 29 bits would
+    overflow the sums of 50 cells; 50 cells of 57 bits are the most int64 level sums hold)."""
+    rng = np.random.default_rng(0)
+    for bits, parts in ((45, 2), (57, 3)):
+        top = 2**bits - 1
+        a = [int(v) for v in rng.integers(0, top, 50, dtype=np.int64)]
+        b = [int(v) for v in rng.integers(0, top, 50, dtype=np.int64)]
+        n = len(a)
+        sab = sum(x * y for x, y in zip(a, b, strict=True))
+        want = (n * sab - sum(a) * sum(b)) / (n * sum(x * x for x in a) - sum(a) ** 2)
+        h, p = observables.level_split(top, n)
+        assert p == parts
+        assert n * (2**h - 1) ** 2 <= 2**63 - 1
+        pa = [[(x >> (h * i)) & (2**h - 1) for x in a] for i in range(p)]
+        pb = [[(y >> (h * i)) & (2**h - 1) for y in b] for i in range(p)]
+
+        def dot(u, v):
+            return sum(x * y for x, y in zip(u, v, strict=True))
+
+        moments = [sum(a), sum(b)]
+        moments += [dot(pa[i], pa[j]) for i in range(p) for j in range(i, p)]
+        moments += [dot(pa[i], pb[j]) for i in range(p) for j in range(p)]
+        assert max(moments) <= 2**63 - 1
+        scale = observables.Scale((0, 0), 0, n, 1, max_level=top)
+        assert observables.correlation_value(moments, 1, scale) == want
+        assert np.isnan(observables.correlation_value(moments, 2, scale))  # no window value
+        flat = [sum(a), sum(a), *[dot(pa[i], pa[j]) for i in range(p) for j in range(i, p)]]
+        flat += [dot(pa[i], pa[j]) for i in range(p) for j in range(p)]
+        assert observables.correlation_value(flat, 1, scale) == 1.0  # C(t_w, t_w)
+
+
+def test_density_correlation_of_a_uniform_field_is_missing():
+    r = jaxshear.simulate(
+        "square",
+        "site",
+        6,
+        steps=0,
+        initial_field=np.full((6, 6), 0.3),
+        observables=("density_correlation",),
+        waiting_times=(0,),
+    )
+    assert np.isnan(r.values["density_correlation"]).all()
+
+
+def test_density_correlation_memory_is_counted_and_a_scene_beyond_it_refused(tmp_path, monkeypatch):
+    from jaxshear import runner
+
+    model = jaxshear.model(
+        "square", "site", 64, observables=("density_correlation",), waiting_times=(0, 5, 50)
+    )
+    per_sample = 3 * 64 * 64 * 4  # waiting times x cells x bytes per level (uint32)
+    assert memory.state_bytes(model) - 64 * 64 * 4 == per_sample
+    plain = jaxshear.model("square", "site", 64, observables=("band_density",))
+    assert memory.state_bytes(plain) == 64 * 64 * 4
+    many = scene(
+        sizes=[256],
+        samples=[1],
+        steps=10_000,
+        observables=("density_correlation",),
+        aging={"steps": list(range(0, 2000, 20))},
+    )
+    compiled = []
+    monkeypatch.setattr(runner._Run, "go", lambda self: compiled.append(1))
+    note = (
+        r"; density_correlation keeps a field of levels per waiting time: 100 waiting times x "
+        r"65536 cells x 4 bytes per level = 26214400 bytes \(25\.0 MiB\) per sample; fewer "
+        r"\[aging\] waiting times \(steps or t_over_N\) need less; use smaller sizes"
+    )
+    budget = 24 * 2**20
+    with pytest.raises(
+        RunError, match=r"size 256 needs about .* per sample, more than .*" + note
+    ) as err:
+        run(many, output=tmp_path / "many.nc", memory_budget=budget)
+    assert "\n" not in str(err.value)
+    assert not compiled
+    assert not list(tmp_path.iterdir())
+    run(many.replace(aging={"steps": [0, 1000]}), output=tmp_path / "ok.nc", memory_budget=budget)
+    assert compiled == [1]  # two waiting times fit
+    with pytest.raises(ValueError, match=r"less than one sample needs .*" + note[:40]):
+        jaxshear.simulate(many.model(256), steps=10, memory_budget=budget)

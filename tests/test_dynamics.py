@@ -56,7 +56,7 @@ def test_matches_numpy_reference_step_by_step(lattice, disorder):
     for s in range(2):
         m0 = np.asarray(words_of(seed, s, shape=lat.public_shape)) >> (32 - bits)
         dyn = ref.Dynamics(m0, lattice, disorder, bits)
-        stored = {}
+        stored, fields = {}, {}
         valid = lat.valid_mask()
         last = np.full(lat.public_shape, -1)  # the step of each cell's last refresh
         count = np.zeros(lat.public_shape, np.int64)  # and its number of refreshes
@@ -73,6 +73,17 @@ def test_matches_numpy_reference_step_by_step(lattice, disorder):
                 assert (
                     res.values["refresh_count"][s, t, i] == np.sum(valid & (count >= k)) / n_cells
                 )
+            if t in WAITING:  # the field at t_w, for C(t_w, t)
+                fields[t] = dyn.m[valid].astype(object)
+            for i, tw in enumerate(WAITING):  # C(t_w, t): the connected correlation
+                got = res.values["density_correlation"][s, t, i]
+                if t < tw:
+                    assert np.isnan(got)
+                    continue
+                a, b = fields[tw], dyn.m[valid].astype(object)
+                num = n_cells * np.sum(a * b) - np.sum(a) * np.sum(b)
+                assert got == num / (n_cells * np.sum(a * a) - np.sum(a) ** 2), (t, tw)
+                assert t != tw or got == 1.0
             words = None if t == steps else words_of(seed, s, step=t, n=n_band)
             band_sum, off_sum, hamming, jump = dyn.step(words)
             band = dyn.prev  # the band's positions: rows, or (row, step) of each bond

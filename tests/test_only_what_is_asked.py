@@ -87,3 +87,21 @@ def test_zero_steps_runs_one_sweep_and_no_dynamics(steps):
     assert len(compiles) == (3 if steps else 2)
     assert res.info["chunk_calls"] == (1 if steps else 0)
     np.testing.assert_array_equal(res.t, np.arange(steps + 1))
+
+
+def test_density_correlation_carries_its_levels_only_where_asked():
+    """The levels per waiting time (a (waiting times, *internal) field per sample) are in
+    the carry and the traced chunk of a model that asks for density_correlation only."""
+    waiting = (0, 3, 9)
+    plain = Model(LAT, Arithmetic(), ("band_overlap",), waiting_times=waiting)
+    asked = Model(LAT, Arithmetic(), ("band_overlap", "density_correlation"), waiting_times=waiting)
+    shape = (2, len(waiting), *LAT.internal_shape)  # a batch of 2 samples
+    with jax.enable_x64(True):
+        carry = jax.eval_shape(lambda: dynamics.initial_state(plain, 0, 0)).carry
+        assert "tw_levels" not in carry
+        carry = jax.eval_shape(lambda: dynamics.initial_state(asked, 0, 0)).carry
+        assert carry["tw_levels"].shape == shape[1:]
+    assert (shape, "uint32") not in loop_carry(ensemble.chunk_jaxpr(plain, samples=2, chunk=16))
+    assert (shape, "uint32") in loop_carry(ensemble.chunk_jaxpr(asked, samples=2, chunk=16))
+    text = str(ensemble.chunk_jaxpr(plain, samples=2, chunk=16)).replace(" ", "")
+    assert "uint32[2,3," not in text
