@@ -410,14 +410,12 @@ def _slots_bytes(model) -> int:
 
 
 def _slots_memory(model) -> str:
-    from jaxshear.memory import human_bytes
-
     n, cells_, item = len(model.waiting_times), model.lattice.n_cells, slot_dtype(model).itemsize
     total = n * cells_ * item
     return (
         f"density_correlation keeps a field of levels per waiting time: {n} waiting times x "
-        f"{cells_} cells x {item} bytes per level = {total} bytes ({human_bytes(total)}) per "
-        "sample; fewer [aging] waiting times (steps or t_over_N) need less"
+        f"{cells_} cells x {item} bytes per level = {total} bytes ({total / 2**20:.1f} MiB) "
+        "per sample; fewer [aging] waiting times (steps or t_over_N) need less"
     )
 
 
