@@ -17,7 +17,10 @@ and float64, sizes 32..1024, batches of 1..16 samples and chunks of 16..256 step
 - the initial state: one uint32 word per public cell and its int64 level (12 bytes per
   public cell), the internal-layout field, and the int64 levels summed for the running
   total: 24 bytes per cell with ``mean_density`` (measured 23.7-24.0 for N >= 64; 16.4
-  at N = 32), 16 without it.
+  at N = 32), 16 without it; and the carries that hold whole fields per waiting time
+  (``density_correlation``: waiting times x cells x bytes per level, in both kernels;
+  its measurement at the grid points, column by column, takes less than a chunk:
+  measured on the square, tilted and hierarchical lattices, N = 32 and 64).
 
 The formulas below bound these terms (they exceed the measured totals by at most 1.5x)
 and are multiplied by :data:`DEVICE_SAFETY`. States kept on the device after a batch
@@ -102,6 +105,13 @@ def state_bytes(model) -> int:
     return total + sum(c.nbytes(model) for c in model.carries)
 
 
+def carry_notes(model) -> str:
+    """What the large carries of one sample hold, for the message that refuses a sample
+    that does not fit ("; ..." for each carry that says, else "")."""
+    notes = [c.memory(model) for c in model.carries if c.memory is not None]
+    return "".join(f"; {n}" for n in notes if n)
+
+
 def _public_cells(lat) -> int:
     return math.prod(lat.public_shape)
 
@@ -120,6 +130,8 @@ def device_parts(model, chunk: int = 256) -> dict:
     initial = 12 * _public_cells(lat) + lat.n_cells * item + 2 * pyramid_bytes(model) + small
     if "total" in {c.name for c in model.carries}:
         initial += 8 * lat.n_cells  # the levels summed in int64
+    # carries that write whole fields (density_correlation's levels per waiting time)
+    initial += sum(c.nbytes(model) for c in model.carries if c.memory is not None)
     return {"chunk": chunk_bytes, "initial": initial}
 
 
@@ -155,7 +167,8 @@ def host_parts(
     two batches' recorder copies)."""
     lat, item = model.lattice, _item(model)
     samples, batch, points = int(samples), int(batch), int(points)
-    n_rec = n_obs = model.record_width  # one value per record entry
+    n_rec = model.record_width  # record entries (moments included)
+    n_obs = model.value_width  # values (a record's moments reduce to one)
     n_batches = -(-samples // batch)
     padded = n_batches * batch
     recorders = RECORD_ENTRY * padded * points * n_rec
