@@ -1,11 +1,11 @@
 """The machine-written result documents are up to date: each script that writes them runs
-on the committed results (text only, no figures) and must reproduce the committed files
-byte for byte (docs/paper, docs/hierarchical, docs/aging)."""
+on the committed results (text only, no figures, each in a process of its own) and must
+reproduce the committed files byte for byte (docs/paper, docs/hierarchical, docs/aging)."""
 
-import importlib.util
 from pathlib import Path
 
 import pytest
+from repo_copy import script
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -16,22 +16,15 @@ SCRIPTS = [
 ]
 
 
-def _module(path: Path):
-    spec = importlib.util.spec_from_file_location(f"_docs_{path.parent.name}", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-@pytest.mark.parametrize(("script", "docs", "files"), SCRIPTS, ids=[s[1] for s in SCRIPTS])
-def test_machine_written_documents_are_up_to_date(tmp_path, script, docs, files):
-    module = _module(ROOT / script)
-    results = ROOT / Path(script).parent / "results"
-    assert module.main(["--results", str(results), "--docs", str(tmp_path), "--no-figures"]) == 0
+@pytest.mark.parametrize(("path", "docs", "files"), SCRIPTS, ids=[s[1] for s in SCRIPTS])
+def test_machine_written_documents_are_up_to_date(tmp_path, path, docs, files):
+    results = ROOT / Path(path).parent / "results"
+    proc = script(ROOT / path, "--results", results, "--docs", tmp_path, "--no-figures")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
     for name in files:
         written = (tmp_path / name).read_text()
         committed = (ROOT / docs / name).read_text()
         assert written == committed, (
-            f"{docs}/{name} is out of date: run python {script} (it writes the documents "
+            f"{docs}/{name} is out of date: run python {path} (it writes the documents "
             "from the committed results)"
         )
