@@ -47,6 +47,7 @@ SCENES = {
     "tilted": "aging_tilted_site",
     "hierarchical": "aging_hierarchical",
 }
+CORRELATION_SCENE = "aging_density_correlation"  # C(t_w, t) beside q on the square lattice
 N_BOOT = 200  # resamples for crossing times, fit parameters, band-density changes
 N_BOOT_MU = 40  # resamples for the aging exponent mu (each one a minimisation of S)
 LATE_TW = 10.0  # late waiting times: t_w >= LATE_TW N
@@ -109,6 +110,8 @@ class Lattice:
         self.runs = {n: from_dataset(self.ds, self.scene, n) for n in self.sizes}
         self.tw = {n: self.ds["waiting_time_steps"].sel(size=n).values for n in self.sizes}
         for n, r in self.runs.items():  # fraction refreshed at t = 1 is band / cells exactly
+            if "refresh_count" not in r.values:
+                continue
             got = float(np.mean(r.values["refresh_count"][:, 1, 0]))
             if not math.isclose(got, self.f(n), rel_tol=1e-9):
                 raise SystemExit(f"{path.name} N = {n}: refresh fraction {got} != {self.f(n)}")
@@ -177,6 +180,80 @@ def q_test(lat: Lattice, n):
         q1.append((*stats(r.values["band_overlap"][:, k, i]), int(r.t[k] - tw[i])))
     res["q1"] = q1
     return res
+
+
+def two_time_test(lat: Lattice, n, name, seed):
+    """S of the late waiting times' curves of observable ``name`` against tau, tau/t_w
+    and tau/t_w^mu (mu fitted, bootstrap error)."""
+    r, tw = lat.runs[n], lat.tw[n]
+    per = r.values[name]
+    late = lat.late(n)
+    res = {
+        "tau": collapse_quality(q_curves(r, tw, late, lambda i: 1.0, per)),
+        "tau/tw": collapse_quality(q_curves(r, tw, late, lambda i: tw[i], per)),
+    }
+
+    def fit_mu(x):
+        return best_collapse_exponent(
+            lambda mu: q_curves(r, tw, late, lambda i: tw[i] ** mu, x), MU_GRID
+        )
+
+    mu, s_mu = fit_mu(per)
+    _, dmu, _ = bootstrap(per, lambda x: fit_mu(x)[0], n_boot=N_BOOT_MU, seed=seed)
+    res["mu"] = (mu, dmu, s_mu)
+    return res
+
+
+def correlation_section(lat: Lattice):
+    """C(t_w, t) beside q(t_w, t) from the same runs: which time scale, and do they age
+    alike (their mu compared in combined standard errors)."""
+    L = ["", "## 6. Density correlation C(t_w, t) (square lattice)", ""]
+    L += ["![C(t_w, t)](density_correlation_square.png)", ""]
+    L.append(
+        f"From the scene {lat.scene.name}: C(t_w, t) is the connected correlation over the "
+        "cells of the density at t_w and at t, normalised by its value at t = t_w (exact "
+        "integer moments, docs/model.md), with q(t_w, t) of the same runs. The same tests "
+        f"as for q in section 1 (late waiting times t_w >= {LATE_TW:g} N; S rule S <= "
+        f"{S_OK:g}; mu from minimising S, bootstrap over samples, {N_BOOT_MU} resamples). "
+        "C and q age alike at N if their mu differ by at most 2 combined standard errors."
+    )
+    L.append("")
+    L.append(
+        "| N | samples | C: S(tau) | C: S(tau/t_w) | C: mu | C: S(mu) | C: mu verdict | "
+        "q: mu (same runs) | mu_C - mu_q in SE | C at the last t, per late t_w |"
+    )
+    L.append("|---|---|---|---|---|---|---|---|---|---|")
+    words = []
+    for n in lat.sizes:
+        c = two_time_test(lat, n, "density_correlation", 60 + n)
+        q = two_time_test(lat, n, "band_overlap", 80 + n)
+        r = lat.runs[n]
+        (mc, dc, sc), (mq, dq, _) = c["mu"], q["mu"]
+        z = (mc - mq) / math.hypot(dc, dq)
+        end = r.values["density_correlation"][:, -1, :]  # the last grid point
+        last = ", ".join(
+            fmt(
+                float(np.mean(end[:, i])),
+                float(np.std(end[:, i], ddof=1) / math.sqrt(end.shape[0])),
+                2,
+            )
+            for i in lat.late(n)
+        )
+        L.append(
+            f"| {n} | {r.samples.size} | {c['tau'][0]:.3g} | {c['tau/tw'][0]:.3g} | "
+            f"{fmt(mc, dc)} | {sc:.3g} | {mu_word(mc, dc)} | {fmt(mq, dq)} | {z:+.1f} | "
+            f"{last} |"
+        )
+        s = {"tau": c["tau"][0], "tau/t_w": c["tau/tw"][0], "tau/t_w^mu": sc}
+        ok = [k for k, v in s.items() if v <= S_OK]
+        words.append(
+            f"N = {n}: C within errors (S <= {S_OK:g}) against "
+            f"{', '.join(ok) if ok else 'none of tau, tau/t_w, tau/t_w^mu'}; "
+            f"{mu_word(mc, dc)}; "
+            + ("C and q age alike" if abs(z) <= 2 else f"C and q age differently ({z:+.1f} SE)")
+        )
+    L += ["", "Verdict:", ""] + [f"- {w}" for w in words]
+    return L
 
 
 def q_across_n(lat: Lattice):
@@ -421,6 +498,42 @@ def order_word(tn, z, dz):
 
 
 # ----------------------------------------------------------------------------- figures
+def correlation_figure(lat: Lattice, docs: Path):
+    """C(t_w, t_w + tau) against tau / N and tau / t_w, one row per N."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cmap = plt.get_cmap("viridis")
+    fig, axes = plt.subplots(len(lat.sizes), 2, figsize=(10, 3 * len(lat.sizes)), squeeze=False)
+    for row, n in zip(axes, lat.sizes, strict=True):
+        r, tw = lat.runs[n], lat.tw[n]
+        for i in range(tw.size):
+            tau = r.t - tw[i]
+            keep = tau >= 1
+            m, _ = stats(r.values["density_correlation"][:, keep, i])
+            style = "-" if tw[i] >= LATE_TW * n else ":"
+            for ax, x in zip(row, (tau / n, tau / tw[i]), strict=True):
+                ax.plot(
+                    x[keep],
+                    m,
+                    style,
+                    color=cmap(i / (tw.size - 1)),
+                    lw=1,
+                    label=f"t_w = {tw[i] / n:g} N",
+                )
+        for ax, lab in zip(row, ("tau / N", "tau / t_w"), strict=True):
+            ax.set_xscale("log")
+            ax.set_xlabel(lab)
+            ax.set_ylabel(f"C(t_w, t_w + tau), N = {n}")
+        row[0].legend(fontsize=6)
+    fig.suptitle(f"{lat.scene.name}: density correlation (dotted: t_w <= 3 N)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(docs / "density_correlation_square.png", dpi=90)
+    plt.close(fig)
+
+
 def figures(lats, qres, jumps, bands, docs: Path):
     import matplotlib
 
@@ -715,7 +828,9 @@ def q_verdict(lat: Lattice, qres, across):
     return words
 
 
-def write_readme(lats, qres, across, ages, pers, jumps, bands, refresh, results, docs):
+def write_readme(
+    lats, qres, across, ages, pers, jumps, bands, refresh, results, docs, corr=(), extra=None
+):
     sq = lats["square"]
     L = ["# Aging in the shear-band model (issue 16)", ""]
     L.append(
@@ -727,7 +842,7 @@ def write_readme(lats, qres, across, ages, pers, jumps, bands, refresh, results,
         "exponent mu), with fixed seeds."
     )
     L += ["", "## Runs", ""]
-    L += runs_table(lats, results)
+    L += runs_table({**lats, **(extra or {})}, results)
     L += [
         "",
         "Cells: sites (square: N^2; tilted: the N^2 / 2 sites with x + y even) or bonds "
@@ -737,7 +852,8 @@ def write_readme(lats, qres, across, ages, pers, jumps, bands, refresh, results,
         "exactly, by construction.",
         "",
         "Figures: overlap_square.png, overlap_other_lattices.png, ages_square.png, "
-        "jump_rate_square.png, band_density_square.png, refresh_counts.png.",
+        "jump_rate_square.png, band_density_square.png, refresh_counts.png"
+        + (", density_correlation_square.png." if extra else "."),
     ]
 
     L += ["", "## 1. Band overlap q(t_w, t_w + tau): which time scale?", ""]
@@ -974,6 +1090,7 @@ def write_readme(lats, qres, across, ages, pers, jumps, bands, refresh, results,
         "last cells (0.99 and 1 levels) are refreshed much later or never within the run, "
         "because the band's refreshes are not spread uniformly (section 2).",
     ]
+    L += list(corr)
     L += [
         "",
         "## Caveats",
@@ -1014,9 +1131,17 @@ def main(argv=None) -> int:
     jumps = {n: jump_fits(sq.runs[n], n) for n in sq.sizes}
     bands = {n: band_density_change(sq.runs[n], n) for n in sq.sizes}
     refresh = {key: {n: refresh_times(lat, n) for n in lat.sizes} for key, lat in lats.items()}
-    write_readme(lats, qres, across, ages, pers, jumps, bands, refresh, args.results, docs)
+    corr_path = args.results / f"{CORRELATION_SCENE}.nc"
+    corr_lat = Lattice("square", corr_path) if corr_path.exists() else None
+    corr = correlation_section(corr_lat) if corr_lat is not None else []
+    extra = {"correlation": corr_lat} if corr_lat is not None else {}
+    write_readme(
+        lats, qres, across, ages, pers, jumps, bands, refresh, args.results, docs, corr, extra
+    )
     if not args.no_figures:
         figures(lats, qres, jumps, bands, docs)
+        if corr_lat is not None:
+            correlation_figure(corr_lat, docs)
     print(f"wrote {docs / 'README.md'}" + ("" if args.no_figures else " and figures"))
     return 0
 

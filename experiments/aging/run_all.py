@@ -20,7 +20,12 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 from scenes import run_scenes, scratch_output  # noqa: E402
 
-SCENES = ["aging_square_site", "aging_tilted_site", "aging_hierarchical"]
+SCENES = [
+    "aging_square_site",
+    "aging_tilted_site",
+    "aging_hierarchical",
+    "aging_density_correlation",
+]
 
 
 def smoke(scene):
