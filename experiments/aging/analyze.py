@@ -150,6 +150,18 @@ def q_curves(r, tw, idx, scale, per=None):
     return out
 
 
+def mu_fit(r, tw, idx, per):
+    """mu minimising S of the curves against ln(tau / t_w^mu) = ln tau - mu ln t_w: the
+    means and errors over samples do not depend on mu, so they are formed once."""
+    base = q_curves(r, tw, idx, lambda i: 1.0, per)
+    logs = [math.log(tw[i]) for i in idx]
+
+    def curves_of(mu):
+        return [(x - mu * lw, m, e) for (x, m, e), lw in zip(base, logs, strict=True)]
+
+    return best_collapse_exponent(curves_of, MU_GRID)
+
+
 def q_test(lat: Lattice, n):
     r, tw = lat.runs[n], lat.tw[n]
     late = lat.late(n)
@@ -159,10 +171,7 @@ def q_test(lat: Lattice, n):
     }
 
     def fit_mu(per):
-        def curves_of(mu):
-            return q_curves(r, tw, late, lambda i: tw[i] ** mu, per)
-
-        return best_collapse_exponent(curves_of, MU_GRID)
+        return mu_fit(r, tw, late, per)
 
     mu, s_mu = fit_mu(r.values["band_overlap"])
     _, dmu, _ = bootstrap(
@@ -194,9 +203,7 @@ def two_time_test(lat: Lattice, n, name, seed):
     }
 
     def fit_mu(x):
-        return best_collapse_exponent(
-            lambda mu: q_curves(r, tw, late, lambda i: tw[i] ** mu, x), MU_GRID
-        )
+        return mu_fit(r, tw, late, x)
 
     mu, s_mu = fit_mu(per)
     _, dmu, _ = bootstrap(per, lambda x: fit_mu(x)[0], n_boot=N_BOOT_MU, seed=seed)
