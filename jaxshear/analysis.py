@@ -33,23 +33,32 @@ def collapse_quality(curves) -> tuple[float, int]:
         keep = np.isfinite(x) & np.isfinite(y) & np.isfinite(dy) & (dy > 0)
         order = np.argsort(x[keep])
         clean.append((x[keep][order], y[keep][order], dy[keep][order]))
-    total, n = 0.0, 0
-    for i, (xi, yi, dyi) in enumerate(clean):
-        num = np.zeros(xi.size)
-        den = np.zeros(xi.size)
-        for j, (xj, yj, dyj) in enumerate(clean):
-            if j == i or xj.size < 2:
-                continue
-            inside = (xi >= xj[0]) & (xi <= xj[-1])
-            k = np.clip(np.searchsorted(xj, xi, side="right") - 1, 0, xj.size - 2)
-            w = (xi - xj[k]) / (xj[k + 1] - xj[k])
-            yint = (1 - w) * yj[k] + w * yj[k + 1]
-            var = ((1 - w) * dyj[k]) ** 2 + (w * dyj[k + 1]) ** 2
-            num += np.where(inside, yint / var, 0.0)
-            den += np.where(inside, 1.0 / var, 0.0)
-        covered = den > 0
-        big_y = num[covered] / den[covered]
-        big_dy2 = 1.0 / den[covered]
+    if not clean:
+        return float("nan"), 0
+    # every curve's points at once against each other curve j in turn (the sums over j
+    # run in the same order as a loop over the pairs would, so S is the same to the bit)
+    sizes = [c[0].size for c in clean]
+    owner = np.repeat(np.arange(len(clean)), sizes)
+    xa = np.concatenate([c[0] for c in clean])
+    num = np.zeros(xa.size)
+    den = np.zeros(xa.size)
+    for j, (xj, yj, dyj) in enumerate(clean):
+        if xj.size < 2:
+            continue
+        inside = (xa >= xj[0]) & (xa <= xj[-1]) & (owner != j)
+        k = np.clip(np.searchsorted(xj, xa, side="right") - 1, 0, xj.size - 2)
+        w = (xa - xj[k]) / (xj[k + 1] - xj[k])
+        yint = (1 - w) * yj[k] + w * yj[k + 1]
+        var = ((1 - w) * dyj[k]) ** 2 + (w * dyj[k + 1]) ** 2
+        num += np.where(inside, yint / var, 0.0)
+        den += np.where(inside, 1.0 / var, 0.0)
+    total, n, start = 0.0, 0, 0
+    for (_xi, yi, dyi), size in zip(clean, sizes, strict=True):
+        nu, de = num[start : start + size], den[start : start + size]
+        start += size
+        covered = de > 0
+        big_y = nu[covered] / de[covered]
+        big_dy2 = 1.0 / de[covered]
         total += float(np.sum((yi[covered] - big_y) ** 2 / (dyi[covered] ** 2 + big_dy2)))
         n += int(covered.sum())
     return (total / n if n else float("nan")), n

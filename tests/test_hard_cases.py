@@ -30,6 +30,11 @@ def test_tie_heavy_fields_give_the_documented_band_in_every_mode(lattice, disord
         np.testing.assert_array_equal(band.step_index, ks)
         assert np.all((band.rows >= 0) & (band.rows < width))
     runs = []
+    # every observable (the two-time ones too) on one variant; the paper's three on the
+    # others (each variant's first compilation costs about twice as much with all twelve)
+    every = (lattice, disorder) == VARIANTS[0]
+    observables = jaxshear.OBSERVABLES if every else jaxshear.DEFAULT_OBSERVABLES
+    aging = {"waiting_times": (0, 10)} if every else {}
     for mode, batch in [("exact", None), ("float32", None), ("float64", None), ("exact", 1)]:
         res = jaxshear.simulate(
             lattice,
@@ -44,8 +49,8 @@ def test_tie_heavy_fields_give_the_documented_band_in_every_mode(lattice, disord
             initial_field=fields,
             batch_size=batch,
             linear_until=40,
-            observables=jaxshear.OBSERVABLES,
-            waiting_times=(0, 10),
+            observables=observables,
+            **aging,
         )
         for name in jaxshear.DEFAULT_OBSERVABLES:
             assert np.isfinite(res.values[name][:, 1:]).all()
