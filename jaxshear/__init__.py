@@ -14,6 +14,8 @@ Public API (everything else may change):
   progress).
 - :func:`find_band`: the band (minimal directed path) of one density field.
 - :func:`ground_states`: the bands of many independent fields, no dynamics (statics).
+- :func:`partition_function`, :func:`sample_bands`: log Z of one field at a temperature
+  T > 0 and paths drawn from its Gibbs measure (:mod:`jaxshear.thermal`).
 - :func:`time_grid`: the recording grid.
 - :func:`use_cpu_cores`: one JAX CPU device per core (call before JAX starts).
 - constants ``LATTICES``, ``DISORDERS``, ``STEPS``, ``MIN_LENGTH``, ``MIN_WIDTH``,
@@ -34,6 +36,7 @@ from jaxshear.observables import OBSERVABLES
 from jaxshear.options import Execution, Record
 from jaxshear.recording import time_grid
 from jaxshear.scene import Distribution, Grid, Scene, SceneError, Snapshots, default_scene
+from jaxshear.thermal import GibbsBands, partition_function, sample_bands
 from jaxshear.transfer import PublicBand, find_band
 
 set_default_xla_flags()  # before JAX starts its backends (docs/speed.md)
@@ -69,6 +72,7 @@ __all__ = [
     "Distribution",
     "EnsembleResult",
     "Execution",
+    "GibbsBands",
     "Grid",
     "GroundStates",
     "Model",
@@ -83,7 +87,9 @@ __all__ = [
     "ground_states",
     "model",
     "open_result",
+    "partition_function",
     "run",
+    "sample_bands",
     "scene_of",
     "simulate",
     "time_grid",

@@ -10,6 +10,7 @@ import jax.numpy as jnp
 PRNG_IMPL = "threefry2x32"
 INIT = 0
 REFRESH = 1
+THERMAL = 2  # the backward sampling of the Gibbs band
 MAX_SEED = 2**63 - 1
 MAX_STEP = 2**32 - 1  # fold_in takes 32-bit data
 
@@ -26,3 +27,9 @@ def initial_words(key, shape):
 def refresh_words(key, step, n):
     refresh = jax.random.fold_in(key, REFRESH)
     return jax.random.bits(jax.random.fold_in(refresh, step), (n,), jnp.uint32)
+
+
+def thermal_words(key, step, n):
+    """The n words of the Gibbs band's backward sampling at ``step`` (one per column)."""
+    thermal = jax.random.fold_in(key, THERMAL)
+    return jax.random.bits(jax.random.fold_in(thermal, step), (n,), jnp.uint32)

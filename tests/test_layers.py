@@ -18,6 +18,7 @@ CORE = (
     "recording",
     "transfer",
     "hierarchical",
+    "thermal",
     "dynamics",
     "memory",
     "analysis",
@@ -99,7 +100,7 @@ def test_no_module_imports_the_package_root():
 LAYERS = [
     ("_version", "rng", "arithmetic", "lattice", "distributions", "devices", "ties", "options"),
     ("cells",),
-    ("transfer", "hierarchical"),
+    ("transfer", "hierarchical", "thermal"),
     ("observables", "recording", "dynamics", "analysis"),
     ("memory", "kernels", "results", "hostloop", "keywords", "statics", "ensemble"),
     ("scene", "provenance", "io", "checkpoint"),

@@ -1,0 +1,205 @@
+"""The band at T > 0 (issue 17, statics): log Z against the brute-force sum over every
+spanning path, sampled path frequencies against the exact Gibbs probabilities (chi-square),
+the limits T -> 0 and T -> infinity, and the hard cases."""
+
+import math
+from collections import Counter
+
+import numpy as np
+import pytest
+import reference as ref
+from conftest import VARIANTS
+from scipy import stats
+
+import jaxshear
+from jaxshear.lattice import Lattice
+
+ALPHA = 1e-3  # significance level of the chi-square tests (fixed seeds: deterministic)
+
+
+def brute_force(field, lattice, disorder, temperature, objective="min", start=None, end=None):
+    """{(rows, ks): energy} of every path with the given ends, and log Z."""
+    length = field.shape[0] + (1 if disorder == "bond" else 0)
+    width = field.shape[1]
+    energies = {}
+    for rows, ks in ref.all_paths(lattice, length, width):
+        if (start is not None and rows[0] != start) or (end is not None and rows[-1] != end):
+            continue
+        energies[(rows, ks)] = float(ref.path_energy(field, lattice, disorder, rows, ks))
+    sign = 1.0 if objective == "max" else -1.0
+    e = np.array(list(energies.values()))
+    a = sign * e / temperature
+    log_z = float(a.max() + np.log(np.sum(np.exp(a - a.max()))))
+    return energies, log_z
+
+
+def field_of(lattice, disorder, length, width, seed):
+    lat = Lattice(lattice, disorder, length, width)
+    f = np.random.default_rng(seed).random(lat.public_shape)
+    return np.where(lat.valid_mask(), f, np.nan) if disorder == "site" else f
+
+
+@pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
+def test_log_z_is_the_sum_over_every_path(lattice, disorder):
+    length, width = 4, 4
+    f = field_of(lattice, disorder, length, width, 3)
+    f = np.nan_to_num(f)  # off-lattice tilted sites are ignored by both
+    start = 0
+    cases = [
+        (0.05, "min", None, None),
+        (0.7, "min", None, None),
+        (3.0, "max", None, None),
+        (0.3, "min", start, None),
+        (0.3, "max", start, 1),  # x = 3: y odd on the tilted lattice
+    ]
+    for t, objective, s, e in cases:
+        _, want = brute_force(f, lattice, disorder, t, objective, s, e)
+        got = jaxshear.partition_function(
+            f, lattice, disorder, temperature=t, objective=objective, start_row=s, end_row=e
+        )
+        assert abs(got - want) <= 1e-12 * max(1.0, abs(want)), (t, objective, s, e, got, want)
+        got32 = jaxshear.partition_function(
+            f,
+            lattice,
+            disorder,
+            temperature=t,
+            objective=objective,
+            start_row=s,
+            end_row=e,
+            dtype="float32",
+        )
+        assert abs(got32 - want) <= 1e-5 * max(1.0, abs(want)), (t, objective, got32, want)
+
+
+@pytest.mark.parametrize(
+    ("lattice", "disorder", "start", "end"),
+    [("square", "site", None, None), ("tilted", "bond", None, None), ("square", "bond", 1, 2)],
+)
+def test_sampled_paths_follow_the_gibbs_probabilities(lattice, disorder, start, end):
+    """Chi-square of the path counts of 20000 draws against exp(-E/T)/Z, at level ALPHA
+    (paths expected fewer than 5 times pooled into one class)."""
+    length, width, t, draws = 3, 4, 0.25, 20000
+    f = np.nan_to_num(field_of(lattice, disorder, length, width, 7))
+    energies, log_z = brute_force(f, lattice, disorder, t, start=start, end=end)
+    got = jaxshear.sample_bands(
+        f,
+        lattice,
+        disorder,
+        temperature=t,
+        samples=draws,
+        seed=11,
+        start_row=start,
+        end_row=end,
+    )
+    assert math.isclose(got.log_z, log_z, rel_tol=1e-12)
+    counts = Counter(zip(map(tuple, got.rows), map(tuple, got.step_index), strict=True))
+    assert set(counts) <= set(energies)  # only paths of the lattice with these ends
+    paths = list(energies)
+    p = np.array([math.exp(-energies[q] / t - log_z) for q in paths])
+    observed = np.array([counts.get(q, 0) for q in paths], dtype=float)
+    expected = draws * p
+    big = expected >= 5
+    obs = np.append(observed[big], observed[~big].sum())
+    exp_ = np.append(expected[big], expected[~big].sum())
+    if exp_[-1] == 0:
+        obs, exp_ = obs[:-1], exp_[:-1]
+    chi2 = float(np.sum((obs - exp_) ** 2 / exp_))
+    assert stats.chi2.sf(chi2, obs.size - 1) > ALPHA, (chi2, obs.size)
+    # each draw's energy is its path's
+    for rows, ks, e in zip(got.rows[:50], got.step_index[:50], got.energy[:50], strict=True):
+        assert math.isclose(e, energies[(tuple(rows), tuple(ks))], rel_tol=1e-12)
+
+
+@pytest.mark.parametrize("dtype", ["float64", "float32"])
+@pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
+def test_small_temperature_gives_the_minimal_path(lattice, disorder, dtype):
+    """Levels on a grid of 2**-10 (gaps between path energies >= 2**-10 where they differ;
+    the minimum is unique for these seeds): at T = 1e-5 every draw is find_band's band."""
+    length, width = 8, 6
+    lat = Lattice(lattice, disorder, length, width)
+    rng = np.random.default_rng(5)
+    f = np.floor(rng.random(lat.public_shape) * 1024) / 1024
+    band = jaxshear.find_band(f, lattice, disorder)
+    got = jaxshear.sample_bands(
+        f, lattice, disorder, temperature=1e-5, samples=64, seed=1, dtype=dtype
+    )
+    np.testing.assert_array_equal(got.rows, np.broadcast_to(band.rows, got.rows.shape))
+    np.testing.assert_array_equal(got.step_index, np.broadcast_to(band.step_index, (64, 7)))
+    # log Z -> -E_min / T
+    assert math.isclose(
+        -got.log_z * 1e-5, band.energy, rel_tol=1e-5 if dtype == "float32" else 1e-9
+    )
+
+
+def test_large_temperature_gives_a_uniform_directed_random_walk():
+    """T = 1e8: every step index and every end row equally likely (chi-square)."""
+    length, width, draws = 6, 8, 4000
+    f = field_of("square", "site", length, width, 2)
+    got = jaxshear.sample_bands(f, "square", "site", temperature=1e8, samples=draws, seed=3)
+    steps = np.bincount(got.step_index.ravel(), minlength=3)
+    assert stats.chisquare(steps).pvalue > ALPHA, steps
+    ends = np.bincount(got.rows[:, -1], minlength=width)
+    assert stats.chisquare(ends).pvalue > ALPHA, ends
+    assert math.isclose(got.log_z, math.log(width * 3 ** (length - 1)), abs_tol=1e-6)
+
+
+def test_hard_cases_stay_finite():
+    # an all-equal field: a uniform measure, log Z = log(paths) - E / T exactly in float64
+    f = np.full((7, 5), 0.375)
+    for t in (1e-8, 1.0, 1e8):
+        got = jaxshear.partition_function(f, temperature=t)
+        want = math.log(5 * 3**6) - 7 * 0.375 / t
+        assert math.isclose(got, want, rel_tol=1e-12), (t, got, want)
+    # extreme temperatures in float32: finite, no overflow
+    rng = np.random.default_rng(0)
+    g = rng.random((16, 16))
+    for t in (1e-8, 1e8):
+        for dtype in ("float32", "float64"):
+            z = jaxshear.partition_function(g, temperature=t, dtype=dtype)
+            assert np.isfinite(z), (t, dtype)
+            b = jaxshear.sample_bands(g, temperature=t, samples=4, dtype=dtype)
+            assert np.all(np.isfinite(b.energy))
+    e_min = jaxshear.find_band(g).energy
+    z = jaxshear.partition_function(g, temperature=1e-8, dtype="float32")
+    assert math.isclose(-z * 1e-8, e_min, rel_tol=1e-5)
+    # fixed ends with unreachable sites: the draws start and end where they must
+    b = jaxshear.sample_bands(
+        g, "tilted", "site", temperature=0.1, samples=16, start_row=0, end_row=3
+    )
+    assert np.all(b.rows[:, 0] == 0)
+    assert np.all(b.rows[:, -1] == 3)
+    assert np.isfinite(b.log_z)
+    assert np.all(np.abs(np.diff(b.rows, axis=1) % 16) != 0)  # tilted: steps -1, +1
+
+
+def test_a_large_lattice_in_float32():
+    """4096 x 4096 sites in float32: log Z finite, the energy of a draw on the order of
+    the ground state's."""
+    rng = np.random.default_rng(1)
+    f = rng.random((4096, 4096), dtype=np.float32)
+    z = jaxshear.partition_function(f, temperature=0.05, dtype="float32")
+    assert np.isfinite(z)
+    assert -0.05 * z / 4096 < 0.5  # free energy per column below the mean density
+
+
+@pytest.mark.parametrize(
+    ("kw", "message"),
+    [
+        ({"temperature": 0}, "temperature must be finite and > 0 (T = 0 is the minimal path"),
+        ({"temperature": -1.0}, "temperature must be finite and > 0"),
+        ({"temperature": float("nan")}, "temperature must be finite and > 0"),
+        ({"temperature": True}, "temperature must be a real number > 0"),
+        ({"temperature": 1.0, "dtype": "float16"}, "dtype must be one of"),
+        ({"temperature": 1.0, "objective": "mean"}, "objective must be 'min' or 'max'"),
+    ],
+)
+def test_bad_input_is_one_line(kw, message):
+    with pytest.raises((ValueError, TypeError)) as err:
+        jaxshear.partition_function(np.zeros((4, 4)), **kw)
+    assert message in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_the_hierarchical_lattice_is_refused_in_one_line():
+    with pytest.raises(ValueError, match="not implemented on the hierarchical lattice"):
+        jaxshear.partition_function(np.zeros((4, 4)), "hierarchical", "bond", temperature=1.0)
