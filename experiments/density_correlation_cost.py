@@ -57,8 +57,8 @@ def kernel_costs(n, batch, chunk, repeat):
                 state[0], rec = k["chunk"](state[0], seed, ids, jnp.int64(0), jnp.int64(chunk))
                 jax.block_until_ready(rec)
 
-            def measure_once(k=k, state=state):
-                jax.block_until_ready(k["measure"](state[0], jnp.int64(0)))
+            def measure_once(k=k, ids=ids, seed=seed, state=state):
+                jax.block_until_ready(k["measure"](state[0], seed, ids, jnp.int64(0)))
 
             chunk_once()
             measure_once()

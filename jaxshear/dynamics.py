@@ -15,13 +15,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxshear import cells, hierarchical, observables, rng, transfer
+from jaxshear import cells, hierarchical, observables, rng, thermal, transfer
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.distributions import UNIFORM, Family
 from jaxshear.lattice import Lattice, check_ends
 from jaxshear.observables import DEFAULT, Step, check_observables, records_for
 
 OBJECTIVES = ("min", "max")
+CHOICE = transfer.CHOICE_DTYPE
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,9 +46,11 @@ class Model:
     start_row: int | None = None
     end_row: int | None = None
     waiting_times: tuple[int, ...] = ()
+    temperature: float = 0.0
 
     def __post_init__(self) -> None:
         lat, arith = self.lattice, self.arithmetic
+        object.__setattr__(self, "temperature", self._checked_temperature())
         object.__setattr__(self, "observables", check_observables(self.observables, lat))
         object.__setattr__(self, "waiting_times", self._checked_waiting_times())
         if self.objective not in OBJECTIVES:
@@ -67,6 +70,22 @@ class Model:
                     f"{self.arithmetic.mode}: use exact arithmetic or fewer bits"
                 )
         arith.check_size(lat.n_cells, self.max_level, self._top_law())
+
+    def _checked_temperature(self) -> float:
+        """T >= 0: 0 is the minimal band (the exact min-plus engine), T > 0 the Gibbs band
+        (:mod:`jaxshear.thermal`), on the square and tilted lattices."""
+        t = self.temperature
+        if isinstance(t, bool) or not isinstance(t, int | float | np.integer | np.floating):
+            raise ValueError(f"temperature must be a real number >= 0, got {t!r}")
+        t = float(t)
+        if not (np.isfinite(t) and t >= 0):
+            raise ValueError(f"temperature must be finite and >= 0, got {self.temperature!r}")
+        if t > 0 and self.lattice.is_hierarchical:
+            raise ValueError(
+                f"temperature: the Gibbs band (T > 0) runs on the square and tilted lattices "
+                f"only, not on the hierarchical lattice yet (got temperature = {t!r})"
+            )
+        return t
 
     def _checked_waiting_times(self) -> tuple[int, ...]:
         tw = self.waiting_times
@@ -175,6 +194,41 @@ class Model:
             end = lat.compact_site(lat.length - 1, self.end_row)
         return transfer.solve(lat, field, start, end, inf, cells)
 
+    @property
+    def thermal_dtype(self):
+        """The dtype of the Gibbs band's free energies: float32 in float32 mode, float64
+        otherwise (exact mode: the densities of the exact levels, in float64)."""
+        return jnp.float32 if self.arithmetic.mode == "float32" else jnp.float64
+
+    def thermal_cost(self, field):
+        """The costs whose Gibbs measure exp(-cost / T) draws the band: the densities
+        (negated when maximising, so that "max" draws exp(+E / T)). In the float modes the
+        stored numbers themselves; in exact mode the densities of the levels."""
+        if not self.arithmetic.exact:
+            return field
+        k, c2 = self.grid
+        dt = self.thermal_dtype
+        value = (self.decode(field).astype(dt) * 2 + c2) * jnp.asarray(2.0 ** -(k + 1), dt)
+        return -value if self.objective == "max" else value
+
+    def sample(self, field, key, t):
+        """The Gibbs band (T > 0) of one stored field at step t: the forward scan of free
+        energies and a backward sampling with the words of (key, t)
+        (:func:`jaxshear.rng.thermal_words`). Its ``energy`` and ``cells`` are those of
+        the stored numbers (as :meth:`solve` gives them), so every observable reads it as
+        it reads the minimal band."""
+        lat = self.lattice
+        start = None if self.start_row is None else lat.compact_site(0, self.start_row)
+        end = None if self.end_row is None else lat.compact_site(lat.length - 1, self.end_row)
+        cost = self.thermal_cost(field)
+        fronts = thermal.free_energy_fronts(lat, cost, self.temperature, start)
+        words = rng.thermal_words(key, t, lat.length)
+        u = thermal.uniforms_of(words, cost.dtype)
+        band = thermal.sample_band(lat, cost, fronts, self.temperature, u, end)
+        stored = field[lat.band_index(band.j, band.k)]
+        energy = jnp.sum(stored.astype(self.dtype))
+        return transfer.Band(j=band.j, k=band.k.astype(CHOICE), energy=energy, cells=stored)
+
     # --- what the observables need (their registry: jaxshear.observables) ---------------
     @property
     def entries(self) -> tuple[observables.Observable, ...]:
@@ -269,7 +323,7 @@ class Sweep:
     def derive(self, model, state):
         return state
 
-    def find(self, model, state):
+    def find(self, model, state, key=None, t=None):
         band = model.solve(state.field, cells=not model.arithmetic.exact)
         return band, band.cells
 
@@ -300,7 +354,7 @@ class Recursion:
         pyramid = hierarchical.full_recursion(state.field, *_geometry(model.lattice))
         return state._replace(pyramid=pyramid)
 
-    def find(self, model, state):
+    def find(self, model, state, key=None, t=None):
         blocks = hierarchical.band_blocks(state.pyramid, state.field, *_geometry(model.lattice))
         return transfer.Band(j=blocks.rows, k=None, energy=blocks.energy), blocks
 
@@ -327,12 +381,26 @@ class Recursion:
         )
 
 
-SWEEP, RECURSION = Sweep(), Recursion()
+class Gibbs(Sweep):
+    """The square and tilted lattices at T > 0: each step's band is drawn from the Gibbs
+    measure of the field (:meth:`Model.sample`, with the words of the sample's key and
+    the step), everything else as :class:`Sweep`."""
+
+    def find(self, model, state, key=None, t=None):
+        if key is None or t is None:
+            raise ValueError("the Gibbs band (temperature > 0) needs the sample's key and t")
+        band = model.sample(state.field, key, t)
+        return band, band.cells
 
 
-def finder(model: Model) -> Sweep | Recursion:
-    """How the model's lattice finds its band."""
-    return RECURSION if model.lattice.is_hierarchical else SWEEP
+SWEEP, RECURSION, GIBBS = Sweep(), Recursion(), Gibbs()
+
+
+def finder(model: Model) -> Sweep | Recursion | Gibbs:
+    """How the model's lattice finds its band (at T > 0: draws it)."""
+    if model.lattice.is_hierarchical:
+        return RECURSION
+    return GIBBS if model.temperature > 0 else SWEEP
 
 
 def with_pyramid(model: Model, state: State) -> State:
@@ -362,10 +430,11 @@ def band_index(lat: Lattice, band: transfer.Band) -> tuple[jax.Array, ...]:
     return lat.band_index(band.j, band.k)
 
 
-def find(model: Model, state: State):
+def find(model: Model, state: State, key=None, t=None):
     """The band B_t of one sample's state: (band, what the lattice needs to update its
-    derived state after the refresh: the block rows on the hierarchical lattice)."""
-    return finder(model).find(model, state)
+    derived state after the refresh: the block rows on the hierarchical lattice). At
+    T > 0 it is drawn with the words of the sample's ``key`` and the step ``t``."""
+    return finder(model).find(model, state, key, t)
 
 
 def band_levels(model: Model, field: jax.Array, index) -> jax.Array:
@@ -401,11 +470,12 @@ def records_of(
     return out
 
 
-def measure(model: Model, state: State, t=None):
-    """Find the band of the state's field (at step ``t``). Returns (band, its level sum,
+def measure(model: Model, state: State, t=None, key=None):
+    """Find the band of the state's field (at step ``t``; at T > 0 drawn with the
+    sample's ``key``: the band the step at t draws). Returns (band, its level sum,
     records)."""
     lat = model.lattice
-    band, _ = find(model, state)
+    band, _ = find(model, state, key, t)
     levels = None
     if not model.arithmetic.exact:
         levels = band_levels(model, state.field, band_index(lat, band))
@@ -473,7 +543,7 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
     of one."""
     lat, how = model.lattice, finder(model)
     axes = batch_axes(model, state)
-    band, found = jax.vmap(lambda st: how.find(model, st), in_axes=(axes,))(state)
+    band, found = jax.vmap(lambda st, k: how.find(model, st, k, t), in_axes=(axes, 0))(state, keys)
     index = _batch_index(jax.vmap(lambda b: band_index(lat, b))(band), how.field_axis)
     new_levels = jax.vmap(lambda k: draw(model, k, t))(keys)
     levels = None  # the old levels of the band's cells: float modes need them (exact mode

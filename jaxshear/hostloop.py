@@ -315,7 +315,7 @@ class _BatchRun:
                 if later.size:
                     n = min(n, int(later[0]) - self.t)
                 if np.any(grid == self.t):
-                    got = kernels["measure"](self.state, jnp.int64(self.t))
+                    got = kernels["measure"](self.state, seed, self.ids, jnp.int64(self.t))
                     measured = {k: np.asarray(got[k]) for k in points}
             self.state, out = kernels["chunk"](
                 self.state, seed, self.ids, jnp.int64(self.t), jnp.int64(n)
@@ -337,7 +337,8 @@ class _BatchRun:
 
     def finish(self) -> None:
         """Measure the final field (t = steps) without refreshing it."""
-        out = self.ens._kernels()["measure"](self.state, jnp.int64(self.t))
+        seed = jnp.asarray(self.ens.seed, jnp.int64)
+        out = self.ens._kernels()["measure"](self.state, seed, self.ids, jnp.int64(self.t))
         self.final = {k: np.asarray(v) for k, v in out.items()}
         if not self.ens.keep_states:
             self.state = None  # its records and snapshots are all that is kept

@@ -60,10 +60,12 @@ def _relayout(model: Model, state):
     return state._replace(field=jnp.moveaxis(state.field, 0, dynamics.field_axis(model)))
 
 
-def _measure_local(model: Model, state, t):
+def _measure_local(model: Model, state, seed, samples, t):
+    keys = jax.vmap(lambda s: rng.sample_key(seed, s))(samples)
     return jax.vmap(
-        lambda st: dynamics.measure(model, st, t)[2], in_axes=(dynamics.batch_axes(model, state),)
-    )(state)
+        lambda st, k: dynamics.measure(model, st, t, k)[2],
+        in_axes=(dynamics.batch_axes(model, state), 0),
+    )(state, keys)
 
 
 def _state_specs(model: Model):
@@ -107,7 +109,7 @@ def _fixed_kernels(model: Model, devices: tuple) -> dict:
         "state_sharding": shardings,
         "initial": _sharded(mesh, functools.partial(_initial_local, model), (rep, s), st),
         "from_levels": _sharded(mesh, functools.partial(_from_levels_local, model), (s,), st),
-        "measure": _sharded(mesh, functools.partial(_measure_local, model), (st, rep), s),
+        "measure": _sharded(mesh, functools.partial(_measure_local, model), (st, rep, s, rep), s),
         "derive": _sharded(
             mesh, functools.partial(_derive_local, model), (st._replace(pyramid=None),), st
         ),

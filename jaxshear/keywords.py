@@ -48,6 +48,7 @@ def make_model(
     start_row=None,
     end_row=None,
     waiting_times=(),
+    temperature=0.0,
 ) -> Model:
     """The validated Model of the keyword form of :func:`jaxshear.simulate` (the refresh
     law defaults to the initial one)."""
@@ -61,6 +62,7 @@ def make_model(
         start_row=start_row,
         end_row=end_row,
         waiting_times=waiting_times,
+        temperature=temperature,
     )
 
 

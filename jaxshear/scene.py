@@ -239,6 +239,7 @@ class Scene:
     objective: str = "min"  # or "max": the band maximises the summed density
     start_row: int | None = None  # fixed start (point-to-line)
     end_row: int | None = None  # and fixed end (point-to-point)
+    temperature: float = 0.0  # T > 0: the band drawn from the Gibbs measure (docs/model.md)
     output: str | None = None
 
     def __post_init__(self):
@@ -322,6 +323,14 @@ class Scene:
             arith = Arithmetic(self.arithmetic, self.bits)
         except (TypeError, ValueError) as e:
             raise SceneError(str(e)) from None
+        t = self.temperature
+        if isinstance(t, bool) or not isinstance(t, int | float):
+            _fail("temperature", "must be a real number >= 0", t)
+        if not (math.isfinite(t) and t >= 0):
+            _fail("temperature", "must be finite and >= 0", t)
+        if t > 0 and hier:
+            _fail("temperature", "> 0 runs on the square and tilted lattices only", t)
+        set_(self, "temperature", float(t))
         aging = any(registry.OBSERVABLES[o].waiting_times for o in self.observables)
         shortest = min(s / n for n, s in zip(self.sizes, self.steps_per_size, strict=True))
         models = {}
@@ -357,6 +366,7 @@ class Scene:
                     start_row=self.start_row,
                     end_row=self.end_row,
                     waiting_times=waiting,
+                    temperature=self.temperature,
                 )
             except ValueError as e:
                 raise SceneError(f"{e} (at size {n})") from None
@@ -416,6 +426,8 @@ class Scene:
             v = getattr(self, f.name)
             if v is None or (f.name == "aging" and v == Aging()):
                 continue  # (an empty aging table is left out: scenes without one read as before)
+            if f.name == "temperature" and v == 0.0:
+                continue  # (T = 0, the paper's band, is left out: scenes read as before)
             if isinstance(v, Family):
                 v = v.to_dict()
             elif dataclasses.is_dataclass(v):

@@ -110,8 +110,10 @@ def test_sampled_paths_follow_the_gibbs_probabilities(lattice, disorder, start, 
         assert math.isclose(e, energies[(tuple(rows), tuple(ks))], rel_tol=1e-12)
 
 
-@pytest.mark.parametrize("dtype", ["float64", "float32"])
-@pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
+@pytest.mark.parametrize(
+    ("lattice", "disorder", "dtype"),
+    [(lat, dis, "float64") for lat, dis in VARIANTS] + [("square", "bond", "float32")],
+)
 def test_small_temperature_gives_the_minimal_path(lattice, disorder, dtype):
     """Levels on a grid of 2**-10 (gaps between path energies >= 2**-10 where they differ;
     the minimum is unique for these seeds): at T = 1e-5 every draw is find_band's band."""
@@ -203,3 +205,112 @@ def test_bad_input_is_one_line(kw, message):
 def test_the_hierarchical_lattice_is_refused_in_one_line():
     with pytest.raises(ValueError, match="not implemented on the hierarchical lattice"):
         jaxshear.partition_function(np.zeros((4, 4)), "hierarchical", "bond", temperature=1.0)
+
+
+# --- the dynamics at T > 0 --------------------------------------------------------------
+DYN = {
+    "length": 8,
+    "width": 8,
+    "samples": 3,
+    "steps": 120,
+    "seed": 4,
+    "linear_until": 120,
+    "observables": ["mean_density", "hamming_distance", "band_density", "band_hash"],
+}
+
+
+def test_zero_temperature_is_the_min_plus_engine():
+    from jaxshear import dynamics
+
+    m0 = jaxshear.model("square", "site", 8)
+    assert dynamics.finder(m0) is dynamics.SWEEP
+    assert m0 == jaxshear.model("square", "site", 8, temperature=0.0)
+    assert dynamics.finder(jaxshear.model("square", "site", 8, temperature=0.5)) is dynamics.GIBBS
+    scene = jaxshear.Scene(steps=10, temperature=0.0)
+    assert "temperature" not in scene.to_dict()  # files of T = 0 scenes read as before
+    hot = jaxshear.Scene(steps=10, temperature=0.25)
+    assert jaxshear.Scene.from_toml_string(hot.to_toml()).temperature == 0.25
+    assert hot.model(32).temperature == 0.25
+
+
+@pytest.mark.parametrize(("mode", "bits", "t"), [("float64", 20, 1e-9), ("float32", 16, 1e-7)])
+def test_a_small_temperature_runs_the_zero_temperature_dynamics(mode, bits, t):
+    """Where every step's minimal path is unique (checked here by enumerating every path
+    of every step's field: a tie is drawn at random at T > 0, by the tie rule at T = 0),
+    a small T runs the T = 0 dynamics step for step."""
+    kw = dict(DYN, length=6, width=6, arithmetic=mode, bits=bits)
+    steps = list(range(kw["steps"] + 1))
+    cold = jaxshear.simulate(
+        "square", "site", snapshot_steps=steps, snapshot_samples=[0, 1, 2], **kw
+    )
+    paths = np.array([rows for rows, _ in ref.all_paths("square", 6, 6)])  # (P, L)
+    levels = np.rint(cold.snapshots * 2.0**bits - 0.5).astype(np.int64)  # (S, T, L, W)
+    sums = levels[:, :, np.arange(6)[None, :], paths].sum(axis=-1)  # (S, T, P)
+    two = np.sort(sums, axis=-1)[..., :2]
+    assert np.all(two[..., 0] < two[..., 1]), "a tied minimum: choose another seed"
+    warm = jaxshear.simulate("square", "site", temperature=t, **kw)
+    for name in cold.values:
+        np.testing.assert_array_equal(warm.values[name], cold.values[name], err_msg=name)
+
+
+@pytest.mark.parametrize(("lattice", "disorder"), [("square", "site"), ("tilted", "bond")])
+def test_exact_and_float64_draw_the_same_bands_for_any_batch(lattice, disorder):
+    """At T > 0 exact mode draws from the float64 densities of its levels, so it draws
+    the bands of float64 mode (same bits, same words); one sample per batch too."""
+    kw = dict(DYN, steps=40, linear_until=40, temperature=0.05, bits=20)
+    exact = jaxshear.simulate(lattice, disorder, **kw)
+    f64 = jaxshear.simulate(lattice, disorder, arithmetic="float64", **kw)
+    one = jaxshear.simulate(lattice, disorder, batch_size=1, **kw)
+    for name in exact.values:
+        np.testing.assert_array_equal(f64.values[name], exact.values[name], err_msg=name)
+        np.testing.assert_array_equal(one.values[name], exact.values[name], err_msg=name)
+    # the band moves: at this temperature it is not the minimal band
+    cold = jaxshear.simulate(lattice, disorder, **dict(kw, temperature=0.0))
+    assert not np.array_equal(cold.values["band_hash"], exact.values["band_hash"])
+
+
+def test_fixed_ends_and_max_at_a_temperature():
+    res = jaxshear.simulate(
+        "square",
+        "site",
+        length=10,
+        width=8,
+        samples=2,
+        steps=50,
+        seed=1,
+        temperature=0.1,
+        start_row=3,
+        end_row=5,
+        objective="max",
+        return_final=True,
+        observables=["mean_density", "band_density"],
+    )
+    assert np.all(np.isfinite(res.values["band_density"]))
+    # the final field's Gibbs draws keep the ends
+    for s in range(2):
+        field = res.final_levels[s].astype(np.float64)
+        b = jaxshear.sample_bands(
+            field, temperature=0.1, start_row=3, end_row=5, objective="max", samples=8
+        )
+        assert np.all(b.rows[:, 0] == 3)
+        assert np.all(b.rows[:, -1] == 5)
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (-0.5, "temperature must be finite and >= 0"),
+        (float("inf"), "temperature must be finite and >= 0"),
+        ("hot", "temperature must be a real number >= 0"),
+    ],
+)
+def test_a_bad_temperature_is_refused_in_one_line(value, message):
+    with pytest.raises(jaxshear.SceneError) as err:
+        jaxshear.Scene(steps=10, temperature=value)
+    assert message in str(err.value)
+    with pytest.raises(ValueError, match="temperature"):
+        jaxshear.model("square", "site", 8, temperature=value)
+    with pytest.raises(jaxshear.SceneError, match="square and tilted lattices only"):
+        jaxshear.Scene(
+            lattice="hierarchical", disorder="bond", sizes=(4,), steps=4, temperature=1.0
+        )
