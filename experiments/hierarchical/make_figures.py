@@ -42,7 +42,7 @@ from jaxshear.plots import partial_note
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 sys.path.insert(0, str(HERE.parent))
-from scenes import figures_output  # noqa: E402
+from scenes import collapse_verdict, figures_output  # noqa: E402
 
 ALPHAS = {"t/N": 1.0, "t/N^(1/ln 2)": 1 / math.log(2), "t/N^(1/log10 2)": 1 / math.log10(2)}
 
@@ -346,15 +346,6 @@ def main(argv=None) -> int:
 
 
 Z_AGREE = 2.0  # two values differ if they are more than this many combined errors apart
-
-
-def collapse_verdict(q: float) -> str:
-    """The rule for a collapse: S <= 2 within errors, S <= 10 close, else not."""
-    if q <= 2:
-        return "collapse within errors"
-    if q <= 10:
-        return "close, but not within errors"
-    return "no collapse within errors"
 
 
 def readme(scene, runs, geoms, collapse_big, fits, alphas, tests, scales, timings, gen) -> str:

@@ -37,7 +37,7 @@ from jaxshear.plots import partial_note
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 sys.path.insert(0, str(HERE.parent))
-from scenes import figures_output  # noqa: E402
+from scenes import collapse_verdict, figures_output  # noqa: E402
 
 VARIANTS = [
     ("fig2_fig3", "square", "site"),
@@ -259,15 +259,6 @@ def power_slope(ns, values) -> tuple[float, float]:
     xm = np.sum(w * x) / np.sum(w)
     slope = np.sum(w * (x - xm) * np.log(v)) / np.sum(w * (x - xm) ** 2)
     return float(slope), float(1 / np.sqrt(np.sum(w * (x - xm) ** 2)))
-
-
-def collapse_verdict(q: float) -> str:
-    """The rule for a collapse: S <= 2 within errors, S <= 10 close, else not."""
-    if q <= 2:
-        return "collapse within errors"
-    if q <= 10:
-        return "close, but not within errors"
-    return "no collapse within errors"
 
 
 def measure(main, loaded, profiles, snaps_n, n_var) -> dict:
