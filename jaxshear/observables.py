@@ -802,7 +802,49 @@ AGING = (
         bound=_correlation_bound,
     ),
 )
-BUILTIN = BUILTIN + AGING
+
+
+def _ground_sum(step: Step):
+    """Level sum of the minimal band (the ground state) of the step's field: the T = 0
+    sweep, run only for the observable that asks for it."""
+    model = step.model
+    ground = model.solve(step.field, cells=not model.arithmetic.exact)
+    if model.arithmetic.exact:
+        energy = ground.energy.astype(jnp.int64)
+        if model.objective == "max":  # the sweep summed max_level - m
+            return model.lattice.band_cells * model.max_level - energy
+        return energy
+    return jnp.sum(model.decode(ground.cells))
+
+
+def _energy_excess(step: Step):
+    """The band's level sum above the ground state's (below it when maximising): >= 0,
+    0 at T = 0 where the band is the ground state."""
+    excess = step.band_sum - _ground_sum(step)
+    return excess if step.model.objective == "min" else -excess
+
+
+def per_band_cell_density(raw: int, count: int, scale: Scale) -> float:
+    """A level difference per band cell as a density (the offset c cancels)."""
+    return raw / (count * scale.band_cells * 2 ** scale.grid[0])
+
+
+THERMAL = (
+    Observable(
+        "band_energy_excess",
+        "the shear band's summed density minus the minimal path's (the ground state of the "
+        "same field), per band cell: 0 at temperature 0, the thermal excess at T > 0 (the "
+        "maximal path's minus the band's when maximising)",
+        "1",
+        "none (finite temperature)",
+        record="energy_excess",
+        compute=_energy_excess,
+        value=per_band_cell_density,
+        lattices=("square", "tilted"),
+        bound=lambda model: model.lattice.band_cells * model.max_level,
+    ),
+)
+BUILTIN = BUILTIN + AGING + THERMAL
 NAMES = tuple(o.name for o in BUILTIN)  # the built-in observables
 DEFAULT = ("mean_density", "hamming_distance", "band_density")  # the paper's figures
 

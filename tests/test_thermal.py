@@ -314,3 +314,51 @@ def test_a_bad_temperature_is_refused_in_one_line(value, message):
         jaxshear.Scene(
             lattice="hierarchical", disorder="bond", sizes=(4,), steps=4, temperature=1.0
         )
+
+
+@pytest.mark.parametrize(
+    ("lattice", "disorder", "objective", "t"),
+    [
+        ("square", "site", "min", 0.0),
+        ("square", "site", "min", 0.05),
+        ("tilted", "bond", "max", 0.1),
+    ],
+)
+def test_the_energy_excess_is_the_band_against_the_ground_state(lattice, disorder, objective, t):
+    """band_energy_excess = (band's summed density - find_band's energy of the same field)
+    per band cell (signs swapped when maximising): 0 at T = 0, > 0 somewhere at T > 0."""
+    steps = 30
+    res = jaxshear.simulate(
+        lattice,
+        disorder,
+        length=8,
+        width=8,
+        samples=2,
+        steps=steps,
+        seed=2,
+        linear_until=steps,
+        temperature=t,
+        objective=objective,
+        observables=["band_density", "band_energy_excess"],
+        snapshot_steps=list(range(steps + 1)),
+        snapshot_samples=[0, 1],
+    )
+    cells = Lattice(lattice, disorder, 8, 8).band_cells
+    ground = np.array(
+        [
+            [
+                jaxshear.find_band(
+                    res.snapshots[s, i], lattice, disorder, objective=objective
+                ).energy
+                for i in range(steps + 1)
+            ]
+            for s in range(2)
+        ]
+    )
+    excess = res.values["band_energy_excess"]
+    sign = 1 if objective == "min" else -1
+    np.testing.assert_allclose(
+        excess, sign * (res.values["band_density"] - ground / cells), rtol=0, atol=1e-12
+    )
+    assert np.all(excess >= 0)
+    assert (np.any(excess > 0)) == (t > 0)
