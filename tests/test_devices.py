@@ -4,6 +4,7 @@ import os
 import textwrap
 
 import numpy as np
+import pytest
 from conftest import python
 
 # One process with 2 CPU devices runs every case on one device and split over both, and
@@ -103,6 +104,7 @@ FLAGS_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.extended
 def test_results_are_bit_identical_with_and_without_loop_hoisting(tmp_path):
     """jaxshear's default XLA flags (added at import to the user's) change speed only: a
     process that never hoists a while loop (threshold 0) gives the same bits."""

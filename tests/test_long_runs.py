@@ -328,7 +328,13 @@ def cli(tmp_path, *args, **changes):
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "point", ["batch_written:3", "before_rename:4", "manifest_written:2", "random"]
+    "point",
+    [
+        "batch_written:3",
+        pytest.param("before_rename:4", marks=pytest.mark.extended),
+        pytest.param("manifest_written:2", marks=pytest.mark.extended),
+        "random",
+    ],
 )
 def test_sigkill_at_any_moment_then_resume_is_bitwise_equal(tmp_path, reference, point):
     (tmp_path / "long.toml").write_text(SCENE)

@@ -8,11 +8,12 @@ from collections import Counter
 import numpy as np
 import pytest
 import reference as ref
-from conftest import VARIANTS
+from conftest import VARIANTS, StopAfter, assert_same_dataset
 from scipy import stats
 
 import jaxshear
 from jaxshear.lattice import Lattice
+from jaxshear.runner import Checkpointing, merge, run
 
 ALPHA = 1e-3  # significance level of the chi-square tests (fixed seeds: deterministic)
 
@@ -253,7 +254,10 @@ def test_a_small_temperature_runs_the_zero_temperature_dynamics(mode, bits, t):
         np.testing.assert_array_equal(warm.values[name], cold.values[name], err_msg=name)
 
 
-@pytest.mark.parametrize(("lattice", "disorder"), [("square", "site"), ("tilted", "bond")])
+@pytest.mark.parametrize(
+    ("lattice", "disorder"),
+    [("square", "site"), pytest.param("tilted", "bond", marks=pytest.mark.extended)],
+)
 def test_exact_and_float64_draw_the_same_bands_for_any_batch(lattice, disorder):
     """At T > 0 exact mode draws from the float64 densities of its levels, so it draws
     the bands of float64 mode (same bits, same words); one sample per batch too."""
@@ -362,3 +366,30 @@ def test_the_energy_excess_is_the_band_against_the_ground_state(lattice, disorde
     )
     assert np.all(excess >= 0)
     assert (np.any(excess > 0)) == (t > 0)
+
+
+def test_a_warm_run_resumes_and_splits_into_the_whole(tmp_path):
+    """At T > 0 the draws depend on (seed, sample, t) only: a run stopped and resumed, or
+    split by samples and merged, equals the whole run bit for bit (with the grid-point
+    measurement of the final field drawing the band the next step would draw)."""
+    s = jaxshear.Scene(
+        name="warm",
+        sizes=(8,),
+        samples=3,
+        steps=100,
+        seed=9,
+        temperature=0.05,
+        observables=("mean_density", "hamming_distance", "band_energy_excess"),
+    )
+    whole = run(s, output=tmp_path / "whole.nc", progress=False, chunk=16)
+    parts = [tmp_path / "p0.nc", tmp_path / "p1.nc"]
+    run(s, output=parts[0], progress=False, samples=(0, 1), chunk=16)
+    run(s, output=parts[1], progress=False, samples=(1, 3), chunk=16)
+    assert_same_dataset(merge(parts), whole, attrs=False)
+    out = tmp_path / "resumed.nc"
+    ck = Checkpointing(every_chunks=2, every_minutes=None)
+    partial = run(s, output=out, progress=False, chunk=16, checkpoint=ck, stop=StopAfter(3))
+    assert partial.attrs["partial"] == 1
+    done = run(s, output=out, progress=False, chunk=16, checkpoint=ck, resume=True)
+    assert_same_dataset(done, whole, attrs=False)
+    assert jaxshear.scene_of(done).temperature == 0.05
