@@ -204,6 +204,7 @@ def test_a_stopped_run_checkpoints_its_parts_and_the_same_run_continues(
     assert_same_dataset(ds, long_reference, attrs=False)
 
 
+@pytest.mark.extended  # the command-line form of the stopped-run test above
 def test_the_command_line_stops_on_ctrl_c_and_the_same_command_continues(tmp_path, long_reference):
     (tmp_path / "dl.toml").write_text(LONG)
     args = [

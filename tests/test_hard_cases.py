@@ -13,7 +13,10 @@ from jaxshear.lattice import Lattice
 
 
 # --- ties -----------------------------------------------------------------------------
-@pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
+@pytest.mark.parametrize(
+    ("lattice", "disorder"),
+    [VARIANTS[0], *(pytest.param(*v, marks=pytest.mark.extended) for v in VARIANTS[1:])],
+)
 @pytest.mark.parametrize("levels", [1, 2, 3, 4])
 def test_tie_heavy_fields_give_the_documented_band_in_every_mode(lattice, disorder, levels):
     """Constant (1 level), two-level and few-level fields: the band is the minimal path of
