@@ -72,19 +72,15 @@ class Model:
         arith.check_size(lat.n_cells, self.max_level, self._top_law())
 
     def _checked_temperature(self) -> float:
-        """T >= 0: 0 is the minimal band (the exact min-plus engine), T > 0 the Gibbs band
-        (:mod:`jaxshear.thermal`), on the square and tilted lattices."""
+        """T >= 0: 0 is the minimal band (the exact min-plus engine, the exact recursion
+        on the hierarchical lattice), T > 0 the Gibbs band (:mod:`jaxshear.thermal`,
+        :class:`GibbsRecursion`)."""
         t = self.temperature
         if isinstance(t, bool) or not isinstance(t, int | float | np.integer | np.floating):
             raise ValueError(f"temperature must be a real number >= 0, got {t!r}")
         t = float(t)
         if not (np.isfinite(t) and t >= 0):
             raise ValueError(f"temperature must be finite and >= 0, got {self.temperature!r}")
-        if t > 0 and self.lattice.is_hierarchical:
-            raise ValueError(
-                f"temperature: the Gibbs band (T > 0) runs on the square and tilted lattices "
-                f"only, not on the hierarchical lattice yet (got temperature = {t!r})"
-            )
         return t
 
     def _checked_waiting_times(self) -> tuple[int, ...]:
@@ -227,7 +223,9 @@ class Model:
         band = thermal.sample_band(lat, cost, fronts, self.temperature, u, end)
         stored = field[lat.band_index(band.j, band.k)]
         energy = jnp.sum(stored.astype(self.dtype))
-        return transfer.Band(j=band.j, k=band.k.astype(CHOICE), energy=energy, cells=stored)
+        log_z = thermal.log_partition(fronts, self.temperature, end)
+        k = band.k.astype(CHOICE)
+        return transfer.Band(j=band.j, k=k, energy=energy, cells=stored, log_z=log_z)
 
     # --- what the observables need (their registry: jaxshear.observables) ---------------
     @property
@@ -286,6 +284,11 @@ class Model:
             lat.length,
             lat.length - 1 if lat.has_bond_steps else lat.length,
             self.max_level,
+            (
+                observables.free_energy_form(self)
+                if "free_energy" in self.observables
+                else observables.NO_FREE_ENERGY
+            ),
         )
 
 
@@ -393,13 +396,50 @@ class Gibbs(Sweep):
         return band, band.cells
 
 
-SWEEP, RECURSION, GIBBS = Sweep(), Recursion(), Gibbs()
+class GibbsRecursion(Recursion):
+    """The hierarchical lattice at T > 0: every step computes the free energy of every
+    block from the field (the recursion of :func:`jaxshear.hierarchical.full_recursion`
+    with the log-sum-exp, on the Gibbs weights' costs, :meth:`Model.thermal_cost`, in the
+    model's ``thermal_dtype``), and the band draws each of its blocks' branches from the
+    weights of their children's windows on its way down
+    (:func:`jaxshear.hierarchical.gibbs_draw`, one uniform per block from the words of the
+    sample's key and the step). No pyramid is kept across steps: updated incrementally
+    along the band as at T = 0, a block's log-sum-exp recomputed alone rounded differently
+    from the same block in the full recursion (float32, 3 of 85 blocks one ulp apart after
+    30 steps), and a resumed run derives its state from the field, so the band must depend
+    on the field alone, bit for bit. The cost per step is then O(cells), as on the square
+    lattice at T > 0, against O(b N) for the exact incremental update at T = 0."""
+
+    def derive(self, model, state):
+        empty = jnp.zeros((0,), model.thermal_dtype)  # nothing derived is kept
+        return state._replace(pyramid=hierarchical.Pyramid(costs=empty))
+
+    def find(self, model, state, key=None, t=None):
+        if key is None or t is None:
+            raise ValueError("the Gibbs band (temperature > 0) needs the sample's key and t")
+        n, s, b = _geometry(model.lattice)
+        temperature = model.temperature
+        pyramid = hierarchical.full_recursion(model.thermal_cost(state.field), n, s, b, temperature)
+        words = rng.thermal_words(key, t, hierarchical.block_count(n, s))
+        u = thermal.uniforms_of(words, model.thermal_dtype)
+        draw = hierarchical.gibbs_draw(u, temperature, n, s, model.thermal_cost)
+        blocks = hierarchical.band_blocks(pyramid, state.field, n, s, b, draw=draw)
+        energy = jnp.sum(hierarchical.band_cells(blocks, s, b).astype(model.dtype))
+        log_z = -blocks.energy / jnp.asarray(temperature, blocks.energy.dtype)
+        return transfer.Band(j=blocks.rows, k=None, energy=energy, log_z=log_z), blocks
+
+    def refresh(self, model, state, blocks, index, new_levels):
+        new = model.encode(new_levels, state.field.dtype)  # (B, N)
+        return state._replace(field=cells.write(state.field, index, new))
 
 
-def finder(model: Model) -> Sweep | Recursion | Gibbs:
+SWEEP, RECURSION, GIBBS, GIBBS_RECURSION = Sweep(), Recursion(), Gibbs(), GibbsRecursion()
+
+
+def finder(model: Model) -> Sweep | Recursion | Gibbs | GibbsRecursion:
     """How the model's lattice finds its band (at T > 0: draws it)."""
     if model.lattice.is_hierarchical:
-        return RECURSION
+        return GIBBS_RECURSION if model.temperature > 0 else RECURSION
     return GIBBS if model.temperature > 0 else SWEEP
 
 
@@ -574,7 +614,12 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
 def step(model: Model, state: State, key, t) -> tuple[State, dict]:
     """One time step of one sample: :func:`step_batch` on a batch of one."""
     axes = batch_axes(model, state)
-    batch = jax.tree.map(lambda leaf, ax: jnp.expand_dims(leaf, ax), state, axes)
+
+    # the axes are a prefix of the state (one axis for the whole hierarchical pyramid)
+    def each(f, axes, tree):
+        return jax.tree.map(lambda ax, sub: jax.tree.map(lambda leaf: f(leaf, ax), sub), axes, tree)
+
+    batch = each(jnp.expand_dims, axes, state)
     new, records = step_batch(model, batch, jnp.expand_dims(key, 0), t)
-    one = jax.tree.map(lambda leaf, ax: jnp.squeeze(leaf, ax), new, batch_axes(model, new))
+    one = each(jnp.squeeze, batch_axes(model, new), new)
     return one, {k: v[0] for k, v in records.items()}

@@ -84,15 +84,30 @@ def _best(windows: jax.Array, b: int):
     return first_minimum(sums[..., beta] for beta in range(b))
 
 
-def full_recursion(bonds: jax.Array, n: int, s: int, b: int) -> Pyramid:
+def _free(windows: jax.Array, temperature) -> jax.Array:
+    """The free energy of blocks given the free energies of their children, shape
+    (..., s, b): -T log sum_beta exp(-(sum over the segments of branch beta) / T), the
+    log-sum-exp shifted by the smallest branch sum (no exponential overflows)."""
+    sums = windows.sum(axis=-2)
+    m = jnp.min(sums, axis=-1)
+    t = jnp.asarray(temperature, sums.dtype)
+    return m - t * jnp.log(jnp.sum(jnp.exp(-(sums - m[..., None]) / t), axis=-1))
+
+
+def full_recursion(bonds: jax.Array, n: int, s: int, b: int, temperature=None) -> Pyramid:
     """Every block's cost, bottom-up (a static loop over the n levels): level n - 1 from
-    the bond array, the coarser ones from the windows of their children."""
+    the bond array, the coarser ones from the windows of their children. With a
+    ``temperature`` T > 0 (float bonds): every block's free energy (:func:`_free`)."""
+
+    def reduce(w):
+        return _best(w, b)[0] if temperature is None else _free(w, temperature)
+
     xs, yb = bonds.shape
     tiles = bonds.reshape(xs // s, s, yb // b, b).transpose(0, 2, 1, 3)
     costs = [None] * n
-    costs[n - 1] = to_block_order(_best(tiles, b)[0], n - 1, s, b)
+    costs[n - 1] = to_block_order(reduce(tiles), n - 1, s, b)
     for k in range(n - 2, -1, -1):
-        costs[k] = _best(costs[k + 1].reshape((s * b) ** k, s, b), b)[0]
+        costs[k] = reduce(costs[k + 1].reshape((s * b) ** k, s, b))
     return Pyramid(costs=jnp.concatenate(costs))
 
 
@@ -128,7 +143,7 @@ def _choose(sums: jax.Array, *labels: jax.Array) -> tuple[jax.Array, ...]:
     return jax.lax.reduce((sums, *labels), inits, pick, (sums.ndim - 1,))[1:]
 
 
-def band_blocks(pyr: Pyramid, bonds: jax.Array, n: int, s: int, b: int) -> Blocks:
+def band_blocks(pyr: Pyramid, bonds: jax.Array, n: int, s: int, b: int, draw=None) -> Blocks:
     """The band's blocks at every level and the rows of its bonds: from the single level-0
     block down, each level's branches from the windows of their children (one gather of
     s**k windows at level k; the bond tiles at level n - 1).
@@ -138,7 +153,11 @@ def band_blocks(pyr: Pyramid, bonds: jax.Array, n: int, s: int, b: int) -> Block
     before the write and update the costs in place. A read that does not, such as a
     record of the energy sliced straight from the array (XLA fuses the slice into the
     record), makes it copy the whole pyramid every step (measured: about 2x slower at
-    n = 9, 5x at n = 11); so the energy is read by the gather of level 1 (n > 2)."""
+    n = 9, 5x at n = 11); so the energy is read by the gather of level 1 (n > 2).
+
+    ``draw``: None (the minimal band), or draw(k, window) -> the branch (int32, (s**k,))
+    of each band block of level k given the window of its children (the Gibbs band:
+    :func:`gibbs_draw`); ``energy`` is then the level-0 block's free energy."""
     off, sb = offsets(n, s, b), s * b
     energy = pyr.costs[0]  # replaced by a read in the gather of level 1 when n > 2
     branch = jnp.arange(b, dtype=jnp.int32)
@@ -156,10 +175,14 @@ def band_blocks(pyr: Pyramid, bonds: jax.Array, n: int, s: int, b: int) -> Block
         else:
             window = _windows(pyr.costs, (off[k + 1] + index[k] * sb,), (sb,))
             window = window.reshape(s**k, s, b)
-        sums = window.sum(axis=-2, dtype=window.dtype)
-        below, below_rows = _choose(
-            sums, index[k][:, None] * sb + branch, rows[:, None] * b + branch
-        )
+        if draw is None:
+            sums = window.sum(axis=-2, dtype=window.dtype)
+            below, below_rows = _choose(
+                sums, index[k][:, None] * sb + branch, rows[:, None] * b + branch
+            )
+        else:
+            pick = draw(k, window)
+            below, below_rows = index[k] * sb + pick, rows * b + pick
         choice.append(below_rows % b)
         rows = jnp.repeat(below_rows, s)
         windows.append(window)
@@ -212,3 +235,38 @@ def update(pyr: Pyramid, blocks: Blocks, new: jax.Array, n: int, s: int, b: int)
     equal to :func:`full_recursion` of the new field."""
     where, values = changes(blocks, new, n, s, b)
     return Pyramid(costs=write_cells(pyr.costs, (where,), values))  # as the engine writes
+
+
+# --- the Gibbs band (T > 0) --------------------------------------------------------------
+def block_count(n: int, s: int) -> int:
+    """The band's blocks over the levels 0..n-1 (one branch drawn for each): sum s**k."""
+    return sum(s**k for k in range(n))
+
+
+def gibbs_draw(uniforms: jax.Array, temperature, n: int, s: int, cost=None):
+    """The ``draw`` of :func:`band_blocks` for the Gibbs band: each band block of level k
+    takes branch beta with probability proportional to exp(-(sum over its segments of
+    the children's free energies) / T), by the inverse distribution function of its own
+    uniform (``uniforms``: :func:`block_count` of them, level 0 first, blocks in order).
+    ``cost`` turns the stored bonds of the level n - 1 tiles into costs."""
+    from jaxshear.thermal import _draw
+
+    starts = np.cumsum([0] + [s**k for k in range(n)])
+
+    def draw(k, window):
+        if k == n - 1 and cost is not None:
+            window = cost(window)
+        sums = window.sum(axis=-2)
+        t = jnp.asarray(temperature, sums.dtype)
+        u = uniforms[starts[k] : starts[k + 1]]
+        return jax.vmap(_draw)(-sums / t, u)
+
+    return draw
+
+
+def band_cells(blocks: Blocks, s: int, b: int) -> jax.Array:
+    """The band's bonds (stored numbers), (s**n,), in the order of its rows: the tiles'
+    entries of the chosen branches."""
+    tiles = blocks.tiles
+    branch = jnp.repeat(blocks.choice[-1], s).reshape(*tiles.shape[:2], 1)
+    return jnp.take_along_axis(tiles, branch, axis=2).reshape(-1)

@@ -86,14 +86,31 @@ def _item(model) -> int:
     return np.dtype(model.dtype).itemsize
 
 
+def _blocks(lat) -> int:
+    return sum((lat.segments * lat.branches) ** k for k in range(lat.generations))
+
+
 def pyramid_bytes(model) -> int:
     """One sample's hierarchical block pyramid (costs in the path dtype, levels
-    0..n-1); 0 on the other lattices."""
+    0..n-1), kept across steps at T = 0; 0 on the other lattices and at T > 0 (each
+    step computes it: :func:`thermal_bytes`)."""
     lat = model.lattice
-    if not lat.is_hierarchical:
+    if not lat.is_hierarchical or model.temperature > 0:
         return 0
-    blocks = sum((lat.segments * lat.branches) ** k for k in range(lat.generations))
-    return blocks * _item(model)
+    return _blocks(lat) * _item(model)
+
+
+def thermal_bytes(model) -> int:
+    """What one sample's step computes at T > 0 beside the field: the free energies (the
+    fronts of every column, or every block of the hierarchical lattice) in the model's
+    thermal dtype, and in exact mode the float64 densities of the levels; 0 at T = 0."""
+    if model.temperature == 0:
+        return 0
+    lat = model.lattice
+    item = np.dtype(model.thermal_dtype).itemsize
+    free = _blocks(lat) if lat.is_hierarchical else lat.length * lat.compact_width
+    densities = lat.n_cells if model.arithmetic.exact else 0
+    return (free + densities) * item
 
 
 def state_bytes(model) -> int:
@@ -125,6 +142,7 @@ def device_parts(model, chunk: int = 256) -> dict:
     work = small
     if not lat.is_hierarchical:
         work += lat.length * lat.compact_width  # int8 choices of one sweep
+    work += thermal_bytes(model)
     records = 8 * chunk * model.record_width
     chunk_bytes = state_bytes(model) + records + work
     initial = 12 * _public_cells(lat) + lat.n_cells * item + 2 * pyramid_bytes(model) + small
@@ -388,6 +406,7 @@ def working_set_bytes(model, chunk: int = 256) -> int:
     choices = lat.length * lat.compact_width
     if lat.is_hierarchical:  # the block pyramid: the costs of levels 0..n-1
         choices = pyramid_bytes(model)
+    choices += thermal_bytes(model)  # T > 0: the free energies the step computes
     small = 4 * (lat.compact_width + 2) * item + 16 * lat.length + 8 * chunk * 3
     return field + choices + small
 

@@ -328,8 +328,6 @@ class Scene:
             _fail("temperature", "must be a real number >= 0", t)
         if not (math.isfinite(t) and t >= 0):
             _fail("temperature", "must be finite and >= 0", t)
-        if t > 0 and hier:
-            _fail("temperature", "> 0 runs on the square and tilted lattices only", t)
         set_(self, "temperature", float(t))
         aging = any(registry.OBSERVABLES[o].waiting_times for o in self.observables)
         shortest = min(s / n for n, s in zip(self.sizes, self.steps_per_size, strict=True))

@@ -186,11 +186,6 @@ def _prepared(
 
     if lattice not in LATTICES:
         raise ValueError(f"lattice must be one of {LATTICES}, got {_short(lattice)}")
-    if lattice == "hierarchical":
-        raise ValueError(
-            "lattice: the Gibbs band is not implemented on the hierarchical lattice yet "
-            "(square and tilted only)"
-        )
     if disorder not in DISORDERS:
         raise ValueError(f"disorder must be one of {DISORDERS}, got {_short(disorder)}")
     if objective not in ("min", "max"):
@@ -217,6 +212,11 @@ def _prepared(
 
 
 def _log_z(lat, cost, t, start, end):
+    if lat.is_hierarchical:
+        from jaxshear import hierarchical
+
+        geometry = (lat.generations, lat.segments, lat.branches)
+        return -hierarchical.full_recursion(cost, *geometry, t).costs[0] / t
     return log_partition(free_energy_fronts(lat, cost, t, start), t, end)
 
 
@@ -268,8 +268,23 @@ class GibbsBands(NamedTuple):
 
 
 def _sample(lat, cost, t, start, end, words):
-    fronts = free_energy_fronts(lat, cost, t, start)
     u = jax.vmap(lambda w: uniforms_of(w, cost.dtype))(words)
+    if lat.is_hierarchical:
+        from jaxshear import hierarchical
+
+        n, s, b = lat.generations, lat.segments, lat.branches
+        pyr = hierarchical.full_recursion(cost, n, s, b, t)
+
+        def one(uu):
+            blocks = hierarchical.band_blocks(
+                pyr, cost, n, s, b, draw=hierarchical.gibbs_draw(uu, t, n, s)
+            )
+            return blocks.rows, jnp.sum(hierarchical.band_cells(blocks, s, b))
+
+        rows, energy = jax.vmap(one)(u)
+        k = jnp.zeros((rows.shape[0], lat.length - 1), jnp.int8)
+        return rows, k, energy, -pyr.costs[0] / t
+    fronts = free_energy_fronts(lat, cost, t, start)
     bands = jax.vmap(lambda uu: sample_band(lat, cost, fronts, t, uu, end))(u)
     return bands.j, bands.k, bands.energy, log_partition(fronts, t, end)
 
@@ -317,7 +332,12 @@ def sample_bands(
     )
     with jax.enable_x64(True):
         keys = jax.vmap(lambda i: rng.sample_key(jnp.int64(seed), i))(jnp.arange(samples))
-        words = jax.vmap(lambda k: rng.thermal_words(k, 0, lat.length))(keys)
+        count = lat.length
+        if lat.is_hierarchical:
+            from jaxshear.hierarchical import block_count
+
+            count = block_count(lat.generations, lat.segments)
+        words = jax.vmap(lambda k: rng.thermal_words(k, 0, count))(keys)
         j, k, energy, log_z = (
             np.asarray(a) for a in _sample_jit(lat, jnp.asarray(cost), t, start, end, words)
         )

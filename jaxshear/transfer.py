@@ -33,12 +33,15 @@ class Band(NamedTuple):
     energy: scalar, the band's summed cost in the dtype of the costs.
     cells: (L,) sites or (L - 1,) bonds, the band's entries of the cost field (from
     :func:`backtrack` with ``cost``), else None.
+    log_z: the Gibbs band's (T > 0) log Z of the field, from the forward scan that drew
+    it (densities and T in density units), else None.
     """
 
     j: jax.Array
     k: jax.Array
     energy: jax.Array
     cells: jax.Array | None = None  # the band's cells in the cost field, when asked for
+    log_z: jax.Array | None = None  # log Z of the field (the Gibbs band, T > 0), else None
 
 
 def _relax(ext: jax.Array, bond: jax.Array | None, offsets: tuple[int, ...]):

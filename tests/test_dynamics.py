@@ -104,6 +104,8 @@ def test_matches_numpy_reference_step_by_step(lattice, disorder):
                     assert got == same / len(band), (t, tw)
             assert res.values["band_density"][s, t] == (2 * band_sum + n_band) / (scale * n_band)
             assert res.values["band_energy_excess"][s, t] == 0.0  # T = 0: the ground state
+            free = (2 * band_sum + n_band) / (scale * length)  # T = 0: its energy per column
+            assert res.values["free_energy"][s, t] == free
             assert res.values["mean_density"][s, t] == (2 * off_sum + n_off) / (scale * n_off)
             if t == 0:
                 assert np.isnan(res.values["hamming_distance"][s, t])

@@ -203,11 +203,6 @@ def test_bad_input_is_one_line(kw, message):
     assert "\n" not in str(err.value)
 
 
-def test_the_hierarchical_lattice_is_refused_in_one_line():
-    with pytest.raises(ValueError, match="not implemented on the hierarchical lattice"):
-        jaxshear.partition_function(np.zeros((4, 4)), "hierarchical", "bond", temperature=1.0)
-
-
 # --- the dynamics at T > 0 --------------------------------------------------------------
 DYN = {
     "length": 8,
@@ -314,10 +309,6 @@ def test_a_bad_temperature_is_refused_in_one_line(value, message):
     assert message in str(err.value)
     with pytest.raises(ValueError, match="temperature"):
         jaxshear.model("square", "site", 8, temperature=value)
-    with pytest.raises(jaxshear.SceneError, match="square and tilted lattices only"):
-        jaxshear.Scene(
-            lattice="hierarchical", disorder="bond", sizes=(4,), steps=4, temperature=1.0
-        )
 
 
 @pytest.mark.parametrize(
@@ -328,9 +319,11 @@ def test_a_bad_temperature_is_refused_in_one_line(value, message):
         ("tilted", "bond", "max", 0.1),
     ],
 )
-def test_the_energy_excess_is_the_band_against_the_ground_state(lattice, disorder, objective, t):
+def test_the_energy_excess_and_free_energy_against_the_statics(lattice, disorder, objective, t):
     """band_energy_excess = (band's summed density - find_band's energy of the same field)
-    per band cell (signs swapped when maximising): 0 at T = 0, > 0 somewhere at T > 0."""
+    per band cell (signs swapped when maximising): 0 at T = 0, > 0 somewhere at T > 0.
+    free_energy = -T log Z / L of the same field by partition_function (+T log Z / L when
+    maximising), find_band's energy / L at T = 0."""
     steps = 30
     res = jaxshear.simulate(
         lattice,
@@ -343,7 +336,7 @@ def test_the_energy_excess_is_the_band_against_the_ground_state(lattice, disorde
         linear_until=steps,
         temperature=t,
         objective=objective,
-        observables=["band_density", "band_energy_excess"],
+        observables=["band_density", "band_energy_excess", "free_energy"],
         snapshot_steps=list(range(steps + 1)),
         snapshot_samples=[0, 1],
     )
@@ -366,6 +359,54 @@ def test_the_energy_excess_is_the_band_against_the_ground_state(lattice, disorde
     )
     assert np.all(excess >= 0)
     assert (np.any(excess > 0)) == (t > 0)
+    free = res.values["free_energy"]
+    if t == 0:
+        np.testing.assert_array_equal(free, ground / 8)
+        return
+    log_z = np.array(
+        [
+            [
+                jaxshear.partition_function(
+                    res.snapshots[s, i], lattice, disorder, temperature=t, objective=objective
+                )
+                for i in range(0, steps + 1, 5)
+            ]
+            for s in range(2)
+        ]
+    )
+    np.testing.assert_allclose(free[:, ::5], -sign * t * log_z / 8, rtol=1e-12, atol=0)
+    assert np.all(sign * free[:, ::5] < sign * ground[:, ::5] / 8)  # the entropy lowers F
+
+
+@pytest.mark.parametrize("t", [1e-8, 1e8])
+def test_the_free_energy_at_extreme_temperatures_with_fixed_ends_in_float32(t):
+    """Point-to-point in float32 at T = 1e-8 and 1e8: the free energy is finite and equals
+    float64's partition_function of the same field to float32's rounding (its bound with a
+    fixed end includes T ln M, so its fixed-point record holds it without overflow)."""
+    res = jaxshear.simulate(
+        "square",
+        "site",
+        length=8,
+        width=8,
+        samples=2,
+        steps=3,
+        seed=5,
+        linear_until=3,
+        temperature=t,
+        arithmetic="float32",
+        start_row=0,
+        end_row=3,
+        observables=["free_energy"],
+        snapshot_steps=[0, 3],
+        snapshot_samples=[0, 1],
+    )
+    free = res.values["free_energy"]
+    assert np.all(np.isfinite(free))
+    for s in range(2):
+        for i, step in enumerate((0, 3)):
+            field = res.snapshots[s, i]
+            z = jaxshear.partition_function(field, temperature=t, start_row=0, end_row=3)
+            assert math.isclose(free[s, step], -t * z / 8, rel_tol=2e-6), (s, step)
 
 
 def test_a_warm_run_resumes_and_splits_into_the_whole(tmp_path):
@@ -379,7 +420,7 @@ def test_a_warm_run_resumes_and_splits_into_the_whole(tmp_path):
         steps=100,
         seed=9,
         temperature=0.05,
-        observables=("mean_density", "hamming_distance", "band_energy_excess"),
+        observables=("mean_density", "hamming_distance", "band_energy_excess", "free_energy"),
     )
     whole = run(s, output=tmp_path / "whole.nc", progress=False, chunk=16)
     parts = [tmp_path / "p0.nc", tmp_path / "p1.nc"]
