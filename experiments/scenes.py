@@ -26,6 +26,8 @@ COMMITTED = (
     ROOT / "docs",
     ROOT / "experiments" / "paper" / "results",
     ROOT / "experiments" / "hierarchical" / "results",
+    ROOT / "experiments" / "aging" / "results",
+    ROOT / "experiments" / "temperature" / "results",
 )
 
 

@@ -162,7 +162,19 @@ def default_size(path: Path) -> int:
     return min(scene.sizes) if scene.lattice == "hierarchical" else max(scene.sizes)
 
 
-@pytest.mark.parametrize("path", RESULTS, ids=label)
+# the finite-temperature scenes share their code path (the Gibbs band in float32): the
+# default suite checks one of them (T = 0.1), the extended checks the others
+EXTENDED = {
+    f"temperature/results/{p.name}" for p in RESULTS if p.parent.parent.name == "temperature"
+}
+EXTENDED -= {"temperature/results/temp_T0p1.nc"}
+
+
+@pytest.mark.parametrize(
+    "path",
+    [pytest.param(p, marks=pytest.mark.extended) if label(p) in EXTENDED else p for p in RESULTS],
+    ids=label,
+)
 def test_committed_result_follows_from_its_scene(path):
     check_size(path, default_size(path))
 

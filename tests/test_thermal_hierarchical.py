@@ -170,3 +170,16 @@ def test_the_dynamics_at_a_temperature():
             ground = jaxshear.find_band(field, "hierarchical", "bond").energy
             got = warm.values["band_density"][s, step] - excess[s, step]
             assert math.isclose(got, ground / 8, rel_tol=1e-12)
+
+
+def test_the_memory_counts_the_free_energies_not_a_kept_pyramid():
+    from jaxshear import memory
+
+    cold = jaxshear.model("hierarchical", "bond", 64, arithmetic="float32")
+    warm = jaxshear.model("hierarchical", "bond", 64, arithmetic="float32", temperature=0.5)
+    assert memory.pyramid_bytes(cold) > 0
+    assert memory.thermal_bytes(cold) == 0
+    assert memory.pyramid_bytes(warm) == 0  # no pyramid is kept across steps at T > 0
+    assert memory.thermal_bytes(warm) == memory.pyramid_bytes(cold)  # float32 blocks, per step
+    square = jaxshear.model("square", "site", 64, temperature=0.5)  # exact: float64 densities
+    assert memory.thermal_bytes(square) == 8 * (64 * 64 + 64 * 64)
