@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxshear.cells import write as write_cells
-from jaxshear.ties import first_minimum
+from jaxshear.ties import draw_index, first_minimum
 
 
 class Pyramid(NamedTuple):
@@ -249,8 +249,6 @@ def gibbs_draw(uniforms: jax.Array, temperature, n: int, s: int, cost=None):
     the children's free energies) / T), by the inverse distribution function of its own
     uniform (``uniforms``: :func:`block_count` of them, level 0 first, blocks in order).
     ``cost`` turns the stored bonds of the level n - 1 tiles into costs."""
-    from jaxshear.thermal import _draw
-
     starts = np.cumsum([0] + [s**k for k in range(n)])
 
     def draw(k, window):
@@ -259,7 +257,7 @@ def gibbs_draw(uniforms: jax.Array, temperature, n: int, s: int, cost=None):
         sums = window.sum(axis=-2)
         t = jnp.asarray(temperature, sums.dtype)
         u = uniforms[starts[k] : starts[k + 1]]
-        return jax.vmap(_draw)(-sums / t, u)
+        return jax.vmap(draw_index)(-sums / t, u)
 
     return draw
 

@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxshear.lattice import Lattice
+from jaxshear.ties import draw_index as _draw
 from jaxshear.transfer import Band
 
 
@@ -87,19 +88,6 @@ def log_partition(fronts: jax.Array, temperature, end: int | None = None) -> jax
     if end is not None:
         return -last[end] / t
     return -_lse_min(last[:, None], t)[0] / t
-
-
-def _draw(weights_log: jax.Array, u) -> jax.Array:
-    """Index drawn with probability proportional to exp(weights_log) (entries -inf have
-    probability 0): the first index whose cumulative weight exceeds u times the total
-    (inverse CDF; u in (0, 1))."""
-    m = jnp.max(weights_log)
-    w = jnp.exp(weights_log - m)  # the largest is 1: no overflow, no all-zero sum
-    c = jnp.cumsum(w)
-    i = jnp.sum(c <= u * c[-1])  # number of cumulative weights at or below the threshold
-    # rounding could put the threshold at the total: take the last index of positive weight
-    last = w.shape[0] - 1 - jnp.argmax(w[::-1] > 0)
-    return jnp.minimum(i, last).astype(jnp.int32)
 
 
 def sample_band(
