@@ -122,6 +122,7 @@ def test_invariant_under_batches_chunks_and_devices():
     assert_same_simulation(ref, jaxshear.simulate("tilted", "bond", 8, devices=two, **kw))
 
 
+@pytest.mark.extended  # tests/test_long_runs.py's split and resume, with the aging carries
 def test_split_runs_and_resume_give_the_whole(tmp_path):
     s = scene(
         aging={"steps": [0, 3, 20]},

@@ -168,6 +168,7 @@ EXTENDED = {
     f"temperature/results/{p.name}" for p in RESULTS if p.parent.parent.name == "temperature"
 }
 EXTENDED -= {"temperature/results/temp_T0p1.nc"}
+TEMPERATURES = ("0", "0p01", "0p03", "0p1", "0p3", "1", "3", "10")
 
 
 @pytest.mark.parametrize(
@@ -206,4 +207,6 @@ def test_the_committed_results_are_all_there():
         "aging/results/aging_square_site.nc",
         "aging/results/aging_tilted_site.nc",
         "aging/results/aging_hierarchical.nc",
+        "aging/results/aging_density_correlation.nc",
+        *(f"temperature/results/temp_T{t}.nc" for t in TEMPERATURES),
     }

@@ -166,6 +166,7 @@ def test_a_killed_worker_is_replaced_and_its_part_resumes(tmp_path, client, long
     assert_same_dataset(ds, long_reference, attrs=False)
 
 
+@pytest.mark.extended  # a variant of the killed-worker test: the worker leaves gracefully
 def test_a_retiring_worker_hands_its_part_on(tmp_path, long_reference):
     """A worker that retires (its lifetime: a job's walltime) while it runs a part: the part
     checkpoints and stops there, the scheduler runs it again on another worker, which waits

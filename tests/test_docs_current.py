@@ -1,6 +1,7 @@
 """The machine-written result documents are up to date: each script that writes them runs
 on the committed results (text only, no figures, each in a process of its own) and must
-reproduce the committed files byte for byte (docs/paper, docs/hierarchical, docs/aging)."""
+reproduce the committed files byte for byte (docs/paper, docs/hierarchical, docs/aging,
+docs/temperature)."""
 
 from pathlib import Path
 
@@ -13,6 +14,7 @@ SCRIPTS = [
     ("experiments/paper/make_figures.py", "docs/paper", ("README.md", "claims.md")),
     ("experiments/hierarchical/make_figures.py", "docs/hierarchical", ("README.md", "claims.md")),
     ("experiments/aging/analyze.py", "docs/aging", ("README.md",)),
+    ("experiments/temperature/analyze.py", "docs/temperature", ("README.md",)),
 ]
 
 

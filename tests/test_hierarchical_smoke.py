@@ -19,7 +19,7 @@ def committed_hashes(repo: Path) -> dict:
     return _hashes(repo, "experiments/hierarchical/results", "docs")
 
 
-@pytest.mark.slow
+@pytest.mark.extended  # the pipeline of tests/test_paper_smoke.py on the hierarchical lattice
 def test_run_all_and_make_figures_at_smoke_sizes(tmp_path):
     repo = copy_of_repository(tmp_path)
     before = committed_hashes(repo)

@@ -229,7 +229,10 @@ def test_zero_temperature_is_the_min_plus_engine():
     assert hot.model(32).temperature == 0.25
 
 
-@pytest.mark.parametrize(("mode", "bits", "t"), [("float64", 20, 1e-9), ("float32", 16, 1e-7)])
+@pytest.mark.parametrize(
+    ("mode", "bits", "t"),
+    [("float64", 20, 1e-9), pytest.param("float32", 16, 1e-7, marks=pytest.mark.extended)],
+)
 def test_a_small_temperature_runs_the_zero_temperature_dynamics(mode, bits, t):
     """Where every step's minimal path is unique (checked here by enumerating every path
     of every step's field: a tie is drawn at random at T > 0, by the tie rule at T = 0),
@@ -409,6 +412,7 @@ def test_the_free_energy_at_extreme_temperatures_with_fixed_ends_in_float32(t):
             assert math.isclose(free[s, step], -t * z / 8, rel_tol=2e-6), (s, step)
 
 
+@pytest.mark.extended  # the default suite resumes a hierarchical T > 0 run and batches it
 def test_a_warm_run_resumes_and_splits_into_the_whole(tmp_path):
     """At T > 0 the draws depend on (seed, sample, t) only: a run stopped and resumed, or
     split by samples and merged, equals the whole run bit for bit (with the grid-point

@@ -427,8 +427,8 @@ def precision_section(p):
         firsts = v["first_differing_step"]
         lines += [
             f"- {t}: first differing step per sample: median {np.median(firsts):g}, range "
-            f"{min(firsts)}..{max(firsts)}; CPU time of the run to 1000 N: float32 "
-            f"{v['cpu_s']['float32']:.0f} s, float64 {v['cpu_s']['float64']:.0f} s.",
+            f"{min(firsts)}..{max(firsts)} (of {p['steps_hash']} steps compared; one more "
+            "means none differed).",
         ]
         for name, b in v["bias"].items():
             lines.append(

@@ -26,7 +26,6 @@ import argparse
 import json
 import math
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -117,11 +116,7 @@ def dynamics():
         same = h32 == h64
         first = [int(np.argmin(s)) if not s.all() else STEPS_HASH + 1 for s in same]
         steps = 1000 * DYN_N
-        runs, cpu = {}, {}
-        for m in ("float32", "float64"):
-            c0 = time.process_time()
-            runs[m] = run(m, t, steps, observables=list(OBS))
-            cpu[m] = time.process_time() - c0
+        runs = {m: run(m, t, steps, observables=list(OBS)) for m in ("float32", "float64")}
         bias = {}
         for name in OBS:
             for at in (100, 1000):
@@ -147,7 +142,6 @@ def dynamics():
             "first_differing_step": first,
             "first_differing_step_median": float(np.median(first)),
             "bias": bias,
-            "cpu_s": cpu,
         }
         print(f"T = {t:g}: first differing step per sample {first}", flush=True)
         for k, v in bias.items():
@@ -162,7 +156,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, default=HERE / "results" / "precision.json")
     args = p.parse_args(argv)
     rng = np.random.default_rng(SEED)
-    report = {"statics": statics(rng), "dynamics": dynamics()}
+    report = {"statics": statics(rng), "dynamics": dynamics(), "steps_hash": STEPS_HASH}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(report, indent=1) + "\n")
