@@ -81,8 +81,9 @@ def crossing(temps, means, level):
 
 def t_star(deficits, rng):
     """T*(N) and its bootstrap error from {T: per-sample 1 - <rho> at AT N}: where the
-    mean rises halfway from its T = 0 value to 1/2. Samples are resampled within every
-    temperature (the temperatures are independent runs)."""
+    mean rises halfway from its T = 0 value to 1/2. The samples are resampled together
+    at every temperature: sample i of every scene has the same initial field and stream
+    of fresh densities (one seed)."""
     temps = sorted(t for t in deficits if t > 0)
 
     def estimate(d):
@@ -90,9 +91,11 @@ def t_star(deficits, rng):
         return crossing(temps, [float(np.mean(d[t])) for t in temps], level)
 
     value = estimate(deficits)
+    count = deficits[0.0].size
     reps = []
     for _ in range(N_BOOT):
-        reps.append(estimate({t: v[rng.integers(0, v.size, v.size)] for t, v in deficits.items()}))
+        idx = rng.integers(0, count, count)  # the same samples at every T (paired runs)
+        reps.append(estimate({t: v[idx] for t, v in deficits.items()}))
     reps = np.asarray(reps)
     finite = reps[np.isfinite(reps)]
     return value, float(np.std(finite, ddof=1)), int(reps.size - finite.size)
@@ -261,7 +264,8 @@ def write_readme(runs, scenes, meas, gaps, precision, cost, timings, docs, rng):
         "random walk independent of the field (T -> infinity: the refreshes then keep the",
         "field uniform), interpolated linearly in log T between the two temperatures around",
         f"the crossing; its error is the standard deviation of {N_BOOT} bootstrap replicas "
-        "(the samples resampled within every temperature).",
+        "(the same resampled samples at every temperature: sample i of every scene has the "
+        "same initial field and stream of fresh densities, the scenes sharing one seed).",
         "",
         "![1 - <rho> at 100 N against T, and T*(N)](crossover.png)",
         "",
@@ -308,6 +312,33 @@ def write_readme(runs, scenes, meas, gaps, precision, cost, timings, docs, rng):
         cells = [sig_word(*mean_se(meas[n]["rows"][t]["slope"])) for t in temps]
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
     lines += [
+        "",
+        "Does a small temperature change the compaction? 1 - <rho> at t = 1000 N minus its",
+        "value at T = 0, sample by sample (sample i has the same initial field and the same",
+        "stream of fresh densities at every T: the scenes share their seed), mean ± standard",
+        "error of the paired differences, and that mean in standard errors:",
+        "",
+    ]
+    warm = [t for t in temps if t > 0]
+    lines += ["| N | " + " | ".join(f"T = {t:g}" for t in warm) + " |"]
+    lines += ["|" + "---|" * (len(warm) + 1)]
+    lower = set()
+    for n in sizes:
+        cells = []
+        for t in warm:
+            m, s = mean_se(
+                meas[n]["rows"][t]["deficit_1000"] - meas[n]["rows"][0.0]["deficit_1000"]
+            )
+            cells.append(f"{m:+.4f} ± {s:.4f} ({m / s:+.1f})")
+            if m < -SIG * s:
+                lower.add(t)
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "A temperature at which 1 - <rho>(1000 N) lies below its T = 0 value by more than "
+        f"{SIG:g} standard errors at some N (a faster compaction): "
+        + (", ".join(f"{t:g}" for t in sorted(lower)) if lower else "none")
+        + ".",
         "",
         "d/N, the Hamming distance between successive bands per column, averaged over the",
         "window of steps that ends at t = 100 N:",
@@ -417,19 +448,23 @@ def precision_section(p):
             else "no draw differs in any case."
         ),
         "",
-        "The dynamics (N = 64, 16 samples, the same seed in both modes): the first step at "
-        "which a sample's band differs between float32 and float64, and the difference of "
-        "the ensemble means (float32 - float64) against its combined standard error (after "
-        "the bands part, the two runs are independent trajectories of the same dynamics):",
+        "The dynamics (N = 64, 16 samples, the same seed in both modes, to t = 1000 N): "
+        "where a sample's bands first differ between float32 and float64 (band_hash at the "
+        "grid points), and the difference of the ensemble means (float32 - float64) against "
+        "its combined standard error (after the bands part, the two runs are independent "
+        "trajectories of the same dynamics):",
         "",
     ]
     for t, v in p["dynamics"].items():
-        firsts = v["first_differing_step"]
-        lines += [
-            f"- {t}: first differing step per sample: median {np.median(firsts):g}, range "
-            f"{min(firsts)}..{max(firsts)} (of {p['steps_hash']} steps compared; one more "
-            "means none differed).",
-        ]
+        parted = [b for b in v["bands_part_between"] if b is not None]
+        when = (
+            f"in {len(parted)} of {len(v['bands_part_between'])} samples the bands part, "
+            f"between t = {min(b[0] for b in parted)} and {max(b[1] for b in parted)} "
+            f"(median of the first differing grid point {np.median([b[1] for b in parted]):g})"
+            if parted
+            else "no sample's bands part"
+        )
+        lines.append(f"- {t}: {when}.")
         for name, b in v["bias"].items():
             lines.append(
                 f"  - {name}: {b['float32'][0]:.4f} against {b['float64'][0]:.4f}, "

@@ -12,12 +12,12 @@ differs, in how many columns, the mean energy difference of the draws (float32 m
 float64) with its standard error, and the relative difference of log Z.
 
 Dynamics: ``simulate`` of the square-site model at N = 64 in float32 and in float64 with
-the same seed (so the same initial field, refreshes and words): the first step at which a
-sample's band differs (band_hash, every step up to STEPS_HASH), and, over the whole run to
-t = 1000 N, the difference of the ensemble means of the observables at t = 100 N and
-1000 N against their combined standard error (after the bands part, the two runs are two
-independent trajectories of the same dynamics, so a bias would show as a difference
-beyond the errors).
+the same seed (so the same initial field, refreshes and words) to t = 1000 N: the two grid
+points between which a sample's bands first differ (band_hash; once they part the two
+runs are different trajectories), and the difference of the ensemble means of the
+observables at t = 100 N and 1000 N against their combined standard error (after the
+bands part, the two runs are independent trajectories of the same dynamics, so a bias
+would show as a difference beyond the errors).
 """
 
 from __future__ import annotations
@@ -44,7 +44,6 @@ DRAWS = 256  # draws per field
 BITS = 20
 SEED = 1703
 DYN_N, DYN_SAMPLES, DYN_T = 64, 16, (0.1, 1.0)
-STEPS_HASH = 2000
 OBS = ("mean_density", "band_density", "band_energy_excess", "free_energy")
 
 
@@ -111,12 +110,16 @@ def run(mode, t, steps, **kw):
 def dynamics():
     out = {}
     for t in DYN_T:
-        kw = {"observables": ["band_hash"], "linear_until": STEPS_HASH}
-        h32, h64 = (run(m, t, STEPS_HASH, **kw).values["band_hash"] for m in ("float32", "float64"))
-        same = h32 == h64
-        first = [int(np.argmin(s)) if not s.all() else STEPS_HASH + 1 for s in same]
         steps = 1000 * DYN_N
-        runs = {m: run(m, t, steps, observables=list(OBS)) for m in ("float32", "float64")}
+        obs = [*OBS, "band_hash"]
+        runs = {m: run(m, t, steps, observables=obs) for m in ("float32", "float64")}
+        same = runs["float32"].values["band_hash"] == runs["float64"].values["band_hash"]
+        grid = runs["float32"].t
+        # the bands part between the last grid point where they coincide and the next
+        first = [
+            [int(grid[np.argmin(s) - 1]), int(grid[np.argmin(s)])] if not s.all() else None
+            for s in same
+        ]
         bias = {}
         for name in OBS:
             for at in (100, 1000):
@@ -138,12 +141,8 @@ def dynamics():
                     "se": se,
                     "z": diff / se if se > 0 else float("nan"),
                 }
-        out[f"T={t:g}"] = {
-            "first_differing_step": first,
-            "first_differing_step_median": float(np.median(first)),
-            "bias": bias,
-        }
-        print(f"T = {t:g}: first differing step per sample {first}", flush=True)
+        out[f"T={t:g}"] = {"bands_part_between": first, "bias": bias}
+        print(f"T = {t:g}: the bands part between the grid points {first}", flush=True)
         for k, v in bias.items():
             print(
                 f"  {k:28s} float32 - float64 = {v['diff']:+.2e} +- {v['se']:.1e} (z {v['z']:+.2f})"
@@ -156,7 +155,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, default=HERE / "results" / "precision.json")
     args = p.parse_args(argv)
     rng = np.random.default_rng(SEED)
-    report = {"statics": statics(rng), "dynamics": dynamics(), "steps_hash": STEPS_HASH}
+    report = {"statics": statics(rng), "dynamics": dynamics()}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(report, indent=1) + "\n")
