@@ -438,8 +438,12 @@ def precision_section(p):
         abs(v["energy_diff_mean"]) / v["energy_diff_se"] for v in st.values() if v["energy_diff_se"]
     ]
     same = sum(1 for v in st.values() if v["bands_differ"] == 0)
+    differ = sum(round(v["bands_differ"] * v["draws"]) for v in st.values())
+    draws = sum(v["draws"] for v in st.values())
     lines += [
         "",
+        f"Over all cases {differ} of {draws} draws ({differ / draws:.1e}) differ between "
+        "the modes. "
         f"In {same} of the {len(st)} cases every draw is the same band in both modes; "
         + (
             f"where they differ, the largest energy difference is {max(z):.1f} standard "
@@ -450,9 +454,9 @@ def precision_section(p):
         "",
         "The dynamics (N = 64, 16 samples, the same seed in both modes, to t = 1000 N): "
         "where a sample's bands first differ between float32 and float64 (band_hash at the "
-        "grid points), and the difference of the ensemble means (float32 - float64) against "
-        "its combined standard error (after the bands part, the two runs are independent "
-        "trajectories of the same dynamics):",
+        "grid points), and the mean of the paired differences (float32 - float64, sample by "
+        "sample) with its standard error (after the bands part, the two runs are different "
+        "trajectories of the same dynamics; before, the difference is 0):",
         "",
     ]
     for t, v in p["dynamics"].items():
@@ -467,13 +471,18 @@ def precision_section(p):
         lines.append(f"- {t}: {when}.")
         for name, b in v["bias"].items():
             lines.append(
-                f"  - {name}: {b['float32'][0]:.4f} against {b['float64'][0]:.4f}, "
-                f"difference {b['diff']:+.4f} ± {b['se']:.4f} ({b['z']:+.1f} standard errors)"
+                f"  - {name}: {np.mean(b['float32']):.4f} against {np.mean(b['float64']):.4f}, "
+                f"paired difference {b['diff']:+.2e} ± {b['se']:.1e} ({b['z']:+.1f} standard "
+                "errors)"
             )
-    zs = [abs(b["z"]) for v in p["dynamics"].values() for b in v["bias"].values()]
+    bias = [b for v in p["dynamics"].values() for b in v["bias"].values()]
+    zs = [abs(b["z"]) for b in bias if math.isfinite(b["z"])]
+    word = "no bias detected" if max(zs, default=0.0) <= SIG else "a bias"
     lines += [
         "",
-        f"Largest |difference| / standard error over these: {max(zs):.1f}.",
+        f"Largest |mean difference| / standard error over these: {max(zs, default=0.0):.1f} "
+        f"({len(bias) - len(zs)} of {len(bias)} differences are exactly 0): {word} (rule: "
+        f"more than {SIG:g} standard errors).",
         "",
     ]
     return lines

@@ -15,9 +15,9 @@ Dynamics: ``simulate`` of the square-site model at N = 64 in float32 and in floa
 the same seed (so the same initial field, refreshes and words) to t = 1000 N: the two grid
 points between which a sample's bands first differ (band_hash; once they part the two
 runs are different trajectories), and the difference of the ensemble means of the
-observables at t = 100 N and 1000 N against their combined standard error (after the
-bands part, the two runs are independent trajectories of the same dynamics, so a bias
-would show as a difference beyond the errors).
+observables at t = 100 N and 1000 N, sample by sample (paired), mean and standard error
+(after the bands part, the two runs are different trajectories of the same dynamics, so
+a bias would show as a mean difference beyond its error).
 """
 
 from __future__ import annotations
@@ -123,23 +123,24 @@ def dynamics():
         bias = {}
         for name in OBS:
             for at in (100, 1000):
-                vals = {}
-                for m, r in runs.items():
-                    v = np.array(
+                per = {
+                    m: np.array(
                         [
                             value_at(r.t, r.values[name][s], at * DYN_N)[0]
                             for s in range(DYN_SAMPLES)
                         ]
                     )
-                    vals[m] = (float(np.mean(v)), float(np.std(v, ddof=1) / math.sqrt(v.size)))
-                diff = vals["float32"][0] - vals["float64"][0]
-                se = math.hypot(vals["float32"][1], vals["float64"][1])
+                    for m, r in runs.items()
+                }
+                diff = per["float32"] - per["float64"]  # paired: sample i of both runs
+                mean = float(np.mean(diff))
+                se = float(np.std(diff, ddof=1) / math.sqrt(diff.size))
                 bias[f"{name} t={at}N"] = {
-                    "float32": vals["float32"],
-                    "float64": vals["float64"],
-                    "diff": diff,
+                    "float32": [float(v) for v in per["float32"]],
+                    "float64": [float(v) for v in per["float64"]],
+                    "diff": mean,
                     "se": se,
-                    "z": diff / se if se > 0 else float("nan"),
+                    "z": mean / se if se > 0 else float("nan"),
                 }
         out[f"T={t:g}"] = {"bands_part_between": first, "bias": bias}
         print(f"T = {t:g}: the bands part between the grid points {first}", flush=True)
