@@ -16,6 +16,7 @@ import argparse
 import json
 import math
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -207,8 +208,8 @@ def write_readme(runs, scenes, meas, gaps, precision, cost, timings, docs, rng):
     ]
     total = sum(e["wall_s"] for e in timings if not e["smoke"])
     lines += [
-        f"Wall time of the runs on this machine (2 cores): {total / 60:.0f} minutes "
-        f"(`results/timings.json`).",
+        f"Wall time of the runs as logged in `results/timings.json`: {total / 60:.0f} "
+        "minutes on this project's 2-core machine, which other work shared during the runs.",
         "",
         "## The range of temperatures",
         "",
@@ -285,13 +286,47 @@ def write_readme(runs, scenes, meas, gaps, precision, cost, timings, docs, rng):
         dts.append(err)
     z, dz, chi = power_fit(np.array(sizes, float), np.array(ts), np.array(dts))
     trend = "grows" if z > SIG * dz else ("falls" if z < -SIG * dz else "does not change")
+    # where the trend comes from: the halfway levels (from the T = 0 runs) against the
+    # deficits at the two temperatures around the crossings
+    levels = [(mean_se(meas[n]["rows"][0.0]["deficit_100"])[0] + 0.5) / 2 for n in sizes]
+    warm_t = [t for t in temps if t > 0]
+    below = (
+        max(t for t in warm_t if all(t < meas[n]["t_star"][0] for n in sizes))
+        if all(math.isfinite(v) for v in ts)
+        else None
+    )
+    above = min((t for t in warm_t if all(t > meas[n]["t_star"][0] for n in sizes)), default=None)
+    bracket = []
+    for t in (below, above):
+        if t is None:
+            continue
+        means = [mean_se(meas[n]["rows"][t]["deficit_100"]) for n in sizes]
+        spread = max(m for m, _ in means) - min(m for m, _ in means)
+        hi = max(range(len(means)), key=lambda i: means[i][0])
+        lo = min(range(len(means)), key=lambda i: means[i][0])
+        sig = spread / math.hypot(means[hi][1], means[lo][1])
+        bracket.append(f"{spread:.4f} at T = {t:g} ({sig:.1f} standard errors)")
+    uni = [gaps[str(n)]["uniform"]["median"] for n in sizes]
+    aged = [gaps[str(n)]["aged_100N"]["median"] for n in sizes]
+    ratio_u = [v / g for v, g in zip(ts, uni, strict=True)]
+    ratio_a = [g / v for v, g in zip(ts, aged, strict=True)]
     lines += [
         "",
         f"A weighted fit of T* ~ N^z gives z = {z:.2f} ± {dz:.2f} (chi-square per degree of "
-        f"freedom {chi:.2f}): T*(N) {trend} with N within errors (rule: by more than "
-        f"{SIG:g} standard errors of z). For comparison the median gap of the aged fields "
-        f"scales with z = {z_gap:.2f} ± {dz_gap:.2f}; the two exponents differ by "
-        f"{abs(z - z_gap) / math.hypot(dz, dz_gap):.1f} combined standard errors.",
+        f"freedom {chi:.2f}): T*(N) {trend} with N (rule: z more than {SIG:g} standard "
+        "errors from 0). The halfway level rises from "
+        f"{levels[0]:.4f} to {levels[-1]:.4f} over the sizes, with 1 - <rho>(100 N) at T = 0, "
+        "while across the sizes 1 - <rho>(100 N) spreads by "
+        + (" and ".join(bracket) if bracket else "(no bracketing temperatures)")
+        + " at the temperatures around the crossings: the size dependence of T* comes "
+        "mostly from the T = 0 reference, not from the finite-temperature curves. For "
+        f"comparison the median gap of the aged fields scales with z = {z_gap:.2f} ± "
+        f"{dz_gap:.2f}, {abs(z - z_gap) / math.hypot(dz, dz_gap):.1f} combined standard errors "
+        f"from T*'s exponent: T*(N) is {min(ratio_u):.2f} to {max(ratio_u):.2f} times the "
+        f"median gap of uniform fields, and {min(ratio_a):.0f} to {max(ratio_a):.0f} times "
+        "below the median gap of the aged fields: the crossover is not set by the gap to a "
+        "distant competing path in the aged field, which grows with N; T* is of the order "
+        "of the gaps of a uniform field.",
         "",
     ]
     # the slow relaxation
@@ -400,8 +435,8 @@ def write_readme(runs, scenes, meas, gaps, precision, cost, timings, docs, rng):
             if relax0
             else "not negative at every N"
         )
-        + "; the temperatures at which it is not negative at any N (the deficit has stopped "
-        "falling by t = 100 N within errors, or rises): "
+        + "; the temperatures at which it is 0 within errors (or > 0) at every N, where the "
+        "deficit has stopped falling between t = 100 N and 1000 N: "
         + (", ".join(f"{t:g}" for t in stationary) if stationary else "none")
         + ".",
         "",
@@ -418,22 +453,22 @@ def precision_section(p):
         "",
         "From `precision.py`: the same fields (the 20-bit grid, exact in both) and the same",
         "random words (float32 keeps the top 24 bits of each word's uniform), "
-        "`sample_bands` in float32 and float64. Fraction of the draws whose band differs "
-        "anywhere, and the mean energy difference of the draws (float32 - float64) with its "
-        "standard error:",
+        "`sample_bands` in float32 and float64, "
+        f"{next(iter(st.values()))['draws']} draws per case (4 fields of 256 draws). The "
+        "draws whose band differs anywhere between the modes, per case:",
         "",
-        "| field | T = ... | bands differ | energy difference | max relative log Z difference |",
-        "|---|---|---|---|---|",
     ]
-    keys = list(st)
-    for k in keys:
-        v = st[k]
-        n, kind, t = k.split(" ")
-        lines.append(
-            f"| {n} {kind} | {t} | {v['bands_differ']:.4f} | "
-            f"{v['energy_diff_mean']:+.2e} ± {v['energy_diff_se']:.1e} | "
-            f"{v['log_z_rel_diff_max']:.1e} |"
-        )
+    temps = sorted({float(k.split(" ")[2][2:]) for k in st})
+    kinds = list(dict.fromkeys(" ".join(k.split(" ")[:2]) for k in st))
+    lines += ["| field | " + " | ".join(f"T = {t:g}" for t in temps) + " |"]
+    lines += ["|" + "---|" * (len(temps) + 1)]
+    for kind in kinds:
+        cells = []
+        for t in temps:
+            v = st[f"{kind} T={t:g}"]
+            cells.append(str(round(v["bands_differ"] * v["draws"])))
+        lines.append(f"| {kind.replace('_100N', ' (t = 100 N)')} | " + " | ".join(cells) + " |")
+    rel = max(v["log_z_rel_diff_max"] for v in st.values())
     z = [
         abs(v["energy_diff_mean"]) / v["energy_diff_se"] for v in st.values() if v["energy_diff_se"]
     ]
@@ -446,8 +481,9 @@ def precision_section(p):
         "the modes. "
         f"In {same} of the {len(st)} cases every draw is the same band in both modes; "
         + (
-            f"where they differ, the largest energy difference is {max(z):.1f} standard "
-            "errors from 0."
+            f"where they differ, the mean energy difference of the draws (float32 - float64) "
+            f"is at most {max(z):.1f} standard errors from 0. The largest relative difference "
+            f"of log Z is {rel:.1e}."
             if z
             else "no draw differs in any case."
         ),
@@ -499,13 +535,34 @@ def cost_section(c):
         "| N | configuration | ns per site and step | relative to T = 0 exact |",
         "|---|---|---|---|",
     ]
-    for n in sorted(k for k in c if k.isdigit()):
+    sizes = sorted((k for k in c if k.isdigit()), key=int)
+    for n in sizes:
         base = c[n]["T=0 exact"]["step_s"]
         for name, v in c[n].items():
             lines.append(
                 f"| {n} | {name} | {v['ns_per_site_step']:.2f} | {v['step_s'] / base:.2f}x |"
             )
-    lines.append("")
+
+    def ratios(a, b):
+        r = [c[n][a]["step_s"] / c[n][b]["step_s"] for n in sizes]
+        return f"{min(r):.2f}x to {max(r):.2f}x"
+
+    lines += [
+        "",
+        f"At N = {', '.join(sizes)} a step at T > 0 costs {ratios('T=0.1 float32', 'T=0 float32')} "
+        f"a step at T = 0 in float32, and {ratios('T=0.1 float64', 'T=0 exact')} the exact "
+        f"T = 0 step in float64 ({ratios('T=0.1 exact', 'T=0 exact')} in exact mode, which "
+        "draws from float64 densities): every site of the forward scan takes three "
+        "exponentials and a logarithm instead of two comparisons. float64 costs "
+        f"{ratios('T=0.1 float64', 'T=0.1 float32')} float32, in which the comparison above "
+        "finds no bias. The temperature itself does not change the cost (T = 10 against "
+        f"0.1: {ratios('T=10 float32', 'T=0.1 float32')}); band_energy_excess, which runs a "
+        "second, T = 0 sweep, costs "
+        f"{ratios('T=0.1 float32 + band_energy_excess', 'T=0.1 float32')} and free_energy, "
+        "read off the same forward scan, "
+        f"{ratios('T=0.1 float32 + free_energy', 'T=0.1 float32')}.",
+        "",
+    ]
     return lines
 
 
@@ -533,7 +590,9 @@ def figures(runs, meas, docs):
             arr = (r.window if window else r.values)[name]
             if index is not None:
                 arr = arr[..., index]
-            y = f(np.nanmean(arr, axis=0))
+            with warnings.catch_warnings():  # q(t_w, t) is missing before t_w
+                warnings.simplefilter("ignore", RuntimeWarning)
+                y = f(np.nanmean(arr, axis=0))
             keep = r.t > 0
             ax.plot(r.t[keep] / n, y[keep], color=color, label=f"T = {t:g}")
         ax.set_xscale("log")
