@@ -427,6 +427,21 @@ def write_readme(runs, scenes, meas, gaps, precision, cost, timings, docs, rng):
         lines += [
             f"- No crossover within the temperatures run at N = {', '.join(map(str, missing))}.",
         ]
+    if lo_t and hi_t:
+        mob = {t: [mean_se(meas[n]["rows"][t]["hamming_100"])[0] for n in sizes] for t in temps}
+
+        def span(v):
+            return f"{min(v):.3f}-{max(v):.3f}"
+
+        lines += [
+            "- The criterion is the compaction, not the band's immobility: d/N at t = 100 N "
+            f"is {span(mob[0.0])} at T = 0, {span(mob[max(lo_t)])} at T = {max(lo_t):g} "
+            f"(below T* at every N) and {span(mob[min(hi_t)])} at T = {min(hi_t):g} (above "
+            "it): below T* the band already moves at "
+            + ("most" if min(mob[max(lo_t)]) > 0.5 else "a part")
+            + " of its columns every step while the field stays denser than halfway to "
+            "the field a random-walk band leaves.",
+        ]
     lines += [
         f"- T*(N) {trend} with N: z = {z:.2f} ± {dz:.2f}.",
         "- The slow relaxation: at T = 0 the late-time slope is "
