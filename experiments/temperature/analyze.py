@@ -578,6 +578,23 @@ def cost_section(c):
         f"{ratios('T=0.1 float32 + free_energy', 'T=0.1 float32')}.",
         "",
     ]
+    hier = c.get("hierarchical", {})
+    if hier:
+        lines += [
+            "The hierarchical lattice (b = s = 2, N x N bonds; the same run): at T = 0 a step "
+            "updates the band's blocks only, O(b N); at T > 0 it computes every block's free "
+            "energy from the field, O(N^2) (docs/model.md says why no pyramid is kept):",
+            "",
+            "| N | configuration | microseconds per step of the batch | relative to T = 0 exact |",
+            "|---|---|---|---|",
+        ]
+        for n in sorted(hier, key=int):
+            base = hier[n]["T=0 exact"]["step_s"]
+            for name, v in hier[n].items():
+                lines.append(
+                    f"| {n} | {name} | {v['step_s'] * 1e6:.1f} | {v['step_s'] / base:.2f}x |"
+                )
+        lines.append("")
     return lines
 
 
