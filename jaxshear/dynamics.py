@@ -277,6 +277,11 @@ class Model:
     @property
     def scale(self) -> observables.Scale:
         lat = self.lattice
+        free = (
+            {"free": observables.free_energy_form(self)}
+            if "free_energy" in self.observables
+            else {}
+        )
         return observables.Scale(
             self.grid,
             lat.band_cells,
@@ -284,11 +289,7 @@ class Model:
             lat.length,
             lat.length - 1 if lat.has_bond_steps else lat.length,
             self.max_level,
-            (
-                observables.free_energy_form(self)
-                if "free_energy" in self.observables
-                else observables.NO_FREE_ENERGY
-            ),
+            **free,
         )
 
 

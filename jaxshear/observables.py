@@ -87,6 +87,9 @@ class Dim:
     units: str = "1"
 
 
+NO_FREE_ENERGY = (0, Fraction(0), Fraction(0), 1)  # Scale.free without free_energy
+
+
 @dataclasses.dataclass(frozen=True)
 class Scale:
     """What the host needs to turn summed records into values: grid = (k, 2c) of the
@@ -98,7 +101,7 @@ class Scale:
     length: int
     positions: int = 0  # a band's positions: columns for sites, bond positions for bonds
     max_level: int = 0  # the largest level of the model's laws
-    free: tuple = (0, Fraction(0), Fraction(0), 1)  # the free energy's form: free_energy_form
+    free: tuple = NO_FREE_ENERGY  # the free energy's form (free_energy_form), when asked
 
 
 @dataclasses.dataclass(frozen=True)
@@ -839,9 +842,6 @@ def _energy_excess(step: Step):
 def per_band_cell_density(raw: int, count: int, scale: Scale) -> float:
     """A level difference per band cell as a density (the offset c cancels)."""
     return raw / (count * scale.band_cells * 2 ** scale.grid[0])
-
-
-NO_FREE_ENERGY = (0, Fraction(0), Fraction(0), 1)  # Scale.free without free_energy
 
 
 def log_paths(model) -> float:

@@ -1,7 +1,8 @@
 """The Gibbs band on the hierarchical (diamond) lattice (issue 17): log Z of the block
 free-energy recursion against the brute-force sum over every path, sampled path
 frequencies against the exact Gibbs probabilities (chi-square), the limits T -> 0 and
-T -> infinity, the incremental pyramid against the full recursion, and the dynamics."""
+T -> infinity, the same bands for any batch and after a resume, the memory it counts, and
+the dynamics."""
 
 import itertools
 import math

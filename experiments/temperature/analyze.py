@@ -123,7 +123,7 @@ def gap_scaling(gaps, kind, rng):
         med.append(float(np.median(v)))
         boots = [np.median(v[rng.integers(0, v.size, v.size)]) for _ in range(N_BOOT)]
         err.append(float(np.std(boots, ddof=1)))
-    return ns, med, err, power_fit(np.array(ns, float), np.array(med), np.array(err))
+    return power_fit(np.array(ns, float), np.array(med), np.array(err))
 
 
 # --- the measurements -------------------------------------------------------------------------
@@ -150,7 +150,7 @@ def measure(runs, rng):
                 "q_100_1000": per_sample_at(r, "band_overlap", LATE * n, index=2),
             }
         value, err, failed = t_star({t: rows[t]["deficit_100"] for t in temps}, rng)
-        out[n] = {"rows": rows, "t_star": (value, err, failed), "samples": by_t[0.0].t.size}
+        out[n] = {"rows": rows, "t_star": (value, err, failed)}
     return out
 
 
@@ -232,7 +232,7 @@ def write_readme(runs, scenes, meas, gaps, precision, cost, timings, docs, rng):
         )
     lo_gap = min(gaps[str(n)]["uniform"]["median"] for n in sizes)
     hi_gap = max(gaps[str(n)]["aged_100N"]["median"] for n in sizes)
-    z_gap, dz_gap, chi_gap = gap_scaling(gaps, "aged_100N", rng)[3]
+    z_gap, dz_gap, chi_gap = gap_scaling(gaps, "aged_100N", rng)
     lines += [
         "",
         f"The temperatures run from T = {temps[1]:g}, {lo_gap / temps[1]:.0f} times below the "
