@@ -191,6 +191,29 @@ class Model:
         return transfer.solve(lat, field, start, end, inf, cells)
 
     @property
+    def transcendentals(self) -> tuple[str, ...]:
+        """The float transcendental functions the step evaluates, in words (empty: integer
+        and min-plus arithmetic only). The reproducibility contract (docs/randomness.md):
+        without them a trajectory's bits depend on (seed, sample) only, on every machine;
+        the Gibbs band's exp and log (T > 0) give bits that also depend on the instruction
+        set XLA compiles for and the jaxlib version; the float64 log of the exponential
+        and geometric laws, floored to a level, measured the same on every ISA tried."""
+        out = []
+        if self.temperature > 0:
+            dt = "float32" if self.thermal_dtype == jnp.float32 else "float64"
+            out.append(f"{dt} exp and log of the Gibbs band (T > 0)")
+        for law in dict.fromkeys((self.initial.name, self.refresh.name)):
+            if law in ("exponential", "geometric"):
+                out.append(f"float64 log of the {law} law")
+        return tuple(out)
+
+    @property
+    def isa_dependent(self) -> bool:
+        """Whether the bits of a trajectory depend on the ISA XLA compiles for (and the
+        jaxlib version): the Gibbs band at T > 0 (see :attr:`transcendentals`)."""
+        return self.temperature > 0
+
+    @property
     def thermal_dtype(self):
         """The dtype of the Gibbs band's free energies: float32 in float32 mode, float64
         otherwise (exact mode: the densities of the exact levels, in float64)."""

@@ -46,6 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxshear import machine
+
 DEVICE_SAFETY = 1.25  # on the device formula: allocator slack, kernels not measured
 HOST_SAFETY = 1.25  # on the host formula: NumPy and Python temporaries not itemised
 BUDGET_FRACTION = 0.8  # of the available memory, for the default budget
@@ -375,18 +377,8 @@ DEFAULT_L2_BYTES = 2 * 2**20  # where the machine does not say (Linux sysfs)
 
 def core_cache_bytes(root: Path = Path("/sys/devices/system/cpu/cpu0/cache")) -> int:
     """The size of one core's level-2 cache (sysfs), or :data:`DEFAULT_L2_BYTES`."""
-    try:
-        for index in sorted(root.glob("index*")):
-            if (index / "level").read_text().strip() != "2":
-                continue
-            text = (index / "size").read_text().strip().upper()
-            scale = {"K": 2**10, "M": 2**20}.get(text[-1:], 1)
-            size = int(text.rstrip("KM")) * scale
-            if size > 0:
-                return size
-    except (OSError, ValueError):
-        pass
-    return DEFAULT_L2_BYTES
+    size = machine.l2_bytes(root)
+    return DEFAULT_L2_BYTES if size is None else size
 
 
 def batch_cache_bytes(devices) -> int | None:

@@ -14,7 +14,7 @@ from pathlib import Path
 import jax
 import jaxlib
 
-from jaxshear import rng
+from jaxshear import machine, rng
 from jaxshear._version import __version__
 from jaxshear.scene import Scene
 
@@ -136,6 +136,29 @@ def creator() -> dict:
     return out
 
 
+def bits_depend_on(scene: Scene) -> str:
+    """What the bits of a scene's data depend on besides its scene (the reproducibility
+    contract, docs/randomness.md): "seed and sample only" for integer and min-plus
+    arithmetic; the jaxlib version and the ISA level XLA compiles for (:func:`machine
+    .xla_cpu_isa`, recorded beside it) where the step evaluates float exp and log."""
+    model = scene.model(scene.sizes[0])
+    paths = model.transcendentals
+    if model.isa_dependent:
+        return (
+            "seed, sample, the jaxlib version and the ISA level XLA compiles for "
+            f"(xla_cpu_isa): {'; '.join(paths)}"
+        )
+    if paths:
+        return (
+            f"seed and sample ({'; '.join(paths)}: the same bits on every ISA measured, "
+            "not guaranteed by XLA)"
+        )
+    return "seed and sample only (integer and min-plus arithmetic)"
+
+
+MACHINE_ATTRS = ("jaxlib_version", "xla_cpu_isa", "cpu_model")  # a merge lists its parts'
+
+
 def provenance(scene: Scene) -> dict:
     """Global attributes: CF and ACDD conventions and what produced the result."""
     created = _now()
@@ -158,6 +181,9 @@ def provenance(scene: Scene) -> dict:
         "jax_version": jax.__version__,
         "jaxlib_version": jaxlib.__version__,
         "backend": jax.default_backend(),
+        "xla_cpu_isa": machine.xla_cpu_isa(),
+        "cpu_model": machine.cpu_model(),
+        "bits_depend_on": bits_depend_on(scene),
         "device_count": jax.device_count(),
         "prng_impl": rng.PRNG_IMPL,
         "seed": str(scene.seed),

@@ -22,6 +22,7 @@ from jaxshear.io import to_dataset, write_netcdf
 from jaxshear.options import Execution, Record
 from jaxshear.planning import PENDING_BYTES, RunError, log_plan, plan
 from jaxshear.planning import human_bytes as human_bytes
+from jaxshear.provenance import MACHINE_ATTRS
 from jaxshear.reruns import (
     check_output_path,
     checkpoint_to_resume,
@@ -478,7 +479,12 @@ def merge(paths, output=None, scene: Scene | None = None, attrs: dict | None = N
                 f"the parts hold {held} of size {n}, not each of 0..{total - 1} exactly once"
             )
         results[n] = pieces[0].concatenate(pieces[1:])
-    extra = {"partial": 0, "merged_from": len(paths), **(attrs or {})}
+    # where the parts were made (their bits may depend on it: docs/randomness.md)
+    made = {
+        key: ", ".join(dict.fromkeys(str(ds.attrs.get(key, "unknown")) for ds in parts))
+        for key in MACHINE_ATTRS
+    }
+    extra = {"partial": 0, "merged_from": len(paths), **made, **(attrs or {})}
     ds = to_dataset(target, results, extra_attrs=extra)
     if output is not None:
         write_netcdf(ds, output)

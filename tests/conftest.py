@@ -149,3 +149,19 @@ def jaxshear_process(*args, cwd, **changes) -> subprocess.Popen:
         stderr=subprocess.PIPE,
         text=True,
     )
+
+
+def pytest_terminal_summary(terminalreporter):
+    """How each committed result compared with its rerun (tests/test_committed_results.py):
+    bit for bit, or, for a T > 0 file made on another ISA level or jaxlib, bit for bit up
+    to where the trajectories part and statistically after."""
+    lines = [
+        value
+        for report in terminalreporter.stats.get("passed", [])
+        for key, value in getattr(report, "user_properties", ())
+        if key == "committed_result"
+    ]
+    if lines:
+        terminalreporter.section("committed results: how the reruns compared")
+        for line in sorted(lines):
+            terminalreporter.write_line(line)

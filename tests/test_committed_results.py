@@ -19,12 +19,15 @@ seconds at N = 1024). Set JAXSHEAR_TEST_ALL_COMMITTED_SIZES=1 to check every oth
 
 import functools
 import os
+import warnings
 from pathlib import Path
 
+import jaxlib
 import numpy as np
 import pytest
 
 import jaxshear
+from jaxshear import machine
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = sorted(ROOT.glob("experiments/*/results/*.nc"))
@@ -95,6 +98,76 @@ def waiting_within(scene, n: int, steps: int) -> tuple[int, ...]:
     return kept
 
 
+SIGMAS = 4  # after the trajectories part: within 4 standard deviations of the file's
+
+
+def may_part(ds, scene) -> str | None:
+    """Why a rerun of this file may part from it (None: it must be bitwise equal).
+
+    The reproducibility contract (docs/randomness.md): integer and min-plus arithmetic give
+    the same bits on every machine; the Gibbs band's float exp and log (T > 0) on the same
+    ISA level and jaxlib only. So a T > 0 file made with another ISA level or jaxlib, or
+    one that does not record its ISA level, may part."""
+    if not scene.model(scene.sizes[0]).isa_dependent:
+        return None
+    here = {"xla_cpu_isa": machine.xla_cpu_isa(), "jaxlib_version": jaxlib.__version__}
+    there = {k: str(ds.attrs.get(k, "unrecorded")) for k in here}
+    if there == here:
+        return None
+    return ", ".join(f"{k} {there[k]} (here {here[k]})" for k in here if there[k] != here[k])
+
+
+def compare(got, want, ensemble, allowed, where) -> list[int | None]:
+    """Per rerun sample, the index of the first point where it differs from the file
+    (None: bitwise equal everywhere). Differences are refused unless ``allowed`` (see
+    :func:`may_part`). Then the sample's mean from that point to the end must lie within
+    SIGMAS standard deviations of the same mean over the file's samples: the larger of
+    the spread of the file's samples' means (ddof 1), the spread of its points over
+    sqrt(points) (what independent points would give: 8 samples resolve a spread only
+    roughly) and the resolution of its values (where they agree). A pointwise rule would
+    judge an intermittent observable (the overlap at high T: mostly 0, now and then
+    large) by a spread that 8 samples do not resolve at one point.
+    got, want: (samples, points, ...) of the rerun and of the file's same samples;
+    ensemble: (all samples, points, ...) of the file."""
+    if allowed is None:
+        np.testing.assert_array_equal(got, want, err_msg=where)
+    same = (got == want) | (np.isnan(got) & np.isnan(want))
+    same = same.reshape(*same.shape[:2], -1).all(axis=2)  # (samples, points)
+    # the observable's resolution as the file shows it (the smallest step between its
+    # values: 1/N for a fraction of columns)
+    values = np.unique(ensemble[np.isfinite(ensemble)])
+    steps = np.diff(values)
+    floor = steps[steps > 0].min() if (steps > 0).any() else 0.0
+    parted = []
+    for i in range(got.shape[0]):
+        bad = np.flatnonzero(~same[i])
+        if not bad.size:
+            parted.append(None)
+            continue
+        p = int(bad[0])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN stays NaN
+            mine = np.nanmean(got[i, p:], axis=0)
+            theirs = np.nanmean(ensemble[:, p:], axis=1)
+            mean = np.nanmean(theirs, axis=0)
+            # the spread of the file's means, and at least that of independent points
+            # (8 samples resolve a spread only roughly)
+            spread = ensemble[:, p:] - np.nanmean(ensemble[:, p:], axis=0)
+            points = np.sum(np.isfinite(got[i, p:]), axis=0)
+            pooled = np.nanstd(spread, axis=(0, 1), ddof=1) / np.sqrt(np.maximum(points, 1))
+            sd = np.maximum(np.maximum(np.nanstd(theirs, axis=0, ddof=1), pooled), floor)
+        off = np.isnan(mine) != np.isnan(mean)
+        z = np.abs(mine - mean) / np.where(sd > 0, sd, np.inf)
+        z = np.where(np.isnan(mine) | (sd == 0) & (mine == mean), 0.0, z)
+        assert not (off | (z > SIGMAS)).any(), (
+            f"{where}: sample {i} parts from the file at point {p} (allowed: {allowed}), and "
+            f"its mean from there lies {np.nanmax(z):.1f} standard deviations from the "
+            f"file's samples' (at most {SIGMAS} allowed)"
+        )
+        parted.append(p)
+    return parted
+
+
 def check_size(path: Path, n: int, **changes) -> dict:
     """Rerun size n of the committed file (its scene with ``changes``, for checking that
     this can fail) and compare; returns what was compared."""
@@ -110,7 +183,8 @@ def check_size(path: Path, n: int, **changes) -> dict:
     count = int(ds["n_samples"].sel(size=n))
     assert int(ds["first_sample"].sel(size=n)) == 0
     assert count == scene.samples[scene.sizes.index(n)]
-    compared = {"points": 0, "samples": [], "snapshots": 0, "steps": steps}
+    compared = {"points": 0, "samples": [], "snapshots": 0, "steps": steps, "parted": {}}
+    allowed = may_part(ds, scene)
     for start, stop in sample_ranges(count):
         got = rerun(scene, n, steps, start, stop).sel(size=n)
         t = got["t"].values
@@ -128,15 +202,25 @@ def check_size(path: Path, n: int, **changes) -> dict:
             # windows too: a shared last point ends the same window (t_prev, t] in both
             # grids, since the points below it are the same; the two-time observables at
             # the waiting times within the short run (the first ones)
-            want = full[name].sel(sample=ids)
-            if "waiting_time" in want.dims:
-                want = want.isel(waiting_time=slice(0, kept))
-            np.testing.assert_array_equal(
+            ensemble = full[name]
+            if "waiting_time" in ensemble.dims:
+                ensemble = ensemble.isel(waiting_time=slice(0, kept))
+            where = f"{label(path)} N={n} samples {start}..{stop - 1} {name}"
+            parted = compare(
                 got[name].values[:, i_got],
-                want.values[:, i_full],
-                err_msg=f"{label(path)} N={n} samples {start}..{stop - 1} {name}",
+                ensemble.sel(sample=ids).values[:, i_full],
+                ensemble.values[:, i_full],
+                allowed,
+                where,
             )
+            for i, p in zip(ids, parted, strict=True):
+                if p is not None:
+                    first = int(shared[p])
+                    compared["parted"][i] = min(compared["parted"].get(i, first), first)
         snap = f"snapshots_N{n}"
+        # fields after the trajectories part (at the first differing grid point or
+        # later) differ too: compared are those before it
+        before = min(compared["parted"].values(), default=steps + 1)
         wanted = len([t for t in scene.snapshots.steps_for(n) if t <= steps]) * len(
             [i for i in scene.snapshots.samples if start <= i < stop]
         )
@@ -145,9 +229,10 @@ def check_size(path: Path, n: int, **changes) -> dict:
             times, qs = f"snapshot_t_N{n}", f"snapshot_sample_N{n}"
             when = got[times].values
             assert set(when) <= set(full[times].values)
+            early = when < before
             np.testing.assert_array_equal(
-                got[snap].values,
-                full[snap].sel({times: when, qs: got[qs].values}).values,
+                got[snap].values[:, early],
+                full[snap].sel({times: when[early], qs: got[qs].values}).values,
                 err_msg=f"{label(path)} N={n} {snap}",
             )
             assert got[snap].shape[0] * got[snap].shape[1] == wanted
@@ -176,8 +261,23 @@ TEMPERATURES = ("0", "0p01", "0p03", "0p1", "0p3", "1", "3", "10")
     [pytest.param(p, marks=pytest.mark.extended) if label(p) in EXTENDED else p for p in RESULTS],
     ids=label,
 )
-def test_committed_result_follows_from_its_scene(path):
-    check_size(path, default_size(path))
+def test_committed_result_follows_from_its_scene(path, record_property):
+    report(path, check_size(path, default_size(path)), record_property)
+
+
+def report(path, compared, record_property) -> None:
+    """Say how the rerun compared (the suite's summary lists it: conftest.py)."""
+    parted = compared["parted"]
+    if not parted:
+        how = "bit for bit"
+    else:
+        firsts = ", ".join(f"sample {i} at t = {t}" for i, t in sorted(parted.items()))
+        how = (
+            f"bit for bit up to where the trajectories part ({firsts}; "
+            f"{may_part(*committed(path))}), then each sample's mean within {SIGMAS} standard "
+            "deviations of the file's samples"
+        )
+    record_property("committed_result", f"{label(path)}: {how}")
 
 
 OTHER_SIZES = [
@@ -189,8 +289,8 @@ OTHER_SIZES = [
 @pytest.mark.parametrize(
     ("path", "n"), OTHER_SIZES, ids=lambda v: label(v) if isinstance(v, Path) else f"N{v}"
 )
-def test_committed_result_follows_from_its_scene_at_every_other_size(path, n):
-    check_size(path, n)
+def test_committed_result_follows_from_its_scene_at_every_other_size(path, n, record_property):
+    report(path, check_size(path, n), record_property)
 
 
 def test_the_committed_results_are_all_there():
@@ -210,3 +310,22 @@ def test_the_committed_results_are_all_there():
         "aging/results/aging_density_correlation.nc",
         *(f"temperature/results/temp_T{t}.nc" for t in TEMPERATURES),
     }
+
+
+def test_the_comparison_refuses_what_the_contract_does_not_allow():
+    """compare() on made-up numbers: a difference where the bits must agree fails; where
+    trajectories may part, a sample that parts and stays with the ensemble passes and one
+    that leaves it fails."""
+    rng = np.random.default_rng(0)
+    ensemble = rng.normal(1.0, 0.1, size=(8, 20))
+    want = ensemble[:2].copy()
+    assert compare(want.copy(), want, ensemble, None, "same") == [None, None]
+    parted = want.copy()
+    parted[1, 12:] = rng.normal(1.0, 0.1, size=8)  # another trajectory of the same law
+    with pytest.raises(AssertionError):
+        compare(parted, want, ensemble, None, "bitwise")
+    assert compare(parted, want, ensemble, "another ISA", "parted") == [None, 12]
+    far = parted.copy()
+    far[1, 12:] += 0.5  # 5 standard deviations of one point, more of the mean
+    with pytest.raises(AssertionError, match="standard deviations"):
+        compare(far, want, ensemble, "another ISA", "far")

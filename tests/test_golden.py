@@ -32,6 +32,11 @@ MADE = {
     "product_version",
     "jax_version",
     "jaxlib_version",
+    # the machine, and what the bits depend on (docs/randomness.md, "Reproducibility"):
+    # written since the golden files were
+    "xla_cpu_isa",
+    "cpu_model",
+    "bits_depend_on",
     "merged_from",
     "partial",
 }

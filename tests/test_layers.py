@@ -98,7 +98,17 @@ def test_no_module_imports_the_package_root():
 # The layers, bottom to top (docs/layout.md): a module imports only from its own layer or
 # those below it.
 LAYERS = [
-    ("_version", "rng", "arithmetic", "lattice", "distributions", "devices", "ties", "options"),
+    (
+        "_version",
+        "rng",
+        "arithmetic",
+        "lattice",
+        "distributions",
+        "devices",
+        "ties",
+        "options",
+        "machine",
+    ),
     ("cells",),
     ("transfer", "hierarchical", "thermal"),
     ("observables", "recording", "dynamics", "analysis"),

@@ -1,0 +1,128 @@
+"""The reproducibility contract across instruction sets (docs/randomness.md,
+"Reproducibility"): integer and min-plus arithmetic give the same bits on every ISA; the
+Gibbs band's float exp and log (T > 0) the same bits on one ISA level and jaxlib, for any
+batch, and on another level the same trajectories until they part.
+
+One machine compiles for a lower ISA level with ``--xla_cpu_max_isa`` (XLA reads it when
+JAX starts: each setting runs in a process of its own). Each test first checks that the
+two settings really compile differently (an unknown value only warns, and one above the
+host's acts as the host's), so that a flag that stops working cannot make these checks
+pass by comparing a machine with itself."""
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import python
+
+from jaxshear import machine
+
+ROOT = Path(__file__).resolve().parent.parent
+HOST = machine.host_isa()
+LOW = "AVX"  # no FMA, 8-lane float32: another exp, log and multiply-add than AVX2 and up
+CAN = HOST in machine.LEVEL_NAMES and machine.LEVEL_NAMES.index(HOST) >= 2
+
+needs_two_isas = pytest.mark.skipif(
+    not CAN, reason=f"the host's ISA ({HOST}) has no level above {LOW} to compare with"
+)
+
+CHILD = r"""
+import hashlib, json, sys
+import jax, jax.numpy as jnp, numpy as np
+import jaxshear
+from jaxshear import machine
+
+jax.config.update("jax_enable_x64", True)
+x = jnp.linspace(-20, 0, 100001, dtype=jnp.float32)
+out = {
+    "isa": machine.xla_cpu_isa(),
+    "exp": hashlib.sha1(np.asarray(jax.jit(jnp.exp)(x)).tobytes()).hexdigest(),
+    "log": hashlib.sha1(np.asarray(jax.jit(jnp.log)(-x[:-1])).tobytes()).hexdigest(),
+}
+def run(batch, **kw):
+    model = jaxshear.model("square", "site", 12, observables=("mean_density",
+        "hamming_distance", "band_density"), **kw)
+    res = jaxshear.simulate(model, samples=6, steps=400, seed=7,
+        execution=jaxshear.Execution(batch_size=batch))
+    return {**res.values, **{f"{k}_window": v for k, v in res.window.items()}}
+for name, kw in {"exact": {}, "float32": {"arithmetic": "float32"},
+                 "gibbs": {"arithmetic": "float32", "temperature": 0.3}}.items():
+    a, b = run(1, **kw), run(6, **kw)
+    for k in a:
+        assert np.array_equal(a[k], b[k], equal_nan=True), (name, k, out["isa"])
+    out[name] = {k: v.tolist() for k, v in a.items()}
+json.dump(out, open(sys.argv[1], "w"))
+"""
+
+
+def child(tmp_path, isa: str | None) -> dict:
+    """CHILD's output in a process compiling for ``isa`` (None: the host's), with the
+    suite's XLA_FLAGS and LLVM's optimisations (which fuse multiply-adds)."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if isa is not None:
+        flags = f"{flags} --xla_cpu_max_isa={isa}".strip()
+    out = tmp_path / f"{isa or 'host'}.json"
+    done = python("-c", CHILD, out, XLA_FLAGS=flags, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(out.read_text())
+
+
+def test_the_isa_level_follows_the_host_and_the_flag():
+    assert machine.host_isa({"sse4_2", "avx"}) == "AVX"
+    assert machine.host_isa({"sse4_2", "avx", "avx2", "fma"}) == "AVX2"
+    assert machine.host_isa({"sse4_2", "avx", "avx2"}) == "AVX"  # AVX2 needs FMA too
+    flags512 = {"sse4_2", "avx", "avx2", "fma", "avx512f", "avx512bw", "avx512dq", "avx512vl"}
+    assert machine.host_isa(flags512) == "AVX512"
+    assert machine.host_isa(set()) == "unknown"
+    assert machine.max_isa_flag("--a=1 --xla_cpu_max_isa=AVX --b") == "AVX"
+    assert machine.max_isa_flag("--xla_cpu_max_isa=AVX --xla_cpu_max_isa=SSE4_2") == "SSE4_2"
+    assert machine.max_isa_flag("") is None
+    assert machine.effective_isa("AVX2", "AVX") == "AVX"
+    assert machine.effective_isa("AVX2", "avx512") == "AVX2"  # above the host: the host's
+    assert machine.effective_isa("AVX2", "BOGUS") == "AVX2"  # unknown: XLA only warns
+    assert machine.effective_isa("aarch64", "AVX") == "aarch64"
+
+
+@needs_two_isas
+def test_integer_and_min_plus_bits_are_the_same_on_two_isas_and_gibbs_bands_part(tmp_path):
+    high, low = child(tmp_path, None), child(tmp_path, LOW)
+    assert (high["isa"], low["isa"]) == (HOST, LOW)
+    # the two settings compile differently: float32 exp and log give other bits
+    assert high["exp"] != low["exp"]
+    assert high["log"] != low["log"]
+    # integer and min-plus arithmetic: the same bits
+    for name in ("exact", "float32"):
+        for k, v in high[name].items():
+            np.testing.assert_array_equal(np.asarray(v), np.asarray(low[name][k]), err_msg=k)
+    # T > 0: the same for any batch on each (asserted in the child); across the two, the
+    # trajectories agree at the start, and if they part, each stays a valid trajectory
+    for name in high["gibbs"]:
+        a, b = np.asarray(high["gibbs"][name]), np.asarray(low["gibbs"][name])
+        assert a.shape == b.shape
+        np.testing.assert_array_equal(a[:, 0], b[:, 0], err_msg=name)  # the initial fields
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=name)
+
+
+@needs_two_isas
+def test_a_committed_t_positive_result_checks_on_a_lower_isa():
+    """The committed-results check of a T > 0 file under another ISA level: bit for bit up
+    to where the trajectories part, statistically after (it says which)."""
+    flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_cpu_max_isa={LOW}".strip()
+    done = python(
+        "-m",
+        "pytest",
+        "-q",
+        "-p",
+        "no:cacheprovider",
+        "tests/test_committed_results.py",
+        "-k",
+        "follows_from_its_scene and temp_T0p1",
+        cwd=ROOT,
+        XLA_FLAGS=flags,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
+    assert "temperature/results/temp_T0p1.nc: bit for bit" in done.stdout, done.stdout[-3000:]
+    assert "1 passed" in done.stdout
