@@ -62,16 +62,17 @@ class Arithmetic:
         if n_cells * top > INT64_MAX:
             largest = INT64_MAX // top
             if law is not None:
+                fix = f"lower it, or use at most {largest} cells" if largest else "lower it"
                 raise ValueError(
-                    f"{law} puts the densities up to level {top} at bits={self.bits}: a lattice "
-                    f"of {n_cells} cells could overflow the int64 running total (n_cells * "
-                    f"largest level must be <= 2**63 - 1); lower it, or use at most {largest} cells"
+                    f"{law} puts the densities up to level {_count(top)} at bits={self.bits}: "
+                    f"a lattice of {_count(n_cells)} cells could overflow the int64 running "
+                    f"total (n_cells * largest level must be <= 2**63 - 1); {fix}"
                 )
             bits_ok = max((b for b in range(0, 33) if n_cells * (2**b - 1) <= INT64_MAX), default=0)
             hint = f"use bits <= {bits_ok}, or" if bits_ok >= 1 else "use"
             raise ValueError(
-                f"a lattice of {n_cells} cells at bits={self.bits} could overflow the int64 "
-                f"running total (n_cells * (2**bits - 1) must be <= 2**63 - 1): {hint} at "
+                f"a lattice of {_count(n_cells)} cells at bits={self.bits} could overflow the "
+                f"int64 running total (n_cells * (2**bits - 1) must be <= 2**63 - 1): {hint} at "
                 f"most {largest} cells at bits={self.bits}"
             )
 
@@ -82,3 +83,8 @@ class Arithmetic:
         if self.mode == "float64":
             return jnp.float64
         return jnp.int32 if max_path <= INT32_MAX else jnp.int64
+
+
+def _count(value: int) -> str:
+    """An integer for a message: in full up to 15 digits, else as 1.05e+306."""
+    return str(value) if abs(value) < 10**15 else f"{float(value):.3g}"

@@ -12,6 +12,8 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+from jaxshear.options import short_repr
+
 FAMILIES = ("uniform", "exponential", "geometric", "bernoulli", "discrete", "quantiles")
 PARAMS = {
     "uniform": (),
@@ -25,7 +27,7 @@ DEFAULTS = {"exponential": {"rate": 1.0, "cap": 25.0}, "geometric": {"cap": 1000
 
 
 def _fail(field, rule, value):
-    raise ValueError(f"{field} {rule}, got {value!r}")
+    raise ValueError(f"{field} {rule}, got {short_repr(value)}")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -21,10 +21,23 @@ def time_grid(steps: int, linear_until: int = 10, points_per_decade: int = 10) -
     if not isinstance(points_per_decade, int | np.integer) or points_per_decade < 1:
         raise ValueError(f"points_per_decade must be a positive integer, got {points_per_decade!r}")
     lin = np.arange(min(linear_until, steps) + 1, dtype=np.int64)
-    n_dec = np.log10(max(steps, 1)) * points_per_decade
-    log = np.rint(10.0 ** (np.arange(int(np.ceil(n_dec)) + 1) / points_per_decade))
-    log = log[(log > linear_until) & (log < steps)].astype(np.int64)
-    return np.unique(np.concatenate([lin, log, np.array([steps], dtype=np.int64)]))
+    ppd = int(points_per_decade)
+    n_log = int(np.ceil(np.log10(max(steps, 1)) * ppd)) + 1  # candidates 10**(i / ppd)
+    # Below x* = 1 / (10**(1/ppd) - 1) successive candidates lie less than 1 apart, so
+    # their rounded values take every integer from 1 up: the candidates below index i0
+    # (whose values stay below x* / 2) are the integers 1..rint(10**(i0 / ppd)), formed
+    # without listing them; only those from i0 on are computed (a dense grid of a huge
+    # points_per_decade costs the steps it can hold, not its candidates).
+    xstar = 1.0 / np.expm1(np.log(10.0) / ppd)
+    i0 = int(np.floor(ppd * np.log10(xstar / 2))) if xstar > 2 else 0
+    i0 = min(max(i0, 0), n_log - 1)
+    log = np.rint(10.0 ** (np.arange(i0, n_log, dtype=np.int64) / ppd))
+    top = min(int(np.rint(10.0 ** (i0 / ppd))), steps - 1)
+    dense = np.arange(max(linear_until + 1, 1), top + 1, dtype=np.int64)
+    low = max(linear_until, top)  # lin and dense hold every step up to here
+    log = np.unique(log[(log > low) & (log < steps)]).astype(np.int64)
+    last = np.array([steps] if steps > low else [], dtype=np.int64)
+    return np.concatenate([lin, dense, log, last])  # sorted, disjoint pieces
 
 
 def _to_words(a: np.ndarray) -> np.ndarray:

@@ -31,6 +31,7 @@ from jaxshear.distributions import UNIFORM, Family
 from jaxshear.dynamics import Model
 from jaxshear.lattice import LATTICES, MIN_WIDTH, generations, lattice_of
 from jaxshear.observables import DEFAULT
+from jaxshear.options import short_repr
 from jaxshear.recording import time_grid
 
 MAX_NAME = 200  # bytes of a scene name: "<name>.nc" and its checkpoint names must fit a file name
@@ -38,14 +39,6 @@ MAX_NAME = 200  # bytes of a scene name: "<name>.nc" and its checkpoint names mu
 
 class SceneError(ValueError):
     """A scene that breaks a rule; the message names the field, the value and the rule."""
-
-
-def short_repr(value, limit: int = 80) -> str:
-    """repr(value), cut to ``limit`` characters (messages stay one short line)."""
-    text = repr(value)
-    if len(text) <= limit:
-        return text
-    return f"{text[: limit - 30]}... ({len(text)} characters)"
 
 
 _short = short_repr

@@ -78,7 +78,7 @@ def scene(extra="", base=BASE):
         (
             BASE + '[initial]\nfamily = "exponential"\ncap = 1e12\n',
             r"^initial.cap = 1000000000000.0 \(exponential\) puts the densities up to level "
-            r"\d+ at bits=20: a lattice of \d+ cells could overflow the int64 running total",
+            r"1.05e\+18 at bits=20: a lattice of \d+ cells could overflow the int64 running total",
         ),
         (
             BASE + '[initial]\nfamily = "gauss"\n',
