@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import sys
 import tomllib
@@ -164,6 +165,17 @@ def _parser() -> argparse.ArgumentParser:
         help="print the built-in default scene as TOML",
         description="Print the built-in default scene as TOML, a starting point for scene files.",
     )
+
+    c = sub.add_parser(
+        "cache",
+        help="the measured default batches of this machine (show or --clear)",
+        description="List the default batches measured on this machine (the first run of a "
+        "configuration times at most 4 batches and keeps the fastest: docs/speed.md, 'The "
+        "default batch'), kept in $JAXSHEAR_CACHE_DIR, else $XDG_CACHE_HOME/jaxshear, else "
+        "~/.cache/jaxshear; --clear forgets them (the next run measures again). "
+        "JAXSHEAR_AUTOTUNE=0 or --batch-size skips the measurement.",
+    )
+    c.add_argument("--clear", action="store_true", help="remove the cached choices")
     return p
 
 
@@ -439,6 +451,26 @@ def cmd_merge(args) -> int:
     return 0
 
 
+def cmd_cache(args) -> int:
+    from jaxshear import autotune
+
+    path = autotune.cache_file()
+    if args.clear:
+        gone = autotune.clear_cache()
+        print(f"{'removed' if gone else 'no cache at'} {path}")
+        return 0
+    entries = autotune.read_cache()
+    print(f"{path}: {len(entries)} measured configuration(s)")
+    for entry in sorted(entries.values(), key=lambda e: e.get("measured", "")):
+        lat = re.search(r"kind='(\w+)', disorder='(\w+)', length=(\d+)", entry["model"])
+        what = " ".join(lat.groups()) if lat else entry["model"][:60]
+        print(
+            f"  {entry['measured']}  {what}, chunk {entry['chunk']}, {entry['devices']}: "
+            f"{entry['per_device']} per device (the L2 rule: {entry['rule_per_device']})"
+        )
+    return 0
+
+
 def cmd_scene(args) -> int:
     from jaxshear.scene import default_scene
 
@@ -465,6 +497,7 @@ def main(argv=None) -> int:
         "info": cmd_info,
         "merge": cmd_merge,
         "scene": cmd_scene,
+        "cache": cmd_cache,
     }
     try:
         return handler[args.command](args)

@@ -9,11 +9,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxshear import dynamics, rng
+from jaxshear import autotune, dynamics, rng
 from jaxshear.dynamics import Model
 from jaxshear.kernels import kernels
 from jaxshear.memory import (
-    auto_batch,
     batch_cache_bytes,
     carry_notes,
     default_budget,
@@ -117,12 +116,13 @@ class Ensemble:
                 f"{carry_notes(model)}"
             )
         if execution.batch_size is None:
-            cache = batch_cache_bytes(devices)
-            if cache is None and budget is None:  # accelerators: what fits their memory
-                budget = default_budget(device_available_bytes(devices))
-            batch = auto_batch(model, samples, len(devices), self.chunk, budget, cache)
+            if batch_cache_bytes(devices) is None and budget is None:
+                budget = default_budget(device_available_bytes(devices))  # accelerators
+            batch, self.batch_source = autotune.default_batch(
+                model, samples, devices, self.chunk, budget, timer=time_batch
+            )
         else:
-            batch = execution.batch_size
+            batch, self.batch_source = execution.batch_size, "given (Execution.batch_size)"
         # a batch holds a whole number of samples per device (padding repeats a sample);
         # a batch smaller than the device count uses as many devices as it has samples
         batch = min(batch, samples)
@@ -277,6 +277,38 @@ class Ensemble:
         if return_final and not self.keep_states:
             raise ValueError("return_final needs the final states: use keep_states=True")
         return assemble(self, runs, return_final)
+
+
+def time_batch(model, chunk: int, devices, per_device: int, repeats=3, seconds=0.1) -> float:
+    """Cell-updates per second of the host loop with ``per_device`` samples on each of
+    ``devices`` (the batch autotuner's measurement, :mod:`jaxshear.autotune`): one batch
+    advanced chunk by chunk as a run advances it (the compiled chunk, its records brought
+    to the host and added to the recorder), the median of ``repeats`` timed runs of about
+    ``seconds`` each (whole chunks), after one chunk that compiles and one that sets how
+    many chunks a timed run holds. Samples of seed 0, from index 0."""
+    import statistics
+    import time
+
+    batch = per_device * len(devices)
+    ens = Ensemble(
+        model,
+        samples=batch,
+        steps=rng.MAX_STEP,
+        execution=Execution(batch_size=batch, chunk=chunk, devices=tuple(devices)),
+        keep_states=False,
+    )
+    with jax.enable_x64(True):
+        run = ens._fresh(0)
+
+        def advance(chunks: int) -> float:
+            start = time.perf_counter()
+            run.advance(run.t + chunks * chunk)
+            return time.perf_counter() - start
+
+        advance(1)  # compiles
+        calls = max(1, round(seconds / max(advance(1), 1e-6)))
+        wall = statistics.median(advance(calls) for _ in range(repeats))
+    return batch * chunk * calls * model.lattice.n_cells / wall
 
 
 class _BatchRun:

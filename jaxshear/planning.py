@@ -5,7 +5,8 @@ size and the memory estimates checked against the budget (:func:`plan`), and
 
 from __future__ import annotations
 
-from jaxshear import memory
+from jaxshear import autotune, memory
+from jaxshear.hostloop import time_batch
 from jaxshear.memory import auto_batch, batch_cache_bytes
 from jaxshear.scene import Scene
 
@@ -93,12 +94,21 @@ def _host_estimate(acc, model, count, batch, points, chunk, snap_t, snap_q, n_ob
 
 
 def plan(
-    scene, *, batch_size=None, chunk=256, samples=None, memory_budget=None, devices=None
+    scene,
+    *,
+    batch_size=None,
+    chunk=256,
+    samples=None,
+    memory_budget=None,
+    devices=None,
+    batches: dict | None = None,
 ) -> list[dict]:
     """Per size: samples, batch size and memory estimates (device per batch, host for the
     run so far), checked against the budget (default: 80% of the memory available, see
     jaxshear.memory) before anything is compiled. Raises RunError, one line naming the
-    size, the estimate and the budget, for a size that does not fit."""
+    size, the estimate and the budget, for a size that does not fit. ``batches``: size ->
+    the default batch to start from instead of the L2 rule's (:func:`autotuned`); a
+    default batch is cut to fit the budget."""
     import jax
 
     devices = tuple(devices if devices is not None else jax.devices())
@@ -121,7 +131,8 @@ def plan(
         compiled = runtime and runtime + memory.COMPILE_BYTES * (len(out) + 1)
 
         cache = batch_cache_bytes(devices)
-        batch = min(batch_size or auto_batch(model, count, n_dev, chunk, None, cache), count)
+        default = (batches or {}).get(n) or auto_batch(model, count, n_dev, chunk, None, cache)
+        batch = min(batch_size or default, count)
         host = _host_estimate(
             acc, model, count, batch, points, chunk, snap_t, snap_q, model.value_width
         )[2]
@@ -202,11 +213,57 @@ def plan(
     return out
 
 
+def autotuned(
+    scene,
+    sizes,
+    *,
+    batch_size=None,
+    chunk=256,
+    samples=None,
+    memory_budget=None,
+    devices=None,
+    log=None,
+) -> list[dict]:
+    """The plan ``sizes`` (of :func:`plan`, same arguments) with each size's default batch
+    measured on this machine (:func:`jaxshear.autotune.default_batch`: at most 4 compiled
+    candidates the first time a configuration runs here, the cache after), cut to fit the
+    budget; each size's ``batch_source`` says where its batch came from. Call it after
+    :func:`plan` has accepted the scene, so that a refused scene compiles nothing."""
+    import jax
+
+    devices = tuple(devices if devices is not None else jax.devices())
+    if batch_size is not None:
+        return [{**p, "batch_source": "given (batch_size)"} for p in sizes]
+    chosen, sources = {}, {}
+    for p in sizes:
+        model = scene.model(p["size"])
+        say = None if log is None else (lambda m, n=p["size"]: log(f"size {n}: {m}"))
+        chosen[p["size"]], sources[p["size"]] = autotune.default_batch(
+            model, p["samples"], devices, chunk, None, timer=time_batch, log=say
+        )
+    tuned = plan(
+        scene,
+        chunk=chunk,
+        samples=samples,
+        memory_budget=memory_budget,
+        devices=devices,
+        batches=chosen,
+    )
+    out = []
+    for p in tuned:
+        source = sources[p["size"]]
+        if p["batch"] < min(chosen[p["size"]], p["samples"]):
+            source += f"; cut to {p['batch']} to fit the memory budget"
+        out.append({**p, "batch_source": source})
+    return out
+
+
 def log_plan(log, sizes) -> None:
     if log is None:
         return
     for p in sizes:
+        source = f" ({p['batch_source']})" if p.get("batch_source") else ""
         log(
-            f"size {p['size']}: {p['samples']} samples in batches of {p['batch']}, about "
+            f"size {p['size']}: {p['samples']} samples in batches of {p['batch']}{source}, about "
             f"{human_bytes(p['bytes_per_batch'])} of memory per batch"
         )

@@ -20,7 +20,7 @@ from jaxshear.checkpoint import CheckpointError, Store, output_lock
 from jaxshear.hostloop import Ensemble
 from jaxshear.io import to_dataset, write_netcdf
 from jaxshear.options import Execution, Record
-from jaxshear.planning import PENDING_BYTES, RunError, log_plan, plan
+from jaxshear.planning import PENDING_BYTES, RunError, autotuned, log_plan, plan
 from jaxshear.planning import human_bytes as human_bytes
 from jaxshear.provenance import MACHINE_ATTRS
 from jaxshear.reruns import (
@@ -142,7 +142,10 @@ def run(
     sizes = plan(
         scene, batch_size=batch_size, chunk=chunk, samples=samples, memory_budget=memory_budget
     )
+    tuning = {"batch_size": batch_size, "chunk": chunk, "samples": samples}
+    tuning |= {"memory_budget": memory_budget, "log": log}
     if not write:
+        sizes = autotuned(scene, sizes, **tuning)
         log_plan(log, sizes)
         return _Run(scene, sizes, chunk, None, None, progress, stop, None, samples).go()
     with output_lock(out):
@@ -164,6 +167,7 @@ def run(
                 manifest = checkpoint_to_resume(store, out, scene, samples, resume)
             else:
                 refuse_existing_output(out, scene, samples, resume)
+        sizes = autotuned(scene, sizes, **tuning)
         log_plan(log, sizes)
         return _Run(
             scene,

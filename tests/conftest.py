@@ -15,7 +15,14 @@ import pytest
 import reference as ref
 import xarray as xr
 
-import jaxshear
+# The suite's runs keep the L2 rule's default batch (tests count compilations; the
+# autotuner's own tests turn it on) and never touch the user's cache folder; the
+# processes the tests start inherit both.
+os.environ["JAXSHEAR_AUTOTUNE"] = "0"
+os.environ["JAXSHEAR_CACHE_DIR"] = tempfile.mkdtemp(prefix="jaxshear-tests-machine-cache-")
+atexit.register(shutil.rmtree, os.environ["JAXSHEAR_CACHE_DIR"], ignore_errors=True)
+
+import jaxshear  # noqa: E402
 
 TINY_SCENE = """\
 name = "tiny"

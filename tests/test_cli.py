@@ -24,13 +24,13 @@ def test_run_plot_info_end_to_end(tmp_path):
     lines = proc.stderr.splitlines()
     assert len(lines) == 2
     assert re.fullmatch(
-        r"size 8: 3 samples in batches of 3, about [0-9.]+ KiB of memory "
-        r"per batch",
+        r"size 8: 3 samples in batches of 3 \(the L2 rule; autotuning off "
+        r"\(JAXSHEAR_AUTOTUNE=0\)\), about [0-9.]+ KiB of memory per batch",
         lines[0],
     )
     assert re.fullmatch(
-        r"size 12: 2 samples in batches of 2, about [0-9.]+ KiB of memory "
-        r"per batch",
+        r"size 12: 2 samples in batches of 2 \(the L2 rule; autotuning off "
+        r"\(JAXSHEAR_AUTOTUNE=0\)\), about [0-9.]+ KiB of memory per batch",
         lines[1],
     )
     for name in ("tiny.nc", "tiny.png", "tiny-snapshots.png"):

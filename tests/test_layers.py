@@ -112,7 +112,7 @@ LAYERS = [
     ("cells",),
     ("transfer", "hierarchical", "thermal"),
     ("observables", "recording", "dynamics", "analysis"),
-    ("memory", "kernels", "results", "hostloop", "keywords", "statics", "ensemble"),
+    ("memory", "kernels", "autotune", "results", "hostloop", "keywords", "statics", "ensemble"),
     ("scene", "provenance", "io", "checkpoint"),
     ("planning", "reruns", "runner"),
     ("cluster", "jobqueue"),
