@@ -1,6 +1,9 @@
 """Throughput of jaxshear against NumPy and numba, timed side by side in one run.
 
-Prints tables and writes JSON. Throughput is in cell-updates per second: cells of the
+Prints tables and writes JSON. jaxshear runs with its default batch, autotuned on this
+machine ("batch"; measured once per configuration and cached, see ``jaxshear cache``),
+and where the L2 rule's default differs ("L2 b") with that too, side by side ("x L2":
+the autotuned rate over the L2 rule's). Throughput is in cell-updates per second: cells of the
 lattice x samples x steps / seconds per step. For jaxshear the time per step is measured
 differentially, (wall(2T) - wall(T)) / T over whole ``jaxshear.simulate`` calls, so that
 the fixed setup (random initial field, final measurement, result assembly) is reported
@@ -43,10 +46,12 @@ from baselines import (  # noqa: E402
     numpy_step,
 )
 
-from jaxshear import ensemble  # noqa: E402
+from jaxshear import autotune, ensemble  # noqa: E402
 from jaxshear.arithmetic import Arithmetic  # noqa: E402
 from jaxshear.dynamics import Model  # noqa: E402
+from jaxshear.hostloop import time_batch  # noqa: E402
 from jaxshear.lattice import Lattice, lattice_of  # noqa: E402
+from jaxshear.memory import auto_batch, batch_cache_bytes  # noqa: E402
 
 BITS = 20
 
@@ -67,7 +72,9 @@ def median_time(fn, repeats):
     return statistics.median(times)
 
 
-def time_jaxshear(lattice, n, samples, steps, mode, repeats, observables=None, disorder="site"):
+def time_jaxshear(
+    lattice, n, samples, steps, mode, repeats, observables=None, disorder="site", batch_size=None
+):
     kw = {
         "lattice": lattice,
         "disorder": disorder,
@@ -76,6 +83,7 @@ def time_jaxshear(lattice, n, samples, steps, mode, repeats, observables=None, d
         "steps": steps,
         "arithmetic": mode,
         "chunk": min(steps, 256),
+        "batch_size": batch_size,
     }
     if mode == "exact":
         kw["bits"] = BITS
@@ -93,6 +101,19 @@ def time_jaxshear(lattice, n, samples, steps, mode, repeats, observables=None, d
         per_step = wall2 / (2 * steps)
     setup = max(wall - per_step * steps, 0.0)
     return per_step * steps, max(first - wall, 0.0), setup
+
+
+def batches(lattice, n, samples, mode, chunk, disorder="site"):
+    """(the L2 rule's default batch, the autotuned default batch and where it came from):
+    the defaults a run of this configuration gets with autotuning off and on (the tuned
+    one measured now, or read from this machine's cache: ``jaxshear cache``)."""
+    model = Model(
+        Lattice(lattice, disorder, n, n), Arithmetic(mode, BITS if mode == "exact" else None)
+    )
+    devices = tuple(jax.devices())
+    rule = auto_batch(model, samples, len(devices), chunk, None, batch_cache_bytes(devices))
+    tuned, source = autotune.default_batch(model, samples, devices, chunk, timer=time_batch)
+    return rule, tuned, source
 
 
 def memory_per_sample(lattice, n, samples, mode, chunk, disorder="site"):
@@ -235,7 +256,7 @@ def main(argv=None) -> None:
         f"{'lattice':7} {'dis':4} {'mode':7} {'N':>4} {'S':>5} {'steps':>6} {'jaxshear':>9} "
         f"{'compile':>7} {'setup':>6} {'MB/smp':>7} {'numpy':>9} {'x np':>6} {'numba1':>9} "
         f"{'x nb1':>6} "
-        f"{'numbaP':>9} {'x nbP':>6}"
+        f"{'numbaP':>9} {'x nbP':>6} {'batch':>5} {'L2 b':>5} {'L2 rule':>9} {'x L2':>5}"
     )
     print(head)
     rows = []
@@ -252,10 +273,18 @@ def main(argv=None) -> None:
     for lattice, disorder, mode, n, s in configs:
         cells = lattice_of(lattice, disorder, size=n).n_cells
         steps = int(min(max(64, args.work / (cells * s)), 200_000))
+        chunk = min(steps, 256)
+        rule, tuned, source = batches(lattice, n, s, mode, chunk, disorder)
         wall, compile_s, setup = time_jaxshear(
-            lattice, n, s, steps, mode, args.repeats, disorder=disorder
+            lattice, n, s, steps, mode, args.repeats, disorder=disorder, batch_size=tuned
         )
         rate = cells * s * steps / wall
+        rule_rate = rate  # the same batch: the same run
+        if rule != tuned:  # the L2 rule's default, timed side by side
+            rule_wall = time_jaxshear(
+                lattice, n, s, steps, mode, args.repeats, disorder=disorder, batch_size=rule
+            )[0]
+            rule_rate = cells * s * steps / rule_wall
         mem = memory_per_sample(lattice, n, s, mode, min(steps, 256), disorder)
         row = {
             "lattice": lattice,
@@ -268,6 +297,10 @@ def main(argv=None) -> None:
             "compile_s": compile_s,
             "setup_s": setup,
             "bytes_per_sample": mem,
+            "batch": tuned,
+            "batch_source": source,
+            "l2_rule_batch": rule,
+            "l2_rule_cell_updates_per_s": rule_rate,
         }
         if mode == "exact" and not args.no_baselines:
             np_steps = max(1, int(args.numpy_work / (cells * s)))
@@ -292,7 +325,8 @@ def main(argv=None) -> None:
         print(
             f"{lattice:7} {disorder:4} {mode:7} {n:4d} {s:5d} {steps:6d} {rate:9.3g} "
             f"{compile_s:7.2f} {setup:6.2f} {mem / 2**20:7.2f} {fmt('numpy')} "
-            f"{fmt('numba_serial')} {fmt('numba_prange')}",
+            f"{fmt('numba_serial')} {fmt('numba_prange')} {tuned:5d} {rule:5d} "
+            f"{rule_rate:9.3g} {rate / rule_rate:5.2f}",
             flush=True,
         )
 

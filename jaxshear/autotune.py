@@ -31,7 +31,8 @@ from jaxshear.memory import auto_batch, batch_cache_bytes, largest_batch
 CANDIDATES = 4  # batches per device timed, at most
 REPEATS = 3  # timed chunks per candidate (their median counts)
 GAIN = 1.10  # another batch replaces the rule's only if this much faster
-TIMED_SECONDS = 0.1  # a timed chunk runs about this long (whole chunks of steps)
+TIMED_SECONDS = 0.1  # a timed run lasts about this long (whole chunks, or part of one)
+BUDGET_SECONDS = 8.0  # no candidate starts after the measurement has taken this long
 FORMAT = 1  # of the cache file
 ENV_OFF = "JAXSHEAR_AUTOTUNE"
 ENV_DIR = "JAXSHEAR_CACHE_DIR"
@@ -151,6 +152,22 @@ def choose(rule_per_device: int, rates: dict[int, float]) -> int:
     return rule_per_device
 
 
+def measure_all(model, chunk, devices, per_rule, ladder, timer, spent) -> dict[int, float]:
+    """Rates of the candidates: the rule's first, then the others from the smallest; none
+    starts after BUDGET_SECONDS (the largest cost the most). A candidate that would replace
+    the rule is judged against the better of two timings of the rule's (the first timing
+    of a process can run slow), the second without a compile."""
+    rates: dict[int, float] = {}
+    for p in sorted(ladder, key=lambda c: (c != per_rule, c)):
+        if rates and time.perf_counter() - spent > BUDGET_SECONDS:
+            break
+        rates[p] = timer(model, chunk, devices, p, REPEATS, TIMED_SECONDS)
+    if per_rule in rates and choose(per_rule, rates) != per_rule:
+        again = timer(model, chunk, devices, per_rule, REPEATS, TIMED_SECONDS)
+        rates[per_rule] = max(rates[per_rule], again)
+    return rates
+
+
 def default_batch(
     model, samples: int, devices, chunk: int = 256, memory_budget=None, *, timer, log=None
 ) -> tuple[int, str]:
@@ -186,11 +203,12 @@ def default_batch(
                 if log is not None:
                     log(f"measuring the fastest batch ({len(ladder)} candidates per device) ...")
                 spent = time.perf_counter()
-                rates = {p: timer(model, chunk, devices, p, REPEATS, TIMED_SECONDS) for p in ladder}
+                rates = measure_all(model, chunk, devices, per_rule, ladder, timer, spent)
                 entry = {
                     "per_device": choose(per_rule, rates),
                     "rule_per_device": per_rule,
                     "rates": {str(p): r for p, r in rates.items()},
+                    "not_measured": [p for p in ladder if p not in rates],
                     "seconds": round(time.perf_counter() - spent, 2),
                     "measured": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
                     "machine": machine.fingerprint(),

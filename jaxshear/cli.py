@@ -462,8 +462,13 @@ def cmd_cache(args) -> int:
     entries = autotune.read_cache()
     print(f"{path}: {len(entries)} measured configuration(s)")
     for entry in sorted(entries.values(), key=lambda e: e.get("measured", "")):
-        lat = re.search(r"kind='(\w+)', disorder='(\w+)', length=(\d+)", entry["model"])
-        what = " ".join(lat.groups()) if lat else entry["model"][:60]
+        m = entry["model"]
+        lat = re.search(r"kind='(\w+)', disorder='(\w+)', length=(\d+)", m)
+        mode = re.search(r"mode='(\w+)'", m)
+        temp = re.search(r"temperature=([\d.e+-]+)\)", m)
+        what = " ".join(lat.groups()) if lat else m[:60]
+        what += f" {mode.group(1)}" if mode else ""
+        what += f" T={temp.group(1)}" if temp and float(temp.group(1)) else ""
         print(
             f"  {entry['measured']}  {what}, chunk {entry['chunk']}, {entry['devices']}: "
             f"{entry['per_device']} per device (the L2 rule: {entry['rule_per_device']})"

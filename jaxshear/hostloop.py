@@ -282,10 +282,10 @@ class Ensemble:
 def time_batch(model, chunk: int, devices, per_device: int, repeats=3, seconds=0.1) -> float:
     """Cell-updates per second of the host loop with ``per_device`` samples on each of
     ``devices`` (the batch autotuner's measurement, :mod:`jaxshear.autotune`): one batch
-    advanced chunk by chunk as a run advances it (the compiled chunk, its records brought
-    to the host and added to the recorder), the median of ``repeats`` timed runs of about
-    ``seconds`` each (whole chunks), after one chunk that compiles and one that sets how
-    many chunks a timed run holds. Samples of seed 0, from index 0."""
+    advanced as a run advances it (the compiled chunk, its records brought to the host and
+    added to the recorder), the median of ``repeats`` timed runs of about ``seconds``
+    each (whole chunks, or the steps of part of one where a chunk takes longer), after a
+    step that compiles and a few that set the length of a timed run. Samples of seed 0."""
     import statistics
     import time
 
@@ -300,15 +300,20 @@ def time_batch(model, chunk: int, devices, per_device: int, repeats=3, seconds=0
     with jax.enable_x64(True):
         run = ens._fresh(0)
 
-        def advance(chunks: int) -> float:
+        def advance(steps: int) -> float:
             start = time.perf_counter()
-            run.advance(run.t + chunks * chunk)
+            run.advance(run.t + steps)
             return time.perf_counter() - start
 
-        advance(1)  # compiles
-        calls = max(1, round(seconds / max(advance(1), 1e-6)))
-        wall = statistics.median(advance(calls) for _ in range(repeats))
-    return batch * chunk * calls * model.lattice.n_cells / wall
+        advance(1)  # compiles (the number of steps of a chunk is data)
+        probe = min(chunk, 4)
+        per_step = max(advance(probe) / probe, 1e-9)
+        if per_step * chunk <= seconds:
+            steps = chunk * max(1, round(seconds / (per_step * chunk)))
+        else:
+            steps = max(1, min(chunk, round(seconds / per_step)))
+        wall = statistics.median(advance(steps) for _ in range(repeats))
+    return batch * steps * model.lattice.n_cells / wall
 
 
 class _BatchRun:

@@ -152,9 +152,7 @@ def test_concurrent_runs_measure_once(tuning):
     assert sum("measured now" in s for _, s in results) == 1
 
 
-def test_the_host_loop_timer_and_a_run_that_says_where_its_batch_came_from(
-    tuning, monkeypatch
-):
+def test_the_host_loop_timer_and_a_run_that_says_where_its_batch_came_from(tuning, monkeypatch):
     model = jaxshear.model("square", "site", 8)
     rate = time_batch(model, 16, CPU, 2, repeats=2, seconds=0.01)
     assert np.isfinite(rate)
@@ -181,7 +179,7 @@ def test_the_cache_command_lists_and_clears(tuning, capsys):
     assert main(["cache"]) == 0
     out = capsys.readouterr().out
     assert "1 measured configuration(s)" in out
-    assert "square site 256, chunk 256" in out
+    assert "square site 256 exact, chunk 256" in out
     assert main(["cache", "--clear"]) == 0
     assert capsys.readouterr().out.startswith("removed")
     assert autotune.read_cache() == {}
