@@ -60,6 +60,15 @@ def test_the_candidates_surround_the_rule():
     assert autotune.candidates(6, most=2) == [1]
 
 
+def test_a_measurement_that_runs_long_stops_before_the_next_candidate(tuning, monkeypatch):
+    monkeypatch.setattr(autotune, "BUDGET_SECONDS", 0.05)
+    fake = FakeTimer(dict.fromkeys(ladder(), 1.0), delay=0.06)
+    autotune.default_batch(MODEL, 64, CPU, 256, timer=fake)
+    assert fake.calls == [rule()]  # the rule's, then the budget is spent
+    (entry,) = autotune.read_cache().values()
+    assert entry["not_measured"] == [c for c in ladder() if c != rule()]
+
+
 def test_another_batch_replaces_the_rule_only_when_ten_percent_faster():
     assert autotune.choose(2, {1: 1.0, 2: 2.0, 4: 2.19, 8: 2.0}) == 2
     assert autotune.choose(2, {1: 1.0, 2: 2.0, 4: 2.21, 8: 2.3}) == 8  # then the fastest
@@ -69,7 +78,8 @@ def test_another_batch_replaces_the_rule_only_when_ten_percent_faster():
 def test_a_measurement_is_cached_and_read_back(tuning):
     fake = FakeTimer(dict.fromkeys(ladder(), 1.0) | {ladder()[-1]: 2.0})
     batch, source = autotune.default_batch(MODEL, 64, CPU, 256, timer=fake)
-    assert sorted(fake.calls) == ladder()
+    # the rule's batch first, every candidate once, and the rule again before another wins
+    assert fake.calls == [rule(), *[c for c in ladder() if c != rule()], rule()]
     assert batch == ladder()[-1]
     assert source.startswith("autotuned, measured now")
     entries = json.loads((tuning / "batch.json").read_text())["entries"]
