@@ -10,7 +10,8 @@ in the user's cache folder (:func:`cache_dir`), keyed by the machine
 (:func:`jaxshear.machine.fingerprint`: CPU model, L2 per core, ISA level, jaxlib) and the
 configuration (the Model, the chunk, the device kind and count), read by every later run
 and Dask worker on that machine; a lock makes concurrent runs measure once.
-``JAXSHEAR_AUTOTUNE=0`` or an explicit batch size skips it. Accelerators keep their rule
+A run too short to repay a measurement (:data:`MIN_WORK`) uses a cached choice or the
+rule's. ``JAXSHEAR_AUTOTUNE=0`` or an explicit batch size skips it. Accelerators keep their rule
 (every sample that fits their memory). The batch never changes a result.
 """
 
@@ -33,6 +34,9 @@ REPEATS = 3  # timed chunks per candidate (their median counts)
 GAIN = 1.10  # another batch replaces the rule's only if this much faster
 TIMED_SECONDS = 0.1  # a timed run lasts about this long (whole chunks, or part of one)
 BUDGET_SECONDS = 8.0  # no candidate starts after the measurement has taken this long
+# a run shorter than this (cell-updates: about 30 s at 3e9 per second) keeps the rule's
+# batch unless a choice is cached: the 5-10 s a measurement takes would not pay
+MIN_WORK = 1e11
 FORMAT = 1  # of the cache file
 ENV_OFF = "JAXSHEAR_AUTOTUNE"
 ENV_DIR = "JAXSHEAR_CACHE_DIR"
@@ -169,7 +173,15 @@ def measure_all(model, chunk, devices, per_rule, ladder, timer, spent) -> dict[i
 
 
 def default_batch(
-    model, samples: int, devices, chunk: int = 256, memory_budget=None, *, timer, log=None
+    model,
+    samples: int,
+    devices,
+    chunk: int = 256,
+    memory_budget=None,
+    *,
+    timer,
+    steps: int | None = None,
+    log=None,
 ) -> tuple[int, str]:
     """(batch, where it came from) for ``samples`` samples of ``model`` on ``devices``:
     the L2 rule's (accelerators: memory's), or on CPU devices the measured batch
@@ -177,7 +189,9 @@ def default_batch(
     which every candidate must fit. ``timer(model, chunk, devices, per_device, repeats,
     seconds)``: cell-updates per second of such a batch
     (:func:`jaxshear.hostloop.time_batch`, the host loop itself). ``log``: told when a
-    measurement starts."""
+    measurement starts. ``steps``: the run's length; a run of fewer than
+    :data:`MIN_WORK` cell-updates is not worth a measurement (it uses a cached choice, or
+    the rule's)."""
     devices = tuple(devices)
     n_dev = len(devices)
     cache_bytes = batch_cache_bytes(devices)
@@ -195,6 +209,9 @@ def default_batch(
         return rule, "the L2 rule: it holds every sample"
     key = cache_key(model, chunk, devices)
     entry = read_cache().get(key)
+    work = None if steps is None else samples * steps * model.lattice.n_cells
+    if entry is None and work is not None and work < MIN_WORK:
+        return rule, f"the L2 rule: a run of {work:.2g} cell-updates does not pay a measurement"
     if entry is None:
         with _locked() as can_cache:
             entries = read_cache() if can_cache else {}

@@ -119,7 +119,7 @@ class Ensemble:
             if batch_cache_bytes(devices) is None and budget is None:
                 budget = default_budget(device_available_bytes(devices))  # accelerators
             batch, self.batch_source = autotune.default_batch(
-                model, samples, devices, self.chunk, budget, timer=time_batch
+                model, samples, devices, self.chunk, budget, timer=time_batch, steps=steps
             )
         else:
             batch, self.batch_source = execution.batch_size, "given (Execution.batch_size)"

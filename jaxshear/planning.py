@@ -239,7 +239,7 @@ def autotuned(
         model = scene.model(p["size"])
         say = None if log is None else (lambda m, n=p["size"]: log(f"size {n}: {m}"))
         chosen[p["size"]], sources[p["size"]] = autotune.default_batch(
-            model, p["samples"], devices, chunk, None, timer=time_batch, log=say
+            model, p["samples"], devices, chunk, None, timer=time_batch, steps=p["steps"], log=say
         )
     tuned = plan(
         scene,

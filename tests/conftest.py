@@ -10,10 +10,20 @@ import sys
 import tempfile
 import zlib
 
-import numpy as np
-import pytest
-import reference as ref
-import xarray as xr
+# XLA's CPU backend without LLVM's optimisations: kernels compile in about half the time
+# (the suite's time is mostly compiling small kernels; on a 2-core AMD EPYC four of its
+# files took 84 s instead of 132 s). Integer and min-plus arithmetic give the same bits
+# at every optimisation level, and T > 0 checks compare runs of one process, so the
+# suite's own process and the processes it starts compile so; the checks of what users
+# run compile with XLA's defaults (USER_XLA_FLAGS) in processes of their own:
+# tests/test_devices.py (which also compares the defaults' bits with this process's) and
+# tests/test_portability.py. An optimisation level set in XLA_FLAGS is kept, and
+# JAXSHEAR_TEST_OPTIMISED=1 keeps XLA's default (a pytest run of what users compile).
+QUICK_COMPILE = "--xla_backend_optimization_level=0"
+USER_XLA_FLAGS = os.environ.get("XLA_FLAGS", "")
+OPTIMISED = os.environ.get("JAXSHEAR_TEST_OPTIMISED", "") == "1"
+if "xla_backend_optimization_level" not in USER_XLA_FLAGS and not OPTIMISED:
+    os.environ["XLA_FLAGS"] = f"{USER_XLA_FLAGS} {QUICK_COMPILE}".strip()
 
 # The suite's runs keep the L2 rule's default batch (tests count compilations; the
 # autotuner's own tests turn it on) and never touch the user's cache folder; the
@@ -21,6 +31,11 @@ import xarray as xr
 os.environ["JAXSHEAR_AUTOTUNE"] = "0"
 os.environ["JAXSHEAR_CACHE_DIR"] = tempfile.mkdtemp(prefix="jaxshear-tests-machine-cache-")
 atexit.register(shutil.rmtree, os.environ["JAXSHEAR_CACHE_DIR"], ignore_errors=True)
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import reference as ref  # noqa: E402
+import xarray as xr  # noqa: E402
 
 import jaxshear  # noqa: E402
 
@@ -44,6 +59,13 @@ samples = [1]
 
 # every lattice and disorder of the transfer-matrix lattices
 VARIANTS = [(lat, dis) for lat in ("square", "tilted") for dis in ("site", "bond")]
+
+
+def some_variants(*keep):
+    """VARIANTS for a parametrize, those not in ``keep`` marked extended: the default
+    suite checks ``keep``, .ci/run's extended pass every other lattice and disorder."""
+    return [v if v in keep else pytest.param(*v, marks=pytest.mark.extended) for v in VARIANTS]
+
 
 # attributes that describe when and where a run was made, not its results
 TIMESTAMPS = {"created", "date_created", "history", "source", "git_commit", "device_count"}
@@ -107,20 +129,15 @@ class StopAfter:
 
 _SESSION_CACHE = []
 
-# XLA's CPU backend without LLVM's optimisations: kernels compile in about half the time.
-# For the processes the tests start (experiment scripts, the CLI, killed and resumed runs),
-# which check what a script does, not the speed of its kernels; the tests' own process,
-# and with it every bitwise comparison against the golden and committed results, compiles
-# with the defaults. A process given XLA_FLAGS in ``changes`` gets those instead.
-QUICK_COMPILE = "--xla_backend_optimization_level=0"
-
 
 def subprocess_env(**changes) -> dict:
     """The environment (with ``changes``) of the Python processes the tests start: they
     share their compiled kernels on disk, every kernel however quick to compile, in the
     cache of JAX_COMPILATION_CACHE_DIR (.ci/run sets it), else in one of this session,
-    and compile them unoptimised (:data:`QUICK_COMPILE`, after any XLA_FLAGS set).
-    The tests' own process keeps JAX's default rule (tests count its compilations)."""
+    and compile them unoptimised, as the suite's own process (:data:`QUICK_COMPILE`,
+    unless XLA_FLAGS sets a level). A process given XLA_FLAGS in ``changes`` gets those
+    instead. The tests' own process keeps JAX's default caching rule (tests count its
+    compilations)."""
     env = dict(os.environ)
     if not env.get("JAX_COMPILATION_CACHE_DIR"):
         if not _SESSION_CACHE:
@@ -129,7 +146,8 @@ def subprocess_env(**changes) -> dict:
             _SESSION_CACHE.append(folder)
         env["JAX_COMPILATION_CACHE_DIR"] = _SESSION_CACHE[0]
     env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
-    env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} {QUICK_COMPILE}".strip()
+    if "xla_backend_optimization_level" not in env.get("XLA_FLAGS", ""):
+        env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} {QUICK_COMPILE}".strip()
     return {**env, **changes}
 
 
@@ -172,3 +190,22 @@ def pytest_terminal_summary(terminalreporter):
         terminalreporter.section("committed results: how the reruns compared")
         for line in sorted(lines):
             terminalreporter.write_line(line)
+
+
+# Modules whose checks spend their time running kernels rather than compiling them: the
+# suite's unoptimised kernels run them slower than it saves (the committed results'
+# reruns: 31 s against 67 s; the Tracy-Widom statistics: 16 s against 37 s). They run
+# in a process of their own with XLA's default optimisation (tests/test_optimised.py),
+# which also makes the committed results' T > 0 check bitwise where the ISA matches.
+OPTIMISED_MODULES = ("test_committed_results.py", "test_kpz.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    if OPTIMISED:
+        return
+    skip = pytest.mark.skip(reason="run with XLA's default optimisation by tests/test_optimised.py")
+    for item in items:
+        if item.path.name in OPTIMISED_MODULES and not item.name.startswith(
+            "test_the_comparison_refuses"
+        ):
+            item.add_marker(skip)

@@ -122,6 +122,18 @@ def test_the_switches_skip_it(tuning, monkeypatch):
     assert not (tuning / "batch.json").exists()
 
 
+def test_a_short_run_keeps_the_rule_unless_a_choice_is_cached(tuning):
+    fake = FakeTimer(dict.fromkeys(ladder(), 1.0) | {ladder()[-1]: 2.0})
+    steps = int(autotune.MIN_WORK // (64 * MODEL.lattice.n_cells)) - 1
+    batch, source = autotune.default_batch(MODEL, 64, CPU, 256, timer=fake, steps=steps)
+    assert (batch, fake.calls) == (rule(), [])
+    assert "does not pay a measurement" in source
+    long = autotune.default_batch(MODEL, 64, CPU, 256, timer=fake, steps=100 * steps)[0]
+    assert long == ladder()[-1]
+    assert fake.calls  # measured, and cached: a short run now takes the choice
+    assert autotune.default_batch(MODEL, 64, CPU, 256, timer=fake, steps=steps)[0] == long
+
+
 def test_a_memory_budget_bounds_the_candidates(tuning):
     from jaxshear.memory import device_bytes
 
@@ -170,6 +182,7 @@ def test_the_host_loop_timer_and_a_run_that_says_where_its_batch_came_from(tunin
     # a cache that holds one sample: the rule gives 1 per device, the candidates 1..8
     small = int(working_set_bytes(model, 16) / 0.75 * 1.5)
     monkeypatch.setattr(autotune, "batch_cache_bytes", lambda devices: small)
+    monkeypatch.setattr(autotune, "MIN_WORK", 0)  # this tiny run is worth measuring here
     scene = jaxshear.Scene(sizes=[8], samples=12, steps=40, seed=3)
     lines = []
     ds = jaxshear.run(scene, write=False, progress=False, chunk=16, log=lines.append)

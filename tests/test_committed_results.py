@@ -19,6 +19,7 @@ seconds at N = 1024). Set JAXSHEAR_TEST_ALL_COMMITTED_SIZES=1 to check every oth
 
 import functools
 import os
+import re
 import warnings
 from pathlib import Path
 
@@ -106,15 +107,20 @@ def may_part(ds, scene) -> str | None:
 
     The reproducibility contract (docs/randomness.md): integer and min-plus arithmetic give
     the same bits on every machine; the Gibbs band's float exp and log (T > 0) on the same
-    ISA level and jaxlib only. So a T > 0 file made with another ISA level or jaxlib, or
-    one that does not record its ISA level, may part."""
+    ISA level, jaxlib and optimisation level only. So a T > 0 rerun may part from a file
+    made with another ISA level or jaxlib, from one that does not record its ISA level,
+    and in a process that sets its own optimisation level."""
     if not scene.model(scene.sizes[0]).isa_dependent:
         return None
     here = {"xla_cpu_isa": machine.xla_cpu_isa(), "jaxlib_version": jaxlib.__version__}
     there = {k: str(ds.attrs.get(k, "unrecorded")) for k in here}
-    if there == here:
-        return None
-    return ", ".join(f"{k} {there[k]} (here {here[k]})" for k in here if there[k] != here[k])
+    why = [f"{k} {there[k]} (here {here[k]})" for k in here if there[k] != here[k]]
+    # an optimisation level of its own (the suite's: conftest.QUICK_COMPILE) may fuse
+    # multiply-adds otherwise than the default that made the file
+    level = re.findall(r"--xla_backend_optimization_level=(\d+)", os.environ.get("XLA_FLAGS", ""))
+    if level:
+        why.append(f"compiled here with --xla_backend_optimization_level={level[-1]}")
+    return ", ".join(why) or None
 
 
 def compare(got, want, ensemble, allowed, where) -> list[int | None]:

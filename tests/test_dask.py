@@ -243,6 +243,7 @@ def test_the_command_line_stops_on_ctrl_c_and_the_same_command_continues(tmp_pat
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dl.nc", "dl.toml"]
 
 
+@pytest.mark.extended  # the killed-worker test above, with every retry killed too
 def test_a_part_that_kills_every_worker_ends_the_run_and_keeps_the_others(
     tmp_path, client, reference
 ):

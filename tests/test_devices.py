@@ -3,9 +3,12 @@
 import os
 import textwrap
 
+import jax
 import numpy as np
 import pytest
-from conftest import python
+from conftest import USER_XLA_FLAGS, python
+
+import jaxshear
 
 # One process with 2 CPU devices runs every case on one device and split over both, and
 # saves the arrays of each (bitwise, NaN included) with the device counts.
@@ -39,10 +42,10 @@ SCRIPT = textwrap.dedent("""
 
 
 def test_two_devices_are_bit_identical_to_one_with_uneven_samples(tmp_path):
-    # with XLA's default optimisations, as the kernels users run (see conftest.QUICK_COMPILE)
-    proc = python(
-        "-c", SCRIPT, tmp_path / "out.npz", timeout=600, XLA_FLAGS=os.environ.get("XLA_FLAGS", "")
-    )
+    """... with XLA's default optimisations, as the kernels users run; and those bits are
+    the ones of the suite's own process, which compiles without LLVM's optimisations
+    (conftest.QUICK_COMPILE)."""
+    proc = python("-c", SCRIPT, tmp_path / "out.npz", timeout=600, XLA_FLAGS=USER_XLA_FLAGS)
     assert proc.returncode == 0, proc.stderr
     with np.load(tmp_path / "out.npz") as f:
         arrays = dict(f)
@@ -58,6 +61,19 @@ def test_two_devices_are_bit_identical_to_one_with_uneven_samples(tmp_path):
             assert two[key] == 2, key
         else:
             np.testing.assert_array_equal(one[key], two[key], err_msg=key)
+    # the same cases compiled here (unoptimised, one device): the same bits
+    assert "xla_backend_optimization_level=0" in os.environ["XLA_FLAGS"]
+    for lattice, disorder, mode in [("square", "site", "exact"), ("square", "bond", "float32")]:
+        res = jaxshear.simulate(
+            lattice, disorder, length=11, width=8, samples=5, steps=70, seed=3,
+            arithmetic=mode, batch_size=3, snapshot_steps=[9], return_final=True,
+            devices=jax.devices()[:1],
+        )  # fmt: skip
+        key = f"{lattice}-{disorder}-{mode}-True"
+        for part in ("values", "window"):
+            for name, v in getattr(res, part).items():
+                np.testing.assert_array_equal(v, one[f"{key}/{part}/{name}"], err_msg=name)
+        np.testing.assert_array_equal(res.final_levels, one[f"{key}/final"])
 
 
 def test_the_numerical_core_imports_without_xarray_netcdf_or_plotting():

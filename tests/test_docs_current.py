@@ -10,15 +10,29 @@ from repo_copy import script
 
 ROOT = Path(__file__).resolve().parent.parent
 
+# the default suite checks docs/paper and docs/temperature (4 s and 3 s); the longer
+# analyses of docs/hierarchical and docs/aging (12 s and 16 s on a 2-core AMD EPYC) run in
+# .ci/run's extended pass
 SCRIPTS = [
     ("experiments/paper/make_figures.py", "docs/paper", ("README.md", "claims.md")),
-    ("experiments/hierarchical/make_figures.py", "docs/hierarchical", ("README.md", "claims.md")),
-    ("experiments/aging/analyze.py", "docs/aging", ("README.md",)),
+    pytest.param(
+        "experiments/hierarchical/make_figures.py",
+        "docs/hierarchical",
+        ("README.md", "claims.md"),
+        marks=pytest.mark.extended,
+    ),
+    pytest.param(
+        "experiments/aging/analyze.py", "docs/aging", ("README.md",), marks=pytest.mark.extended
+    ),
     ("experiments/temperature/analyze.py", "docs/temperature", ("README.md",)),
 ]
 
 
-@pytest.mark.parametrize(("path", "docs", "files"), SCRIPTS, ids=[s[1] for s in SCRIPTS])
+@pytest.mark.parametrize(
+    ("path", "docs", "files"),
+    SCRIPTS,
+    ids=[(s.values if hasattr(s, "values") else s)[1] for s in SCRIPTS],
+)
 def test_machine_written_documents_are_up_to_date(tmp_path, path, docs, files):
     results = ROOT / Path(path).parent / "results"
     proc = script(ROOT / path, "--results", results, "--docs", tmp_path, "--no-figures")

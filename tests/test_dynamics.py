@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import reference as ref
-from conftest import VARIANTS, assert_same_simulation
+from conftest import assert_same_simulation, some_variants
 
 import jaxshear
 from jaxshear import rng
@@ -31,7 +31,9 @@ WAITING = (0, 7, 40, 299)
 REFRESH_K = (1, 2, 4, 8, 16, 32, 64)
 
 
-@pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
+@pytest.mark.parametrize(
+    ("lattice", "disorder"), some_variants(("square", "site"), ("tilted", "bond"))
+)
 def test_matches_numpy_reference_step_by_step(lattice, disorder):
     length, width, steps, seed, bits = 9, 6, 300, 5, 20
     lat = Lattice(lattice, disorder, length, width)
@@ -146,7 +148,10 @@ def run(**kw):
     return jaxshear.simulate(**base)
 
 
-@pytest.mark.parametrize(("lattice", "disorder"), [("square", "site"), ("tilted", "bond")])
+@pytest.mark.parametrize(
+    ("lattice", "disorder"),
+    [("square", "site"), pytest.param("tilted", "bond", marks=pytest.mark.extended)],
+)
 def test_identical_for_any_batch_size_and_chunk_length(lattice, disorder):
     kw = {"lattice": lattice, "disorder": disorder, "width": 8}
     ref_run = run(**kw)
@@ -250,7 +255,7 @@ def test_exact_mode_is_monotone_and_running_totals_are_exact():
     np.testing.assert_array_equal(res.final_total, res.final_levels.sum(axis=(1, 2)))
 
 
-@pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
+@pytest.mark.parametrize(("lattice", "disorder"), some_variants(("tilted", "site")))
 def test_running_totals_equal_from_scratch_on_every_variant(lattice, disorder):
     res = jaxshear.simulate(
         lattice, disorder, length=10, width=8, samples=3, steps=500, return_final=True, seed=9
@@ -326,7 +331,7 @@ def test_path_sums_switch_to_int64_without_wrapping(length):
     assert res.values["mean_density"][0, 0] == 1 - 2.0 ** -(bits + 1)
 
 
-@pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
+@pytest.mark.parametrize(("lattice", "disorder"), some_variants(("square", "bond")))
 def test_batched_ensemble_equals_the_per_sample_step(lattice, disorder):
     """dynamics.step is the per-sample definition; the ensemble batches it (with the
     refresh scatter written at batch level): both must give the same trajectory."""

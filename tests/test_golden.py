@@ -59,7 +59,10 @@ def test_a_run_equals_its_golden_file(name):
     assert_golden(run(scene(name), write=False, progress=False), name)
 
 
-@pytest.mark.parametrize("name", ["square_site_exact", "tilted_bond_fixed_ends"])
+@pytest.mark.parametrize(
+    "name",
+    ["square_site_exact", pytest.param("tilted_bond_fixed_ends", marks=pytest.mark.extended)],
+)
 def test_other_batches_and_chunks_equal_the_golden_file(name):
     assert_golden(run(scene(name), write=False, progress=False, batch_size=1, chunk=7), name)
 

@@ -27,7 +27,10 @@ def test_band_is_the_brute_force_minimum_with_the_tie_rule(n, s, b):
         assert band.energy == energy
 
 
-@pytest.mark.parametrize(("n", "s", "b"), [(3, 2, 2), (4, 2, 3), (3, 3, 2), (6, 2, 2)])
+@pytest.mark.parametrize(
+    ("n", "s", "b"),
+    [(3, 2, 2), (4, 2, 3), (3, 3, 2), pytest.param(6, 2, 2, marks=pytest.mark.extended)],
+)
 def test_incremental_update_equals_the_full_recursion_at_every_step(n, s, b):
     rng_np = np.random.default_rng(1)
     with jax.enable_x64(True):

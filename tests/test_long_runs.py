@@ -330,7 +330,7 @@ def cli(tmp_path, *args, **changes):
 @pytest.mark.parametrize(
     "point",
     [
-        "batch_written:3",
+        pytest.param("batch_written:3", marks=pytest.mark.extended),
         pytest.param("before_rename:4", marks=pytest.mark.extended),
         pytest.param("manifest_written:2", marks=pytest.mark.extended),
         "random",
@@ -368,6 +368,7 @@ def test_sigkill_at_any_moment_then_resume_is_bitwise_equal(tmp_path, reference,
 
 
 @pytest.mark.slow
+@pytest.mark.extended  # tests/test_rerun.py's SIGHUP stop, and the SIGKILL resume above
 def test_sigterm_checkpoints_and_exits_then_resume_completes(tmp_path):
     """SIGTERM (a cluster's time limit): the run checkpoints at the next chunk boundary,
     writes its partial result, exits with 143; --resume completes it exactly."""

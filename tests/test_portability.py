@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import python
+from conftest import USER_XLA_FLAGS, python
 
 from jaxshear import machine
 
@@ -28,43 +28,13 @@ needs_two_isas = pytest.mark.skipif(
     not CAN, reason=f"the host's ISA ({HOST}) has no level above {LOW} to compare with"
 )
 
-CHILD = r"""
-import hashlib, json, sys
-import jax, jax.numpy as jnp, numpy as np
-import jaxshear
-from jaxshear import machine
 
-jax.config.update("jax_enable_x64", True)
-x = jnp.linspace(-20, 0, 100001, dtype=jnp.float32)
-out = {
-    "isa": machine.xla_cpu_isa(),
-    "exp": hashlib.sha1(np.asarray(jax.jit(jnp.exp)(x)).tobytes()).hexdigest(),
-    "log": hashlib.sha1(np.asarray(jax.jit(jnp.log)(-x[:-1])).tobytes()).hexdigest(),
-}
-def run(batch, **kw):
-    model = jaxshear.model("square", "site", 12, observables=("mean_density",
-        "hamming_distance", "band_density"), **kw)
-    res = jaxshear.simulate(model, samples=6, steps=400, seed=7,
-        execution=jaxshear.Execution(batch_size=batch))
-    return {**res.values, **{f"{k}_window": v for k, v in res.window.items()}}
-for name, kw in {"exact": {}, "float32": {"arithmetic": "float32"},
-                 "gibbs": {"arithmetic": "float32", "temperature": 0.3}}.items():
-    a, b = run(1, **kw), run(6, **kw)
-    for k in a:
-        assert np.array_equal(a[k], b[k], equal_nan=True), (name, k, out["isa"])
-    out[name] = {k: v.tolist() for k, v in a.items()}
-json.dump(out, open(sys.argv[1], "w"))
-"""
-
-
-def child(tmp_path, isa: str | None) -> dict:
-    """CHILD's output in a process compiling for ``isa`` (None: the host's), with the
-    suite's XLA_FLAGS and LLVM's optimisations (which fuse multiply-adds)."""
-    flags = os.environ.get("XLA_FLAGS", "")
-    if isa is not None:
-        flags = f"{flags} --xla_cpu_max_isa={isa}".strip()
-    out = tmp_path / f"{isa or 'host'}.json"
-    done = python("-c", CHILD, out, XLA_FLAGS=flags, timeout=600)
+def child(tmp_path, isa: str) -> dict:
+    """tests/isa_child.py's output in a process compiling for ``isa``, with the XLA_FLAGS
+    of this process otherwise (the same optimisation level: only the ISA differs)."""
+    flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_cpu_max_isa={isa}".strip()
+    out = tmp_path / f"{isa}.json"
+    done = python(Path(__file__).with_name("isa_child.py"), out, XLA_FLAGS=flags, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads(out.read_text())
 
@@ -87,7 +57,9 @@ def test_the_isa_level_follows_the_host_and_the_flag():
 
 @needs_two_isas
 def test_integer_and_min_plus_bits_are_the_same_on_two_isas_and_gibbs_bands_part(tmp_path):
-    high, low = child(tmp_path, None), child(tmp_path, LOW)
+    import isa_child
+
+    high, low = json.loads(json.dumps(isa_child.collect())), child(tmp_path, LOW)
     assert (high["isa"], low["isa"]) == (HOST, LOW)
     # the two settings compile differently: float32 exp and log give other bits
     assert high["exp"] != low["exp"]
@@ -96,8 +68,8 @@ def test_integer_and_min_plus_bits_are_the_same_on_two_isas_and_gibbs_bands_part
     for name in ("exact", "float32"):
         for k, v in high[name].items():
             np.testing.assert_array_equal(np.asarray(v), np.asarray(low[name][k]), err_msg=k)
-    # T > 0: the same for any batch on each (asserted in the child); across the two, the
-    # trajectories agree at the start, and if they part, each stays a valid trajectory
+    # T > 0: across the two, the trajectories agree at the start, and where they part
+    # both stay trajectories of the same observables
     for name in high["gibbs"]:
         a, b = np.asarray(high["gibbs"][name]), np.asarray(low["gibbs"][name])
         assert a.shape == b.shape
@@ -106,10 +78,12 @@ def test_integer_and_min_plus_bits_are_the_same_on_two_isas_and_gibbs_bands_part
 
 
 @needs_two_isas
+@pytest.mark.extended  # the default suite runs T > 0 on two ISA levels above
 def test_a_committed_t_positive_result_checks_on_a_lower_isa():
-    """The committed-results check of a T > 0 file under another ISA level: bit for bit up
-    to where the trajectories part, statistically after (it says which)."""
-    flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_cpu_max_isa={LOW}".strip()
+    """The committed-results check of a T > 0 file with XLA's default optimisation (as
+    tests/test_optimised.py runs it) on a lower ISA level: bit for bit up to where the
+    trajectories part and statistically after (it says which)."""
+    flags = f"{USER_XLA_FLAGS} --xla_cpu_max_isa={LOW}"
     done = python(
         "-m",
         "pytest",
@@ -120,9 +94,11 @@ def test_a_committed_t_positive_result_checks_on_a_lower_isa():
         "-k",
         "follows_from_its_scene and temp_T0p1",
         cwd=ROOT,
-        XLA_FLAGS=flags,
+        XLA_FLAGS=flags.strip(),
+        JAXSHEAR_TEST_OPTIMISED="1",
         timeout=600,
     )
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
     assert "temperature/results/temp_T0p1.nc: bit for bit" in done.stdout, done.stdout[-3000:]
+    assert "optimization_level" not in done.stdout
     assert "1 passed" in done.stdout

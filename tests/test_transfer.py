@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import reference as ref
-from conftest import VARIANTS, field_shape, seed_of
+from conftest import VARIANTS, field_shape, seed_of, some_variants
 
 import jaxshear
 from jaxshear import transfer
@@ -78,7 +78,7 @@ def test_band_is_legal_path_and_energy_is_its_sum_and_the_forward_minimum(lattic
     assert band.energy == float(np.min(np.asarray(front)))
 
 
-@pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
+@pytest.mark.parametrize(("lattice", "disorder"), some_variants(("square", "site")))
 def test_backtrack_reads_the_band_cells_of_the_field(lattice, disorder):
     """Band.cells (read in the backtrack, for the float modes' band levels) are the
     field's entries at the band's cells, and they sum to its energy."""
