@@ -1,6 +1,6 @@
 """The modules of conftest.OPTIMISED_MODULES, run in a pytest process of their own that
-compiles with XLA's default optimisation (as users run), with the marker expression of
-this run (the default suite's or the extended one's). Their comparisons of the committed
+compiles with XLA's default optimisation (as users run): their default checks here, their
+extended ones in the extended pass. Their comparisons of the committed
 results are relayed to this run's summary."""
 
 import pytest
@@ -9,9 +9,14 @@ from conftest import OPTIMISED_MODULES, USER_XLA_FLAGS, python
 SUMMARY = "committed results: how the reruns compared"
 
 
-@pytest.mark.parametrize("module", OPTIMISED_MODULES)
-def test_a_module_passes_compiled_as_users_compile(module, request, record_property):
-    marks = request.config.option.markexpr or "not extended"
+@pytest.mark.parametrize(
+    ("module", "marks"),
+    [
+        *((m, "not extended") for m in OPTIMISED_MODULES),
+        *(pytest.param(m, "extended", marks=pytest.mark.extended) for m in OPTIMISED_MODULES),
+    ],
+)
+def test_a_module_passes_compiled_as_users_compile(module, marks, request, record_property):
     done = python(
         "-m",
         "pytest",
@@ -35,4 +40,5 @@ def test_a_module_passes_compiled_as_users_compile(module, request, record_prope
     if SUMMARY in out:
         section = out.split(SUMMARY, 1)[1].split("\n=")[0]
         for line in section.strip("= \n").splitlines():
-            record_property("committed_result", line.strip())
+            if ".nc: " in line:  # one line per file, then pytest's own
+                record_property("committed_result", line.strip())
