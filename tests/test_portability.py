@@ -56,7 +56,9 @@ def test_the_isa_level_follows_the_host_and_the_flag():
 
 
 @needs_two_isas
-def test_integer_and_min_plus_bits_are_the_same_on_two_isas_and_gibbs_bands_part(tmp_path):
+def test_integer_and_min_plus_bits_are_the_same_on_two_isas_and_gibbs_runs_start_alike(
+    tmp_path,
+):
     import isa_child
 
     high, low = json.loads(json.dumps(isa_child.collect())), child(tmp_path, LOW)
@@ -68,12 +70,13 @@ def test_integer_and_min_plus_bits_are_the_same_on_two_isas_and_gibbs_bands_part
     for name in ("exact", "float32"):
         for k, v in high[name].items():
             np.testing.assert_array_equal(np.asarray(v), np.asarray(low[name][k]), err_msg=k)
-    # T > 0: across the two, the trajectories agree at the start, and where they part
-    # both stay trajectories of the same observables
+    # T > 0: across the two, the trajectories agree at their first point (where a draw
+    # differs later they part, which the committed-results check then judges
+    # statistically), with values at the same points
     for name in high["gibbs"]:
         a, b = np.asarray(high["gibbs"][name]), np.asarray(low["gibbs"][name])
         assert a.shape == b.shape
-        np.testing.assert_array_equal(a[:, 0], b[:, 0], err_msg=name)  # the initial fields
+        np.testing.assert_array_equal(a[:, 0], b[:, 0], err_msg=name)
         np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=name)
 
 
