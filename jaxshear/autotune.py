@@ -240,13 +240,35 @@ def default_batch(
                 how = f"measured {entry['measured']}, cached in {cache_file()}"
     else:
         how = f"measured {entry['measured']}, cached in {cache_file()}"
-    per = int(entry["per_device"])
-    if most is not None:
-        per = min(per, most)
     rates = {int(p): float(r) for p, r in entry["rates"].items()}
     rule_per = int(entry["rule_per_device"])
+    # a run evens its batches (k batches of ceil(samples / k)): only a candidate that these
+    # samples run as measured may replace the rule's batch
+    usable = {
+        p: r
+        for p, r in rates.items()
+        if p == rule_per or (evened(p * n_dev, samples) == p * n_dev and p <= (most or p))
+    }
+    per = choose(rule_per, usable) if rule_per in usable else int(entry["per_device"])
+    if most is not None:
+        per = min(per, most)
+    note = (
+        ""
+        if per == int(entry["per_device"])
+        else (
+            f" ({entry['per_device']} per device would not run as measured with {samples} samples)"
+        )
+    )
     batch = min(samples, per * n_dev)
     return batch, (
         f"autotuned, {how}: {per} per device at {rates.get(per, float('nan')):.3g} "
         f"cell-updates/s, the L2 rule's {rule_per} at {rates.get(rule_per, float('nan')):.3g}"
+        f"{note}"
     )
+
+
+def evened(batch: int, samples: int) -> int:
+    """The batch a run of ``samples`` samples uses for a default of ``batch``: as many
+    batches as ``batch`` gives, filled evenly (:class:`jaxshear.hostloop.Ensemble`)."""
+    batch = min(batch, samples)
+    return -(-samples // -(-samples // batch))

@@ -91,8 +91,10 @@ def test_a_measurement_is_cached_and_read_back(tuning):
     again = FakeTimer({})
     assert autotune.default_batch(MODEL, 64, CPU, 256, timer=again)[0] == batch
     assert again.calls == []
-    # fewer samples than the choice: all of them
-    assert autotune.default_batch(MODEL, 3, CPU, 256, timer=again)[0] == 3
+    # fewer samples than the choice: it would not run as measured, so the rule's
+    few, source = autotune.default_batch(MODEL, 3, CPU, 256, timer=again)
+    assert few == min(rule(samples=3), 3)
+    assert few == 3 or "would not run as measured with 3 samples" in source
     # another configuration (chunk, model) is measured on its own
     other = FakeTimer(dict.fromkeys(ladder(), 1.0))
     assert autotune.default_batch(MODEL, 64, CPU, 128, timer=other)[0] == rule()
@@ -132,6 +134,21 @@ def test_a_short_run_keeps_the_rule_unless_a_choice_is_cached(tuning):
     assert long == ladder()[-1]
     assert fake.calls  # measured, and cached: a short run now takes the choice
     assert autotune.default_batch(MODEL, 64, CPU, 256, timer=fake, steps=steps)[0] == long
+
+
+def test_only_a_batch_that_the_samples_run_as_measured_replaces_the_rule(tuning):
+    """A run evens its batches: 9 samples with a default of 8 run as 2 batches of 5, a
+    batch nobody measured; then the best candidate that runs as measured (or the rule's)."""
+    top = ladder()[-1]
+    fake = FakeTimer(dict.fromkeys(ladder(), 1.0) | {top: 3.0, ladder()[-2]: 2.0})
+    autotune.default_batch(MODEL, 64, CPU, 256, timer=fake)  # measured: top wins
+    samples = top + 1  # two batches of about half of top
+    assert autotune.evened(top, samples) != top
+    batch, source = autotune.default_batch(MODEL, samples, CPU, 256, timer=FakeTimer({}))
+    second = ladder()[-2]
+    expected = second if autotune.evened(second, samples) == second else rule(samples=samples)
+    assert batch == expected
+    assert f"{top} per device would not run as measured with {samples} samples" in source
 
 
 def test_a_memory_budget_bounds_the_candidates(tuning):
