@@ -252,7 +252,7 @@ def autotuned(
     out = []
     for p in tuned:
         source = sources[p["size"]]
-        if p["batch"] < min(chosen[p["size"]], p["samples"]):
+        if p["batch"] < autotune.evened(chosen[p["size"]], p["samples"]):
             source += f"; cut to {p['batch']} to fit the memory budget"
         out.append({**p, "batch_source": source})
     return out

@@ -205,6 +205,7 @@ def test_the_host_loop_timer_and_a_run_that_says_where_its_batch_came_from(tunin
     ds = jaxshear.run(scene, write=False, progress=False, chunk=16, log=lines.append)
     plan_line = next(line for line in lines if line.startswith("size 8: 12 samples"))
     assert "(autotuned, measured now" in plan_line, plan_line
+    assert "cut to" not in plan_line  # evened, not cut for memory
     assert len(autotune.read_cache()) == 1
     one = jaxshear.run(scene, write=False, progress=False, chunk=16, batch_size=1)
     for name in ds.data_vars:
