@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 from jaxshear import machine
-from jaxshear.memory import auto_batch, batch_cache_bytes, largest_batch
+from jaxshear.memory import auto_batch, batch_cache_bytes, even_batch, largest_batch
 
 CANDIDATES = 4  # batches per device timed, at most
 REPEATS = 3  # timed chunks per candidate (their median counts)
@@ -247,7 +247,7 @@ def default_batch(
     usable = {
         p: r
         for p, r in rates.items()
-        if p == rule_per or (evened(p * n_dev, samples) == p * n_dev and p <= (most or p))
+        if p == rule_per or (even_batch(p * n_dev, samples) == p * n_dev and p <= (most or p))
     }
     per = choose(rule_per, usable) if rule_per in usable else int(entry["per_device"])
     if most is not None:
@@ -265,10 +265,3 @@ def default_batch(
         f"cell-updates/s, the L2 rule's {rule_per} at {rates.get(rule_per, float('nan')):.3g}"
         f"{note}"
     )
-
-
-def evened(batch: int, samples: int) -> int:
-    """The batch a run of ``samples`` samples uses for a default of ``batch``: as many
-    batches as ``batch`` gives, filled evenly (:class:`jaxshear.hostloop.Ensemble`)."""
-    batch = min(batch, samples)
-    return -(-samples // -(-samples // batch))

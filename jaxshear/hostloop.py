@@ -18,6 +18,7 @@ from jaxshear.memory import (
     default_budget,
     device_available_bytes,
     device_bytes,
+    even_batch,
     largest_batch,
 )
 from jaxshear.options import Execution, Record, check_int
@@ -125,9 +126,8 @@ class Ensemble:
             batch, self.batch_source = execution.batch_size, "given (Execution.batch_size)"
         # a batch holds a whole number of samples per device (padding repeats a sample);
         # a batch smaller than the device count uses as many devices as it has samples
-        batch = min(batch, samples)
         # equal batches (one compiled shape): the same count of batches, evenly filled
-        self.batch = batch = -(-samples // -(-samples // batch))
+        self.batch = batch = even_batch(batch, samples)
         self.devices = devices[:batch]
         self.grid = time_grid(steps, record.linear_until, record.points_per_decade)
         snaps = np.asarray(record.snapshot_steps, dtype=np.int64)

@@ -410,6 +410,13 @@ def bytes_per_sample(model, chunk: int = 256) -> int:
     return math.ceil(DEVICE_SAFETY * max(device_parts(model, chunk).values()))
 
 
+def even_batch(batch: int, samples: int) -> int:
+    """The batch a run of ``samples`` samples uses for a default of ``batch``: as many
+    batches as ``batch`` gives, filled evenly (one compiled shape for all of them)."""
+    batch = max(1, min(batch, samples))
+    return -(-samples // -(-samples // batch))
+
+
 def auto_batch(
     model,
     samples: int,

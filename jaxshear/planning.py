@@ -171,7 +171,7 @@ def plan(
                     > room
                 ):
                     batch -= min(n_dev, batch)
-        batch = max(1, -(-count // -(-count // batch)))  # the Ensemble evens its batches
+        batch = memory.even_batch(batch, count)  # the Ensemble evens its batches
         n_used = min(n_dev, batch)
         device = memory.device_bytes(
             model, batch, chunk, n_used, kept_samples=_waiting(model, count - batch)
@@ -252,7 +252,7 @@ def autotuned(
     out = []
     for p in tuned:
         source = sources[p["size"]]
-        if p["batch"] < autotune.evened(chosen[p["size"]], p["samples"]):
+        if p["batch"] < memory.even_batch(chosen[p["size"]], p["samples"]):
             source += f"; cut to {p['batch']} to fit the memory budget"
         out.append({**p, "batch_source": source})
     return out

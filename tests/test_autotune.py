@@ -143,10 +143,10 @@ def test_only_a_batch_that_the_samples_run_as_measured_replaces_the_rule(tuning)
     fake = FakeTimer(dict.fromkeys(ladder(), 1.0) | {top: 3.0, ladder()[-2]: 2.0})
     autotune.default_batch(MODEL, 64, CPU, 256, timer=fake)  # measured: top wins
     samples = top + 1  # two batches of about half of top
-    assert autotune.evened(top, samples) != top
+    assert autotune.even_batch(top, samples) != top
     batch, source = autotune.default_batch(MODEL, samples, CPU, 256, timer=FakeTimer({}))
     second = ladder()[-2]
-    expected = second if autotune.evened(second, samples) == second else rule(samples=samples)
+    expected = second if autotune.even_batch(second, samples) == second else rule(samples=samples)
     assert batch == expected
     assert f"{top} per device would not run as measured with {samples} samples" in source
 
