@@ -1,0 +1,171 @@
+"""Nulls: what a claim is measured against. The shuffled-field null for a density profile
+next to the band (the same field values, permuted, with their own minimal path), the
+homogeneous null model of refresh ages and counts, the density profile against the band,
+and the check that two results are paired before a paired comparison is made."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from jaxshear.analysis.series import mean_sem
+
+
+def band_profile(field: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean density against the signed row distance from the band (PRL 84, 3851: the band
+    "trapped in the middle" of a dense "canyon").
+
+    field: site field (L, W), NaN off the lattice (tilted); rows: the band's row in each
+    column (L,). Returns (offsets -W/2 .. W/2 - 1, mean over columns of the density at
+    row rows[x] + offset, NaN cells left out)."""
+    field = np.asarray(field, dtype=float)
+    length, width = field.shape
+    offsets = np.arange(-(width // 2), width - width // 2)
+    idx = (np.asarray(rows)[:, None] + offsets[None, :]) % width
+    vals = field[np.arange(length)[:, None], idx]
+    count = np.sum(np.isfinite(vals), axis=0)
+    total = np.sum(np.where(np.isfinite(vals), vals, 0.0), axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return offsets, np.where(count > 0, total / count, np.nan)
+
+
+def homogeneous_age_distribution(t: int, f: float, n_bins: int = 33) -> np.ndarray:
+    """Expected age distribution at time t of the homogeneous null model, in the bins of
+    the ``age_distribution`` observable ([2^b, 2^(b+1)), b = 0..n_bins-1): every step
+    refreshes the same number of cells, chosen uniformly at random, so that each cell is
+    refreshed at each step with probability f, independently across steps. The age is
+    the steps since the last refresh (1 .. t) or t + 1 for a cell never refreshed, so
+    P(age >= a) = (1 - f)^(a - 1) for 1 <= a <= t + 1 and 0 beyond: ages are geometric,
+    truncated at t + 1. Exact; sums to 1."""
+    edges = 2.0 ** np.arange(n_bins + 1)
+
+    def survival(a):
+        return np.where(a <= t + 1, (1.0 - f) ** (a - 1), 0.0)
+
+    return survival(edges[:-1]) - survival(edges[1:])
+
+
+def homogeneous_refresh_fraction(t, f: float, k: int) -> np.ndarray:
+    """Expected fraction of the cells refreshed at least k times in t steps in the
+    homogeneous null model (see :func:`homogeneous_age_distribution`): P(Binomial(t, f)
+    >= k), exact, for an array of t >= 0 and a small k >= 1."""
+    t = np.asarray(t, dtype=float)
+    below = np.zeros_like(t)
+    binom = np.ones_like(t)  # C(t, j), built up j by j
+    for j in range(k):
+        if j > 0:
+            binom = binom * (t - (j - 1)) / j
+        below = below + np.where(t >= j, binom * f**j * (1.0 - f) ** np.maximum(t - j, 0), 0.0)
+    return np.clip(1.0 - below, 0.0, 1.0)
+
+
+def near_far(offsets, profiles, near=(1, 3), far: int = 20):
+    """Per profile (rows of ``profiles``, against row ``offsets`` from the band) the mean
+    density at |offset| in [near[0], near[1]] and at |offset| >= far."""
+    off = np.abs(np.asarray(offsets))
+    profiles = np.atleast_2d(np.asarray(profiles, dtype=float))
+    a = np.nanmean(profiles[:, (off >= near[0]) & (off <= near[1])], axis=1)
+    b = np.nanmean(profiles[:, off >= far], axis=1)
+    return a, b
+
+
+@dataclass(frozen=True)
+class ShuffledNull:
+    """The near-minus-far density excess next to the band in the data (``excess``,
+    ``excess_err`` over fields) and in shuffled copies of the same fields (``null``,
+    ``null_err`` over fields and shuffles), with ``ratio`` = excess / null."""
+
+    excess: float
+    excess_err: float
+    null: float
+    null_err: float
+    shuffles: int
+
+    @property
+    def ratio(self) -> float:
+        return self.excess / self.null if self.null else float("nan")
+
+    @property
+    def z(self) -> float:
+        """(excess - null) in combined standard errors."""
+        return float((self.excess - self.null) / np.hypot(self.excess_err, self.null_err))
+
+
+def shuffled_field_null(
+    fields,
+    lattice: str = "square",
+    disorder: str = "site",
+    shuffles: int = 4,
+    seed: int = 0,
+    near=(1, 3),
+    far: int = 20,
+) -> ShuffledNull:
+    """Is the density next to the band higher than a minimal path alone makes it? For
+    each site field (fields: (samples, L, W), NaN off the lattice), the excess of the mean
+    density at row distance ``near`` over that at >= ``far`` from its band, against the
+    same excess in ``shuffles`` copies of the field whose values are randomly permuted
+    among its cells (fixed ``seed``), each with its own minimal path
+    (:func:`jaxshear.find_band`). A minimal path selects low cells and leaves higher ones
+    beside it even in a field without structure; the data's excess beyond this null is
+    the structure the dynamics built."""
+    if disorder != "site":
+        raise ValueError(f"disorder: {disorder!r}; the shuffled-field null takes site fields")
+    from jaxshear.transfer import find_band
+
+    fields = np.asarray(fields, dtype=float)
+    rng = np.random.default_rng(seed)
+    data, null = [], []
+    for field in fields:
+        band = find_band(field, lattice, disorder)
+        off, prof = band_profile(field, band.rows)
+        a, b = near_far(off, prof, near, far)
+        data.append(a[0] - b[0])
+        cells = np.isfinite(field)
+        for _ in range(shuffles):
+            shuffled = field.copy()
+            shuffled[cells] = rng.permutation(field[cells])
+            band = find_band(shuffled, lattice, disorder)
+            off, prof = band_profile(shuffled, band.rows)
+            a, b = near_far(off, prof, near, far)
+            null.append(a[0] - b[0])
+    m, e = mean_sem(np.array(data))
+    nm, ne = mean_sem(np.array(null))
+    return ShuffledNull(m, e, nm, ne, shuffles)
+
+
+class NotPaired(ValueError):
+    """Two results are not paired samples (different seeds, samples or initial fields)."""
+
+
+def pairing(a, b, size=None) -> str:
+    """Why two results (xarray Datasets of result files) are not paired, or "" if they
+    are: the same ``seed`` attribute, the same first sample and number of samples (at
+    ``size``, or at every size they share), and the same initial fields (each sample's
+    <rho> at the first grid point, bit for bit, where recorded)."""
+    seed_a, seed_b = a.attrs.get("seed"), b.attrs.get("seed")
+    if seed_a is None or seed_b is None or int(seed_a) != int(seed_b):
+        return f"seed: {seed_a} against {seed_b}; paired samples need one seed"
+    sizes = [size] if size is not None else sorted(set(a["size"].values) & set(b["size"].values))
+    if not sizes:
+        return "size: the results share no size"
+    for n in sizes:
+        ra, rb = a.sel(size=n), b.sel(size=n)
+        for name in ("first_sample", "n_samples"):
+            if name in ra and name in rb and int(ra[name]) != int(rb[name]):
+                return f"{name} at N = {n}: {int(ra[name])} against {int(rb[name])}"
+        var = "mean_density_per_sample"
+        if var in ra and var in rb:
+            fa = np.asarray(ra[var].isel(point=0).values)
+            fb = np.asarray(rb[var].isel(point=0).values)
+            if fa.shape != fb.shape or not np.array_equal(fa, fb, equal_nan=True):
+                return f"initial fields at N = {n}: each sample's <rho>(0) differs"
+    return ""
+
+
+def require_paired(a, b, size=None) -> None:
+    """Raise :class:`NotPaired` (one line: the field that differs) unless two results are
+    paired (:func:`pairing`); call it before any paired bootstrap or paired difference."""
+    why = pairing(a, b, size)
+    if why:
+        raise NotPaired(f"not paired: {why}")
