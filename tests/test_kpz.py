@@ -16,44 +16,17 @@ import numpy as np
 import pytest
 
 import jaxshear
+from jaxshear.analysis import fit_linear, lpp_energies, moments
 
 SIZES = (16, 32, 64)
 SAMPLES = 3000
 
 
-def lpp(n, samples, seed, initial, end_row=0):
-    g = jaxshear.ground_states(
-        "tilted",
-        "site",
-        length=2 * n - 1,
-        width=4 * n + 4,
-        samples=samples,
-        seed=seed,
-        initial=initial,
-        objective="max",
-        start_row=0,
-        end_row=end_row,
-        bits=16,
-    )
-    return g.energy
-
-
-def moments(x):
-    """mean, its SEM, variance, its SEM (from the fourth central moment)."""
-    n = x.size
-    m, v = x.mean(), x.var(ddof=1)
-    m4 = np.mean((x - m) ** 4)
-    return m, np.sqrt(v / n), v, np.sqrt(max(m4 - v**2 * (n - 3) / (n - 1), 0) / n)
-
-
 def extrapolate(ns, values, errors, omega=2 / 3):
     """Weighted least squares a + b n**(-omega): returns (a, its standard error)."""
     x = np.asarray(ns, dtype=float) ** (-omega)
-    w = 1 / np.asarray(errors) ** 2
-    design = np.stack([np.ones_like(x), x], axis=1)
-    cov = np.linalg.inv(design.T @ (design * w[:, None]))
-    a, _ = cov @ design.T @ (w * np.asarray(values))
-    return a, np.sqrt(cov[0, 0])
+    fit = fit_linear(np.column_stack([np.ones_like(x), x]), values, np.asarray(errors), "ab")
+    return fit.params[0], fit.plain_errors[0]
 
 
 @pytest.mark.parametrize(
@@ -66,8 +39,8 @@ def extrapolate(ns, values, errors, omega=2 / 3):
 def test_exponential_lpp_converges_to_tracy_widom(end, mean_inf, var_inf, omega):
     means, mean_err, variances, var_err = [], [], [], []
     for i, n in enumerate(SIZES):
-        g = lpp(n, SAMPLES, seed=10 + i, initial={"family": "exponential"}, end_row=end)
-        chi = (g - 4 * n) / (2 ** (4 / 3) * n ** (1 / 3))
+        e = lpp_energies(n, SAMPLES, seed=10 + i, initial={"family": "exponential"}, end_row=end)
+        chi = (e - 4 * n) / (2 ** (4 / 3) * n ** (1 / 3))
         m, dm, v, dv = moments(chi)
         means.append(m)
         mean_err.append(dm)
@@ -86,10 +59,10 @@ def test_geometric_lpp_has_johansson_s_limit_exactly_in_integers():
     limit = 2 * np.sqrt(q) / (1 - np.sqrt(q))
     per_n, err = [], []
     for i, n in enumerate(SIZES):
-        g = lpp(n, 1000, seed=20 + i, initial={"family": "geometric", "q": q, "cap": 200})
-        assert np.all(g == np.round(g))  # integer weights, integer sums
-        per_n.append(g.mean() / n)
-        err.append(g.std(ddof=1) / np.sqrt(g.size) / n)
+        e = lpp_energies(n, 1000, seed=20 + i, initial={"family": "geometric", "q": q, "cap": 200})
+        assert np.all(e == np.round(e))  # integer weights, integer sums
+        per_n.append(e.mean() / n)
+        err.append(e.std(ddof=1) / np.sqrt(e.size) / n)
     a, da = extrapolate(SIZES, per_n, err)
     assert abs(a - limit) < 4 * da, (per_n, a, da, limit)
 

@@ -37,7 +37,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxshear.analysis import bootstrap  # noqa: E402
+from jaxshear.analysis import bootstrap, fit_linear, lpp_energies, moments  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from scenes import refuse, scratch_output, shown  # noqa: E402
@@ -45,12 +45,6 @@ from scenes import refuse, scratch_output, shown  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent.parent
 GUE = (-1.7710868, 0.8131948)
 GOE_SCALED = (-0.7601, 0.6380)
-
-
-def moments(x):
-    n, m, v = x.size, x.mean(), x.var(ddof=1)
-    m4 = np.mean((x - m) ** 4)
-    return m, np.sqrt(v / n), v, np.sqrt(max(m4 - v**2 * (n - 3) / (n - 1), 0) / n)
 
 
 def fit(ns, values, errors, omegas, smallest=0):
@@ -72,14 +66,13 @@ def fit(ns, values, errors, omegas, smallest=0):
             "smallest": int(smallest),
         }
     design = np.stack([np.ones_like(x)] + [x ** (-o) for o in omegas], axis=1)
-    cov = np.linalg.inv(design.T @ (design * w[:, None]))
-    p = cov @ design.T @ (w * y)
+    f = fit_linear(design, y, 1 / np.sqrt(w), ["a"] + [f"b{i}" for i in range(len(omegas))])
     return {
-        "a": float(p[0]),
-        "a_err": float(np.sqrt(cov[0, 0])),
-        "b": [float(v) for v in p[1:]],
-        "chi2": float(np.sum(w * (y - design @ p) ** 2)),
-        "dof": int(x.size - p.size),
+        "a": float(f.params[0]),
+        "a_err": float(f.plain_errors[0]),
+        "b": [float(v) for v in f.params[1:]],
+        "chi2": f.chi2,
+        "dof": f.dof,
         "omegas": [float(o) for o in omegas],
         "smallest": int(smallest),
     }
@@ -138,21 +131,10 @@ def johansson(ns, samples, kind):
             else {"family": "exponential"}
         )
         t0 = time.perf_counter()
-        g = jaxshear.ground_states(
-            "tilted",
-            "site",
-            length=2 * n - 1,
-            width=4 * n + 4,
-            samples=samples,
-            seed=100 + i,
-            initial=initial,
-            objective="max",
-            start_row=0,
-            end_row=None if kind == "line" else 0,
-            bits=16,
+        e = lpp_energies(
+            n, samples, seed=100 + i, initial=initial, end_row=None if kind == "line" else 0
         )
         wall = time.perf_counter() - t0
-        e = g.energy
         chi = (e - 4 * n) / (2 ** (4 / 3) * n ** (1 / 3))
         m, dm, v, dv = moments(chi)
         rows.append(
