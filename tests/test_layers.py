@@ -26,13 +26,23 @@ CORE = (
 EDGE = ("xarray", "netCDF4", "matplotlib", "tqdm", "tomli_w", "jaxshear.io", "jaxshear.plots")
 
 
+def units() -> dict[str, list[Path]]:
+    """module -> its files: a module of its own, or a subpackage (jaxshear/analysis/),
+    counted as one module with the imports of all its files."""
+    out = {p.stem: [p] for p in sorted(PACKAGE.glob("*.py"))}
+    for d in sorted(PACKAGE.iterdir()):
+        if (d / "__init__.py").is_file():
+            out[d.name] = sorted(d.glob("*.py"))
+    return out
+
+
 def imports() -> dict[str, set[str]]:
     """module -> the jaxshear modules and third-party packages it imports."""
     graph = {}
-    for path in sorted(PACKAGE.glob("*.py")):
-        name = path.stem
+    for name, paths in units().items():
         found = set()
-        for node in ast.walk(ast.parse(path.read_text())):
+        nodes = [n for path in paths for n in ast.walk(ast.parse(path.read_text()))]
+        for node in nodes:
             if isinstance(node, ast.ImportFrom) and node.module:
                 if node.module == "jaxshear":
                     found |= {f"jaxshear.{a.name}" for a in node.names}
@@ -57,6 +67,7 @@ def test_the_extraction_sees_the_imports():
     g = internal(imports())
     assert "transfer" in g["dynamics"]
     assert "lattice" in g["transfer"]
+    assert {"transfer", "ensemble"} <= g["analysis"]  # a subpackage: all its files
 
 
 def test_no_import_cycles():
@@ -89,7 +100,7 @@ def test_the_core_imports_no_files_plots_or_xarray():
 def test_no_module_imports_the_package_root():
     """The root re-exports the API; a module that imports names from it (as the version
     once was) depends on every module the root imports."""
-    modules = {p.stem for p in PACKAGE.glob("*.py")}
+    modules = set(units())
     for m, deps in imports().items():
         rooted = {d for d in deps if d.startswith("jaxshear.") and d.split(".")[1] not in modules}
         assert not rooted, f"jaxshear/{m}.py imports {sorted(rooted)} from the package root"
@@ -111,8 +122,18 @@ LAYERS = [
     ),
     ("cells",),
     ("transfer", "hierarchical", "thermal"),
-    ("observables", "recording", "dynamics", "analysis"),
-    ("memory", "kernels", "autotune", "results", "hostloop", "keywords", "statics", "ensemble"),
+    ("observables", "recording", "dynamics"),
+    (
+        "memory",
+        "kernels",
+        "autotune",
+        "results",
+        "hostloop",
+        "keywords",
+        "statics",
+        "ensemble",
+        "analysis",
+    ),
     ("scene", "provenance", "io", "checkpoint"),
     ("planning", "reruns", "runner"),
     ("cluster", "jobqueue"),
