@@ -561,7 +561,7 @@ def verdicts(meas, datasets, precision) -> Verdicts:
         f"{pair.same_initial} of {pair.compared} samples share their initial <rho> "
         "with T = 0",
         SUPPORTED if pair.paired else NOT_SUPPORTED,
-        "every statistic here is unpaired; issue 21 reruns the scenes with one shared seed"
+        "every statistic here is unpaired; issue 28 reruns the scenes with one shared seed"
         if not pair.paired
         else "",
     )
@@ -786,7 +786,7 @@ def write_readme(runs, scenes, meas, v: Verdicts, gaps, precision, cost, timings
             "scene's samples are resampled on their own in every bootstrap, and a "
             "difference between two temperatures carries the errors of both in quadrature. "
             "The paired design (one seed shared by every scene, so that sample i has the "
-            "same initial field and stream of fresh densities at every T) is issue 21's "
+            "same initial field and stream of fresh densities at every T) is issue 28's "
             "rerun."
             if reasons != [""]
             else "The scenes are paired."
@@ -980,7 +980,7 @@ def write_readme(runs, scenes, meas, v: Verdicts, gaps, precision, cost, timings
         )
         + ".",
         "- Paired comparisons between temperatures (smaller errors on the differences): the "
-        "scenes rerun with one shared seed (issue 21), checked with "
+        "scenes rerun with one shared seed (issue 28), checked with "
         "`jaxshear.analysis.require_paired` before any paired statistic.",
         "",
     ]
