@@ -1272,7 +1272,9 @@ def claims(m, rows, timings) -> str:
             f"{np.log(m['tc1'][b].value / m['tc1'][a].value) / np.log(b / a):.2f}"
             for a, b in itertools.pairwise(ns)
         )
-        + ". Fits with stat and syst added in quadrature:"
+        + ". Fits with stat and syst added in quadrature (sizes independent). The limit a "
+        f"belongs to the threshold {TC1_LEVEL:g} (another threshold moves it); what the fits "
+        "test is the form of the approach, a limit or a growth:"
     )
     lines += ["", f"| form | parameters | chi2/dof | p | verdict | t_c1/N at N = {PREDICT_N} |"]
     lines.append("|---|---|---|---|---|---|")
