@@ -1,4 +1,5 @@
-"""Aging of the shear-band model (issue 16): verdicts and figures from the aging runs.
+"""Aging of the shear-band model (issue 16, redrawn for issue 26): verdicts and figures
+from the aging runs.
 
     python experiments/aging/analyze.py                 # results/ -> docs/aging/README.md + PNGs
     python experiments/aging/analyze.py --no-figures    # README.md only (fast)
@@ -9,9 +10,14 @@ probability that "decreases faster than exponentially with increasing density", 
 band density "roughly constant" below t_c1 ~ N, and of an initial phase lasting "until on
 average all sites have been refreshed a few times, a number of time steps of the order of
 N". This script tests those statements and the scaling of the two-time band overlap
-q(t_w, t) on the committed runs of experiments/aging/. Every number in the README is
-computed here; every verdict word is chosen by a rule stated in the README. Bootstrap
-seeds are fixed, so the README is reproduced byte for byte.
+q(t_w, t) and density correlation C(t_w, t) on the committed runs of experiments/aging/.
+Every collapse verdict is calibrated against the split-half null of the same curves
+(jaxshear.analysis.collapse), the aging exponent mu is shown in sliding windows of waiting
+times (jaxshear.analysis.exponents.sliding) and tested for drift, and every fit carries its
+chi^2, degrees of freedom and p-value (jaxshear.analysis.fits). Every number in the README
+is computed here; the findings block at its top is written from the same verdict objects
+as the tables below it. Bootstrap and split seeds are fixed, so the README is reproduced
+byte for byte.
 """
 
 from __future__ import annotations
@@ -20,20 +26,37 @@ import argparse
 import json
 import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 import jaxshear
 from jaxshear.analysis import (
+    CANNOT_DECIDE,
+    COLLAPSES,
+    DOES_NOT_COLLAPSE,
+    NOT_SUPPORTED,
+    SUPPORTED,
+    Finding,
+    Fit,
     best_collapse_exponent,
     bootstrap,
     collapse_quality,
+    constancy_test,
     crossing_time,
-    fit_log_linear,
+    drift_test,
+    findings_block,
+    fit_linear,
+    fit_power_law,
+    fmt,
     homogeneous_age_distribution,
     homogeneous_refresh_fraction,
+    mean_sem,
     rise_time,
+    sliding,
+    split_half_null,
+    verdict_against,
 )
 from jaxshear.io import from_dataset, scene_of
 
@@ -48,12 +71,15 @@ SCENES = {
     "hierarchical": "aging_hierarchical",
 }
 CORRELATION_SCENE = "aging_density_correlation"  # C(t_w, t) beside q on the square lattice
-N_BOOT = 200  # resamples for crossing times, fit parameters, band-density changes
+N_BOOT = 200  # resamples for crossing times, jump-rate slopes, band-density changes
 N_BOOT_MU = 40  # resamples for the aging exponent mu (each one a minimisation of S)
+SPLITS = 200  # random split halves for the null distribution of S (one per curve set)
 LATE_TW = 10.0  # late waiting times: t_w >= LATE_TW N
 EARLY_TW = 3.0  # early waiting times: t_w <= EARLY_TW N
-S_OK = 2.0  # a collapse with S <= S_OK is "within errors"
-MU_GRID = np.linspace(0.0, 2.0, 21)
+MU_GRID = np.linspace(0.0, 3.0, 31)  # mu minimising S: this grid (step 0.1), then refined
+MU_REFINE = 10  # ... on 11 points between the best grid value's neighbours (step 0.02)
+MU_PROFILE = np.linspace(0.0, 3.0, 151)  # S(mu) profile (step 0.02) for the compatible range
+MU_WINDOW = 3  # mu(t_w): windows of 3 consecutive late waiting times, moved by one
 AGE_T = (1.0, 10.0, 100.0, 1000.0, 4000.0)  # t / N at which the age distribution is shown
 AGE_LATE = 10.0  # the inhomogeneity rule uses t >= AGE_LATE N
 SIG = 3.0  # "exceeds the null" means by more than SIG standard errors
@@ -62,40 +88,23 @@ JUMP_MERGE = 4  # jump-rate bins: 4 consecutive grid windows (a quarter decade) 
 JUMP_T_MIN = 1.0  # fitted bins start at t >= JUMP_T_MIN N (after t_c1 ~ N: jumps no
 # longer happen at every step) ...
 JUMP_MIN_COUNT = 10  # ... and hold at least this many jumps (all samples together)
+RHO_REF = (0.80, 0.85, 0.90)  # <rho> at which the jump rates of the sizes are compared
 FLAT = 0.10  # "roughly constant": relative change below 10 %
 TC1_LEVEL = 0.9
 REFRESH_K = (1, 2, 4)
 REFRESH_LEVELS = (0.5, 0.99, 1.0)
 ORDER_N = (0.1, 30.0)  # "of the order of N": t / N inside this range ...
 Z_TOL = 0.1  # ... and t/N ~ N^z with |z| <= Z_TOL (roughly N-independent t / N)
+# ln P = a + p * column(rho): the fitted parameter p is k (exponential forms) or m
 JUMP_FORMS = {
-    "exp(-k rho)": (lambda rho: rho, "k", -1.0),
-    "exp(-k rho^2)": (lambda rho: rho**2, "k", -1.0),
-    "exp(-k / (1 - rho))": (lambda rho: 1 / (1 - rho), "k", -1.0),
-    "(1 - rho)^m": (lambda rho: np.log(1 - rho), "m", 1.0),
+    "exp(-k rho)": (lambda rho: -rho, "k"),
+    "exp(-k rho^2)": (lambda rho: -(rho**2), "k"),
+    "exp(-k / (1 - rho))": (lambda rho: -1 / (1 - rho), "k"),
+    "(1 - rho)^m": (lambda rho: np.log(1 - rho), "m"),
 }
 
 
 # ----------------------------------------------------------------------------- helpers
-def stats(x):
-    """Mean and standard error over axis 0 of the finite entries (NaN where < 2)."""
-    x = np.asarray(x, dtype=float)
-    ok = np.isfinite(x)
-    n = ok.sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        m = np.where(ok, x, 0.0).sum(axis=0) / n
-        v = np.where(ok, (x - m) ** 2, 0.0).sum(axis=0) / (n - 1)
-        return np.where(n > 0, m, np.nan), np.where(n > 1, np.sqrt(v / n), np.nan)
-
-
-def fmt(v, e=None, digits=3):
-    if v is None or not np.isfinite(v):
-        return "n/a"
-    if e is None or not np.isfinite(e):
-        return f"{v:.{digits}g}"
-    return f"{v:.{digits}g} +- {e:.2g}"
-
-
 def grid_index(t, at):
     """Index of the first grid point t >= at (the last one if none)."""
     return int(min(np.searchsorted(t, at - 1e-9), t.size - 1))
@@ -137,164 +146,226 @@ class Lattice:
         return [i for i, t in enumerate(self.tw[n]) if t <= EARLY_TW * n]
 
 
-# ----------------------------------------------------------------------------- overlap
-def q_curves(r, tw, idx, scale, per=None):
-    """(ln(tau / scale(i)), mean q, SEM) for the waiting times idx, tau = t - t_w >= 1."""
-    per = r.values["band_overlap"] if per is None else per
+# ----------------------------------------------------------------------------- two-time
+def mean_curve(x, per_sample):
+    """The curve maker of every two-time collapse here (data and split halves alike):
+    (x, ensemble mean, its standard error) of a (samples, points) array."""
+    m, e = mean_sem(per_sample)
+    return np.asarray(x, dtype=float), m, e
+
+
+def two_time_curves(r, tw, idx, per):
+    """[(ln tau, per-sample values (samples, points), ln t_w)] for the waiting times idx,
+    over tau = t - t_w >= 1."""
     out = []
     for i in idx:
         tau = r.t - tw[i]
         keep = tau >= 1
-        m, s = stats(per[:, keep, i])
-        out.append((np.log(tau[keep] / scale(i)), m, s))
+        out.append((np.log(tau[keep]), per[:, keep, i], math.log(tw[i])))
     return out
 
 
-def mu_fit(r, tw, idx, per):
-    """mu minimising S of the curves against ln(tau / t_w^mu) = ln tau - mu ln t_w: the
-    means and errors over samples do not depend on mu, so they are formed once."""
-    base = q_curves(r, tw, idx, lambda i: 1.0, per)
-    logs = [math.log(tw[i]) for i in idx]
-
-    def curves_of(mu):
-        return [(x - mu * lw, m, e) for (x, m, e), lw in zip(base, logs, strict=True)]
-
-    return best_collapse_exponent(curves_of, MU_GRID)
+def shifted(base, curves, mu):
+    """The curves (x, y, dy) of ``base`` against ln(tau / t_w^mu) = ln tau - mu ln t_w."""
+    return [(x - mu * lw, m, e) for (x, m, e), (_, _, lw) in zip(base, curves, strict=True)]
 
 
-def q_test(lat: Lattice, n):
-    r, tw = lat.runs[n], lat.tw[n]
-    late = lat.late(n)
-    res = {
-        "tau": collapse_quality(q_curves(r, tw, late, lambda i: 1.0)),
-        "tau/tw": collapse_quality(q_curves(r, tw, late, lambda i: tw[i])),
+@dataclass(frozen=True)
+class AgingTest:
+    """The collapse of one set of two-time curves (one lattice, one N, several t_w) against
+    ln tau, ln(tau / t_w) and ln(tau / t_w^mu), every S judged against one split-half null
+    of these curves (the null does not depend on the scaling of x: the halves share a
+    grid). ``s``: label -> (S, points, verdict); ``mu``: the exponent minimising S;
+    ``compatible``: the mu of the profile MU_PROFILE whose S lies within the null's 95 %
+    point (empty: none)."""
+
+    null: np.ndarray
+    s: dict
+    mu: float
+    profile: np.ndarray
+    compatible: np.ndarray
+
+    @property
+    def q95(self):
+        return float(np.quantile(self.null, 0.95)) if self.null.size else np.nan
+
+    @property
+    def q997(self):
+        return float(np.quantile(self.null, 0.997)) if self.null.size else np.nan
+
+    def range_text(self):
+        c = self.compatible
+        if c.size == 0:
+            return "none"
+        gaps = c.size != round((c[-1] - c[0]) / (MU_PROFILE[1] - MU_PROFILE[0])) + 1
+        return f"{c[0]:.2f} .. {c[-1]:.2f}" + (" (with gaps)" if gaps else "")
+
+
+def curve_nulls(curves, seed):
+    """The split-half null of each curve on its own (:func:`split_half_null` of one curve,
+    SPLITS splits, seed ``seed`` + the curve's index) and the curve's number of points,
+    so that the null of any set of these curves is :func:`pooled_null` of theirs: each
+    curve's halves are computed once, whichever collapse (over t_w at one N, over N at one
+    t_w / N, over both) it enters. A helper this script adds to
+    jaxshear.analysis.collapse."""
+    out = []
+    for j, (x, p, *_) in enumerate(curves):
+        null = split_half_null([(x, p)], mean_curve, splits=SPLITS, seed=seed + j)
+        _, m, e = mean_curve(x, p)
+        out.append((null, int(np.sum(np.isfinite(m) & np.isfinite(e) & (e > 0)))))
+    return out
+
+
+def pooled_null(nulls):
+    """The null of a set of curves from their :func:`curve_nulls`: per split, the S of the
+    curves' halves averaged with the curves' numbers of points as weights (as
+    :func:`split_half_null` pools them)."""
+    w = np.array([n for _, n in nulls], dtype=float)
+    return np.sum([null * k for (null, _), k in zip(nulls, w, strict=True)], axis=0) / w.sum()
+
+
+def aging_test(curves, null) -> AgingTest:
+    """:class:`AgingTest` of ``curves`` (from :func:`two_time_curves`) against ``null``."""
+    base = [mean_curve(x, p) for x, p, _ in curves]
+
+    def judged(s_n):
+        return (float(s_n[0]), int(s_n[1]), verdict_against(s_n[0], null))
+
+    mu, s_mu = best_collapse_exponent(lambda mu: shifted(base, curves, mu), MU_GRID, MU_REFINE)
+    n_mu = collapse_quality(shifted(base, curves, mu))[1] if np.isfinite(mu) else 0
+    s = {
+        "tau": judged(collapse_quality(shifted(base, curves, 0.0))),
+        "tau/t_w": judged(collapse_quality(shifted(base, curves, 1.0))),
+        "tau/t_w^mu": judged((s_mu, n_mu)),
     }
+    profile = np.array([collapse_quality(shifted(base, curves, m))[0] for m in MU_PROFILE])
+    q95 = np.quantile(null, 0.95) if null.size else -np.inf
+    return AgingTest(null, s, float(mu), profile, MU_PROFILE[profile <= q95])
 
-    def fit_mu(per):
-        return mu_fit(r, tw, late, per)
 
-    mu, s_mu = fit_mu(r.values["band_overlap"])
-    _, dmu, _ = bootstrap(
-        r.values["band_overlap"], lambda x: fit_mu(x)[0], n_boot=N_BOOT_MU, seed=16 + n
-    )
-    res["mu"] = (mu, dmu, s_mu)
-    early = lat.early(n)
-    res["early_S"] = {
-        "tau": collapse_quality(q_curves(r, tw, early, lambda i: 1.0)),
-        "tau/tw": collapse_quality(q_curves(r, tw, early, lambda i: tw[i])),
+def aging_word(a: AgingTest, drift=None) -> str:
+    """The aging verdict of an :class:`AgingTest` (and of the drift test of its mu(t_w)):
+    none where the calibrated collapse fails."""
+    best = a.s["tau/t_w^mu"][2]
+    if best == DOES_NOT_COLLAPSE:
+        return "no aging verdict: tau/t_w^mu does not collapse"
+    if best != COLLAPSES:
+        return "cannot be decided from these data (tau/t_w^mu neither collapses nor fails)"
+    if drift is not None and drift.rejected:
+        return "cannot be decided from these data (the collapse holds but mu drifts with t_w)"
+    simple = a.s["tau/t_w"][2]
+    lo, hi = a.compatible[0], a.compatible[-1]
+    if simple == COLLAPSES:
+        return "simple aging (tau/t_w collapses)"
+    if simple == DOES_NOT_COLLAPSE:
+        kind = "super-aging" if lo > 1 else ("sub-aging" if hi < 1 else "aging")
+        return f"{kind} (tau/t_w excluded; mu in {a.range_text()})"
+    return f"cannot be decided from these data (simple aging or mu in {a.range_text()})"
+
+
+@dataclass(frozen=True)
+class MuWindows:
+    """mu(t_w) over sliding windows of MU_WINDOW late waiting times: ``windows`` [(t_w /
+    N of the window's waiting times, mu, bootstrap error)], ``drift``: the chi^2 test that
+    all windows share one mu with the bootstrap covariance between them (the windows share
+    samples and waiting times), ``delta``: (mu of the first window - mu of the last, its
+    bootstrap error) and ``edge``: replicates that ended on the grid's edge."""
+
+    windows: list
+    drift: object
+    delta: tuple
+    edge: int
+
+
+def mu_windows(r, tw, n, late, per, seed) -> MuWindows:
+    """mu(t_w) with :func:`jaxshear.analysis.sliding`: the script's mu estimator (the
+    exponent minimising S over the window's curves) with a bootstrap over samples; every
+    window draws the same resamples (same seed), so the replicates give the covariance."""
+    reps = {}
+    ns = per.shape[0]
+
+    def estimate(sub):
+        curves = two_time_curves(r, tw, sub, per)
+
+        def mu_of(idx):
+            idx = np.asarray(idx, dtype=int)
+            base = [mean_curve(x, p[idx]) for x, p, _ in curves]
+            return best_collapse_exponent(lambda mu: shifted(base, curves, mu), MU_GRID, MU_REFINE)[
+                0
+            ]
+
+        value, err, rr = bootstrap(np.arange(ns), mu_of, n_boot=N_BOOT_MU, seed=seed)
+        reps[tuple(sub)] = rr
+        return value, err
+
+    found = sliding(late, estimate, MU_WINDOW, 1)
+    rep = np.array([reps[tuple(w)] for w, _, _ in found])  # (windows, replicates)
+    good = rep[:, np.all(np.isfinite(rep), axis=0)]
+    values = np.array([v for _, v, _ in found])
+    drift = constancy_test(values, np.atleast_2d(np.cov(good, ddof=1)))
+    diff = good[0] - good[-1]
+    edge = int(np.sum((rep <= MU_GRID[0]) | (rep >= MU_GRID[-1])))
+    windows = [(tuple(tw[i] / n for i in w), v, e) for w, v, e in found]
+    return MuWindows(windows, drift, (values[0] - values[-1], float(np.std(diff, ddof=1))), edge)
+
+
+def drift_word(m: MuWindows) -> str:
+    f = m.drift
+    z = m.delta[0] / m.delta[1]
+    if f.rejected:
+        return f"drifts ({f.quality()})"
+    return f"no drift detected at p >= 0.003 ({f.quality()}; first - last {z:+.1f} SE)"
+
+
+def q_results(lat: Lattice, n):
+    """The late collapse tests of q at one N (with the per-curve nulls, for the tests
+    across sizes), mu(t_w), and q right after each t_w against the random-coincidence
+    floor."""
+    r, tw = lat.runs[n], lat.tw[n]
+    per = r.values["band_overlap"]
+    late = lat.late(n)
+    curves = two_time_curves(r, tw, late, per)
+    nulls = curve_nulls(curves, seed=1000 * lat.sizes.index(n) + 16)
+    res = {
+        "late": aging_test(curves, pooled_null(nulls)),
+        "nulls": dict(zip(late, nulls, strict=True)),
+        "windows": mu_windows(r, tw, n, late, per, seed=36 + n),
     }
     q1 = []
     for i in range(tw.size):
         k = int(np.searchsorted(r.t, tw[i], side="right"))
-        q1.append((*stats(r.values["band_overlap"][:, k, i]), int(r.t[k] - tw[i])))
+        q1.append((*mean_sem(per[:, k, i]), int(r.t[k] - tw[i])))
     res["q1"] = q1
     return res
 
 
-def two_time_test(lat: Lattice, n, name, seed):
-    """S of the late waiting times' curves of observable ``name`` against tau, tau/t_w
-    and tau/t_w^mu (mu fitted, bootstrap error)."""
-    r, tw = lat.runs[n], lat.tw[n]
-    per = r.values[name]
-    late = lat.late(n)
-    res = {
-        "tau": collapse_quality(q_curves(r, tw, late, lambda i: 1.0, per)),
-        "tau/tw": collapse_quality(q_curves(r, tw, late, lambda i: tw[i], per)),
-    }
-
-    def fit_mu(x):
-        return mu_fit(r, tw, late, x)
-
-    mu, s_mu = fit_mu(per)
-    _, dmu, _ = bootstrap(per, lambda x: fit_mu(x)[0], n_boot=N_BOOT_MU, seed=seed)
-    res["mu"] = (mu, dmu, s_mu)
-    return res
-
-
-def correlation_section(lat: Lattice):
-    """C(t_w, t) beside q(t_w, t) from the same runs: which time scale, and do they age
-    alike (their mu compared in combined standard errors)."""
-    L = ["", "## 6. Density correlation C(t_w, t) (square lattice)", ""]
-    L += ["![C(t_w, t)](density_correlation_square.png)", ""]
-    L.append(
-        f"From the scene {lat.scene.name}: C(t_w, t) is the connected correlation over the "
-        "cells of the density at t_w and at t, normalised by its value at t = t_w (exact "
-        "integer moments, docs/model.md), with q(t_w, t) of the same runs. The same tests "
-        f"as for q in section 1 (late waiting times t_w >= {LATE_TW:g} N; S rule S <= "
-        f"{S_OK:g}; mu from minimising S, bootstrap over samples, {N_BOOT_MU} resamples). "
-        "C and q age alike at N if their mu differ by at most 2 combined standard errors."
-    )
-    L.append("")
-    L.append(
-        "| N | samples | C: S(tau) | C: S(tau/t_w) | C: mu | C: S(mu) | C: mu verdict | "
-        "q: mu (same runs) | mu_C - mu_q in SE | C at the last t, per late t_w |"
-    )
-    L.append("|---|---|---|---|---|---|---|---|---|---|")
-    words = []
-    for n in lat.sizes:
-        c = two_time_test(lat, n, "density_correlation", 60 + n)
-        q = two_time_test(lat, n, "band_overlap", 80 + n)
-        r = lat.runs[n]
-        (mc, dc, sc), (mq, dq, _) = c["mu"], q["mu"]
-        z = (mc - mq) / math.hypot(dc, dq)
-        end = r.values["density_correlation"][:, -1, :]  # the last grid point
-        last = ", ".join(
-            fmt(
-                float(np.mean(end[:, i])),
-                float(np.std(end[:, i], ddof=1) / math.sqrt(end.shape[0])),
-                2,
-            )
-            for i in lat.late(n)
-        )
-        L.append(
-            f"| {n} | {r.samples.size} | {c['tau'][0]:.3g} | {c['tau/tw'][0]:.3g} | "
-            f"{fmt(mc, dc)} | {sc:.3g} | {mu_word(mc, dc)} | {fmt(mq, dq)} | {z:+.1f} | "
-            f"{last} |"
-        )
-        s = {"tau": c["tau"][0], "tau/t_w": c["tau/tw"][0], "tau/t_w^mu": sc}
-        ok = [k for k, v in s.items() if v <= S_OK]
-        words.append(
-            f"N = {n}: C within errors (S <= {S_OK:g}) against "
-            f"{', '.join(ok) if ok else 'none of tau, tau/t_w, tau/t_w^mu'}; "
-            f"{mu_word(mc, dc)}; "
-            + ("C and q age alike" if abs(z) <= 2 else f"C and q age differently ({z:+.1f} SE)")
-        )
-    L += ["", "Verdict:", ""] + [f"- {w}" for w in words]
-    return L
-
-
-def q_across_n(lat: Lattice):
-    """S across sizes of q against ln(tau/N) at each late t_w/N, and pooled."""
+def q_across_n(lat: Lattice, qres):
+    """S across sizes of q against ln(tau / N) at each late t_w / N, and pooled over every
+    late t_w and N against ln(tau / N) and ln(tau / t_w); the nulls pooled from the
+    per-curve nulls of :func:`q_results` (the halves share their grid, so one null serves
+    both scalings)."""
     n0 = lat.sizes[0]
     per_tw = []
     for i in lat.late(n0):
         curves = []
         for n in lat.sizes:
-            curves += q_curves(lat.runs[n], lat.tw[n], [i], lambda i, n=n: n)
-        per_tw.append((lat.tw[n0][i] / n0, collapse_quality(curves)))
+            r = lat.runs[n]
+            ((x, p, _),) = two_time_curves(r, lat.tw[n], [i], r.values["band_overlap"])
+            curves.append(mean_curve(x - math.log(n), p))
+        null = pooled_null([qres[n]["nulls"][i] for n in lat.sizes])
+        s, m = collapse_quality(curves)
+        per_tw.append((lat.tw[n0][i] / n0, s, m, null, verdict_against(s, null)))
+    every = []
+    for n in lat.sizes:
+        r = lat.runs[n]
+        for x, p, lw in two_time_curves(r, lat.tw[n], lat.late(n), r.values["band_overlap"]):
+            every.append((mean_curve(x, p), lw, math.log(n)))
+    null = pooled_null([nl for n in lat.sizes for nl in qres[n]["nulls"].values()])
     pooled = {}
-    for label, scale in (("tau/N", lambda n, i: n), ("tau/tw", lambda n, i: lat.tw[n][i])):
-        curves = []
-        for n in lat.sizes:
-            curves += q_curves(
-                lat.runs[n], lat.tw[n], lat.late(n), lambda i, n=n, scale=scale: scale(n, i)
-            )
-        pooled[label] = collapse_quality(curves)
-    return per_tw, pooled
-
-
-def mu_word(mu, dmu):
-    if not (np.isfinite(mu) and np.isfinite(dmu)):
-        return "cannot be decided from these data"
-    if abs(mu - 1) <= 2 * dmu:
-        return "consistent with simple aging (mu = 1 within 2 SE)"
-    return "sub-aging (mu < 1 by > 2 SE)" if mu < 1 else "super-aging (mu > 1 by > 2 SE)"
-
-
-def s_word(s):
-    if not np.isfinite(s):
-        return "cannot be decided from these data"
-    return "collapse within errors" if s <= S_OK else "no collapse"
+    for label, j in (("tau/N", 1), ("tau/t_w", 0)):
+        s, m = collapse_quality([(x - c[j], y, e) for (x, y, e), *c in every])
+        pooled[label] = (s, m, verdict_against(s, null))
+    return per_tw, pooled, null
 
 
 # ----------------------------------------------------------------------------- ages
@@ -309,7 +380,7 @@ def age_measures(lat: Lattice, n):
         t = int(r.t[k])
         dist = r.values["age_distribution"][:, k, :]  # (samples, bins)
         null = homogeneous_age_distribution(t, f, b.size)
-        never = stats(1 - r.values["refresh_count"][:, k, 0])
+        never = mean_sem(1 - r.values["refresh_count"][:, k, 0])
         m = dist @ b
         sd = np.sqrt(np.maximum(dist @ b**2 - m**2, 0))
         m0 = null @ b
@@ -320,9 +391,9 @@ def age_measures(lat: Lattice, n):
                 "t/N": t / n,
                 "never": never,
                 "never0": (1 - f) ** t,
-                "sd": stats(sd),
+                "sd": mean_sem(sd),
                 "sd0": sd0,
-                "tv": stats(tv),
+                "tv": mean_sem(tv),
             }
         )
     return rows
@@ -337,12 +408,11 @@ def persistence_rows(lat: Lattice, n):
             t = int(r.t[k])
             if t <= tw[i]:
                 continue
-            m, s = stats(r.values["persistence"][:, k, i])
+            m, s = mean_sem(r.values["persistence"][:, k, i])
             rows.append((tw[i] / n, (t - tw[i]) / n, m, s, (1 - f) ** (t - tw[i])))
     return rows
 
 
-# ----------------------------------------------------------------------------- jumps
 def merged_windows(r):
     """Per-sample jump rate and mean density over merged windows: JUMP_MERGE consecutive
     grid windows (t >= 1) pooled, weighted by their lengths. Returns (samples, bins, 2)
@@ -360,55 +430,126 @@ def merged_windows(r):
     return out, np.array([(prev[k[0]], t[k[-1]]) for k in groups])
 
 
+def fit_with_x_errors(column, rho, drho, lnp, dlnp, name, form, iterations=3) -> Fit:
+    """ln P = a + p column(rho) by weighted least squares with the error of rho carried
+    into the error of ln P (effective variance: dlnp^2 + (p column'(rho) drho)^2, the
+    slope from the previous iteration; bins independent). A helper this script adds to
+    jaxshear.analysis.fits.fit_linear."""
+    design = np.column_stack([np.ones_like(rho), column(rho)])
+    fit = fit_linear(design, lnp, dlnp, ("a", name), form=form)
+    h = 1e-6
+    slope = (column(rho + h) - column(rho - h)) / (2 * h)
+    for _ in range(iterations):
+        sigma = np.sqrt(dlnp**2 + (fit.value(name) * slope * drho) ** 2)
+        fit = fit_linear(design, lnp, sigma, ("a", name), form=form)
+    return fit
+
+
+def half_slopes(rho, lnp, dlnp):
+    """-d ln P / d rho of a weighted line through the lower and through the upper half of
+    the fitted bins (in rho; the middle bin of an odd count in neither)."""
+    h = rho.size // 2
+    out = []
+    for s in (slice(0, h), slice(rho.size - h, rho.size)):
+        if h < 2 or not np.all(np.isfinite(lnp[s])):
+            out.append(np.nan)
+            continue
+        out.append(-float(np.polyfit(rho[s], lnp[s], 1, w=1 / dlnp[s])[0]))
+    return out
+
+
+def rate_at(rho, p, level):
+    """P at the mean density ``level``: ln P interpolated linearly in rho between the two
+    bins that bracket it (rho increases with t; bins with P > 0 only); nan outside."""
+    ok = np.isfinite(rho) & np.isfinite(p) & (p > 0)
+    rho, p = rho[ok], p[ok]
+    above = np.flatnonzero(rho >= level)
+    if above.size == 0 or above[0] == 0 or np.any(np.diff(rho) <= 0):
+        return float("nan")
+    k = above[0]
+    w = (level - rho[k - 1]) / (rho[k] - rho[k - 1])
+    return float(np.exp((1 - w) * np.log(p[k - 1]) + w * np.log(p[k])))
+
+
 def jump_fits(r, n):
+    """The jump-rate bins of one N, the fits of every form (chi^2, dof, p-value, with the
+    error of rho carried), the slopes in the lower and upper halves of the densities
+    (bootstrap over samples, same resamples for both), the correlation between bins, and the rate at
+    the densities RHO_REF (bootstrap over samples)."""
     stacked, edges = merged_windows(r)
-    p, dp = stats(stacked[:, :, 0])
-    rho, drho = stats(stacked[:, :, 1])
+    p, dp = mean_sem(stacked[:, :, 0])
+    rho, drho = mean_sem(stacked[:, :, 1])
     count = p * (edges[:, 1] - edges[:, 0]) * r.samples.size
     with np.errstate(invalid="ignore"):
         use = (edges[:, 0] >= JUMP_T_MIN * n) & (count >= JUMP_MIN_COUNT) & (dp > 0)
     idx = np.flatnonzero(use)
     out = {"idx": idx, "data": (rho, p, dp, drho), "count": count, "edges": edges}
+    lnp, dlnp = np.log(p[idx]), dp[idx] / p[idx]
+    for label, (column, name) in JUMP_FORMS.items():
+        out[label] = fit_with_x_errors(column, rho[idx], drho[idx], lnp, dlnp, name, label)
+    corr = np.corrcoef(stacked[:, idx, 0], rowvar=False)
+    out["corr"] = float(np.mean(corr[np.triu_indices(idx.size, 1)]))
 
-    def fit(x, g):
-        pm = stats(x[:, idx, 0])[0]
-        rm = stats(x[:, idx, 1])[0]
-        return fit_log_linear(g(rm), pm, dp[idx])
+    def slopes(x):
+        pm = mean_sem(x[:, idx, 0])[0]
+        rm = mean_sem(x[:, idx, 1])[0]
+        with np.errstate(divide="ignore"):
+            low, high = half_slopes(rm, np.log(pm), dlnp)
+        return np.array([low, high, high - low])
 
-    for j, (label, (g, _, _)) in enumerate(JUMP_FORMS.items()):
-        a, b, chi2, dof = fit(stacked, g)
-        _, db, _ = bootstrap(stacked, lambda x, g=g: fit(x, g)[1], n_boot=N_BOOT, seed=100 + j)
-        out[label] = (a, b, db, chi2, dof)
+    value = slopes(stacked)
+    rng = np.random.default_rng(200 + n)
+    ns = stacked.shape[0]
+    reps = np.array([slopes(stacked[rng.integers(0, ns, ns)]) for _ in range(N_BOOT)])
+    reps = reps[np.all(np.isfinite(reps), axis=1)]
+    err = np.std(reps, axis=0, ddof=1)
+    out["local"] = {"low": (value[0], err[0]), "high": (value[1], err[1])}
+    out["local"]["gain"] = (value[2], err[2])
+    all_t = edges[:, 0] >= JUMP_T_MIN * n
+    out["at"] = {}
+    for level in RHO_REF:
 
-    def curvature(x):
-        pm = stats(x[:, idx, 0])[0]
-        rm = stats(x[:, idx, 1])[0]
-        ok = pm > 0
-        if ok.sum() < 4:
-            return np.nan
-        w = pm[ok] / dp[idx][ok]
-        return float(np.polyfit(rm[ok], np.log(pm[ok]), 2, w=w)[0])
+        def at(x, level=level):
+            return rate_at(mean_sem(x[:, all_t, 1])[0], mean_sem(x[:, all_t, 0])[0], level)
 
-    c, dc, _ = bootstrap(stacked, curvature, n_boot=N_BOOT, seed=200 + n)
-    out["curv"] = (c, dc)
+        v, e, _ = bootstrap(stacked, at, n_boot=N_BOOT, seed=700 + n + int(100 * level))
+        out["at"][level] = (v, e)
     return out
 
 
 def jump_word(fits):
-    """Faster than exponential: ln P concave in rho (curvature < 0 by > 2 SE) and the
-    exponential fitting worse (larger chi2/dof) than the best faster form."""
-    c, dc = fits["curv"]
-    chi_exp = fits["exp(-k rho)"][3]
-    chi_fast = min(fits[k][3] for k in list(JUMP_FORMS)[1:])
-    if not (np.isfinite(c) and np.isfinite(dc)) or len(fits["idx"]) < 4:
-        return "cannot be decided from these data"
-    if c < -2 * dc and chi_fast < chi_exp:
-        return "supported"
-    if c > 2 * dc:
-        return "not supported (slower than exponential)"
-    if abs(c) <= 2 * dc:
-        return "not supported (consistent with exponential)"
-    return "cannot be decided from these data"
+    """'Decreases faster than exponentially' at one N: the exponential form is rejected
+    and the slope -d ln P / d rho is larger in the upper half of the densities than in the
+    lower half by more than 3 bootstrap errors; 'not supported' if the exponential is accepted
+    and the slopes agree within 2 errors, or the slope falls by more than 3."""
+    gain, err = fits["local"]["gain"]
+    if len(fits["idx"]) < 4 or not (np.isfinite(gain) and np.isfinite(err)):
+        return CANNOT_DECIDE
+    exp_rejected = fits["exp(-k rho)"].rejected
+    if exp_rejected and gain > 3 * err:
+        return SUPPORTED
+    if gain < -3 * err or (not exp_rejected and abs(gain) <= 2 * err):
+        return NOT_SUPPORTED
+    return CANNOT_DECIDE
+
+
+def law_in_rho(jumps, sizes):
+    """Is P a function of <rho> alone? At each RHO_REF: the rates of the sizes (independent
+    runs) tested for one value of ln P (:func:`drift_test`); rejected at a density means P
+    depends on N there, not on <rho> alone."""
+    rows = []
+    for level in RHO_REF:
+        vals = [jumps[n]["at"][level] for n in sizes]
+        ln = [math.log(v) if v > 0 else np.nan for v, _ in vals]
+        dln = [e / v if v > 0 else np.nan for v, e in vals]
+        rows.append((level, vals, drift_test(ln, dln)))
+    if all(f.rejected for _, _, f in rows):
+        word = NOT_SUPPORTED
+    elif all(np.isfinite(f.p_value) and f.p_value >= 0.05 for _, _, f in rows):
+        word = SUPPORTED
+    else:
+        word = CANNOT_DECIDE
+    return rows, word
 
 
 # ----------------------------------------------------------------------------- band density
@@ -419,8 +560,8 @@ def band_density_change(r, n):
     t = r.t.astype(float)
 
     def measures(x):
-        d = stats(x[:, :, 0])[0]
-        rho = stats(x[:, :, 1])[0]
+        d = mean_sem(x[:, :, 0])[0]
+        rho = mean_sem(x[:, :, 1])[0]
         tc = crossing_time(t[1:], d[1:], TC1_LEVEL)
         if not np.isfinite(tc):
             return np.nan, np.nan, np.nan
@@ -436,7 +577,7 @@ def band_density_change(r, n):
         bootstrap(stacked, lambda x, j=j: measures(x)[j], n_boot=N_BOOT, seed=300 + n + j)[1]
         for j in range(3)
     ]
-    rho0 = stats(r.window["band_density"][:, 0])
+    rho0 = mean_sem(r.window["band_density"][:, 0])
     return vals, errs, rho0
 
 
@@ -465,7 +606,7 @@ def refresh_times(lat: Lattice, n):
             log = lv < 1
 
             def stat(x, lv=lv, log=log):
-                return rise_time(r.t, stats(x)[0], lv, log=log)
+                return rise_time(r.t, mean_sem(x)[0], lv, log=log)
 
             v, e, _ = bootstrap(per, stat, n_boot=N_BOOT, seed=400 + 10 * k + int(100 * lv))
             reached = int(np.sum(per[:, -1] >= lv))
@@ -478,30 +619,29 @@ def refresh_times(lat: Lattice, n):
 
 
 def n_exponent(sizes, vals, errs):
-    """z of t/N ~ N^z (weighted least squares of ln t against ln N) and its error."""
+    """The fit of t/N ~ N^z over the sizes (independent runs) with the finite values, as a
+    :class:`jaxshear.analysis.Fit` (None with fewer than three sizes)."""
     ns, v, e = np.array(sizes, float), np.array(vals, float), np.array(errs, float)
     ok = np.isfinite(v) & np.isfinite(e) & (e > 0) & (v > 0)
-    if ok.sum() < 2:
-        return np.nan, np.nan
-    x, y, s = np.log(ns[ok]), np.log(v[ok]), e[ok] / v[ok]
-    w = 1 / s**2
-    xm = np.sum(w * x) / np.sum(w)
-    sxx = np.sum(w * (x - xm) ** 2)
-    z = np.sum(w * (x - xm) * (y - np.sum(w * y) / np.sum(w))) / sxx
-    return float(z), float(1 / np.sqrt(sxx))
+    if ok.sum() < 3:
+        return None
+    return fit_power_law(ns[ok], v[ok], e[ok])
 
 
-def order_word(tn, z, dz):
-    """t/N values, z (t/N ~ N^z) and its error -> verdict on 'of the order of N'."""
+def order_word(tn, fit):
+    """t/N values and the fit of t/N ~ N^z -> verdict on 'of the order of N'."""
     tn = np.asarray(tn, float)
     if not np.all(np.isfinite(tn)):
         return "not of the order of N (not reached at every N by t = 4000 N)"
     inside = np.all((tn >= ORDER_N[0]) & (tn <= ORDER_N[1]))
-    if inside and np.isfinite(z) and abs(z) <= Z_TOL:
+    if not inside:
+        return "not of the order of N"
+    if fit is None or fit.rejected:
+        return "t/N of order 1-10; its N-dependence cannot be decided from these data"
+    z, dz = fit.value("z"), fit.error("z")
+    if abs(z) + 2 * dz <= Z_TOL:
         return "of the order of N, roughly N-independent t/N"
-    if inside:
-        return "t/N of order 1-10 but drifting with N"
-    return "not of the order of N"
+    return "t/N of order 1-10 but drifting with N"
 
 
 # ----------------------------------------------------------------------------- figures
@@ -519,7 +659,7 @@ def correlation_figure(lat: Lattice, docs: Path):
         for i in range(tw.size):
             tau = r.t - tw[i]
             keep = tau >= 1
-            m, _ = stats(r.values["density_correlation"][:, keep, i])
+            m, _ = mean_sem(r.values["density_correlation"][:, keep, i])
             style = "-" if tw[i] >= LATE_TW * n else ":"
             for ax, x in zip(row, (tau / n, tau / tw[i]), strict=True):
                 ax.plot(
@@ -552,17 +692,17 @@ def figures(lats, qres, jumps, bands, docs: Path):
     fig, axes = plt.subplots(len(sq.sizes), 3, figsize=(13, 3 * len(sq.sizes)), squeeze=False)
     for row, n in zip(axes, sq.sizes, strict=True):
         r, tw = sq.runs[n], sq.tw[n]
-        mu = qres["square"][n]["mu"][0]
+        mu = qres["square"][n]["late"].mu
         for i in range(tw.size):
             tau = r.t - tw[i]
             keep = tau >= 1
-            m, _ = stats(r.values["band_overlap"][:, keep, i])
+            m, _ = mean_sem(r.values["band_overlap"][:, keep, i])
             style = "-" if tw[i] >= LATE_TW * n else ":"
             c = cmap(i / (tw.size - 1))
             for ax, x in zip(row, (tau / n, tau / tw[i], tau / tw[i] ** mu), strict=True):
                 ax.plot(x[keep], m, style, color=c, lw=1, label=f"t_w = {tw[i] / n:g} N")
         for ax, lab in zip(
-            row, ("tau / N", "tau / t_w", f"tau / t_w^mu, mu = {mu:.2f}"), strict=True
+            row, ("tau / N", "tau / t_w", f"tau / t_w^mu, mu = {mu:.2f} (least S)"), strict=True
         ):
             ax.set_xscale("log")
             ax.set_yscale("symlog", linthresh=1e-2)
@@ -584,7 +724,7 @@ def figures(lats, qres, jumps, bands, docs: Path):
             for i in range(tw.size):
                 tau = r.t - tw[i]
                 keep = tau >= 1
-                m, _ = stats(r.values["band_overlap"][:, keep, i])
+                m, _ = mean_sem(r.values["band_overlap"][:, keep, i])
                 style = "-" if tw[i] >= LATE_TW * n else ":"
                 ax.plot((tau / tw[i])[keep], m, style, color=cmap(i / (tw.size - 1)), lw=1)
             ax.set_xscale("log")
@@ -610,7 +750,7 @@ def figures(lats, qres, jumps, bands, docs: Path):
             c = cmap(j / (len(AGE_T) - 1))
             ax.plot(
                 np.arange(nb),
-                stats(r.values["age_distribution"][:, k, :])[0],
+                mean_sem(r.values["age_distribution"][:, k, :])[0],
                 "o-",
                 ms=3,
                 color=c,
@@ -637,7 +777,7 @@ def figures(lats, qres, jumps, bands, docs: Path):
             c = cmap(i / (tw.size - 1))
             ax.plot(
                 tau[keep] / n,
-                stats(r.values["persistence"][:, keep, i])[0],
+                mean_sem(r.values["persistence"][:, keep, i])[0],
                 color=c,
                 label=f"t_w = {tw[i] / n:g} N",
             )
@@ -662,10 +802,14 @@ def figures(lats, qres, jumps, bands, docs: Path):
         ax.errorbar(rho[idx], p[idx], dp[idx], fmt="o", ms=3, color="k", label="fitted")
         if idx.size:
             xs = np.linspace(rho[idx].min(), rho[idx].max(), 100)
-            for label, (g, _, _) in JUMP_FORMS.items():
-                a, b = fits[label][:2]
+            for label, (column, _) in JUMP_FORMS.items():
+                fit = fits[label]
+                a, b = fit.params
                 ax.plot(
-                    xs, np.exp(a + b * g(xs)), lw=1, label=f"{label}: chi2/dof {fits[label][3]:.2g}"
+                    xs,
+                    np.exp(a + b * column(xs)),
+                    lw=1,
+                    label=f"{label}: chi2/dof {fit.chi2_dof:.2g}",
                 )
         ax.set_yscale("log")
         ax.set_xlabel("window-averaged <rho> off the band")
@@ -681,11 +825,11 @@ def figures(lats, qres, jumps, bands, docs: Path):
         r = sq.runs[n]
         keep = r.t > 0
         (line,) = axes[0].plot(
-            r.t[keep] / n, stats(r.window["band_density"])[0][keep], lw=1, label=f"N = {n}"
+            r.t[keep] / n, mean_sem(r.window["band_density"])[0][keep], lw=1, label=f"N = {n}"
         )
         axes[1].plot(
             r.t[keep] / n,
-            stats(r.window["hamming_distance"] / n)[0][keep],
+            mean_sem(r.window["hamming_distance"] / n)[0][keep],
             lw=1,
             color=line.get_color(),
         )
@@ -710,7 +854,7 @@ def figures(lats, qres, jumps, bands, docs: Path):
             r, f = lat.runs[n], lat.f(n)
             for j, k in enumerate(REFRESH_K):
                 keep = r.t > 0
-                y = stats(r.values["refresh_count"][:, keep, ks.index(k)])[0]
+                y = mean_sem(r.values["refresh_count"][:, keep, ks.index(k)])[0]
                 ax.plot(
                     r.t[keep] / n,
                     y,
@@ -738,8 +882,108 @@ def figures(lats, qres, jumps, bands, docs: Path):
     fig.savefig(docs / "refresh_counts.png", dpi=90)
     plt.close(fig)
 
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharey=True)
+    for ax, (key, lat) in zip(axes, lats.items(), strict=True):
+        for j, n in enumerate(lat.sizes):
+            w = qres[key][n]["windows"].windows
+            centre = [math.exp(np.mean(np.log(x))) for x, _, _ in w]
+            ax.errorbar(
+                np.array(centre) * (1 + 0.04 * j),
+                [v for _, v, _ in w],
+                [e for _, _, e in w],
+                fmt="o-",
+                ms=4,
+                capsize=2,
+                color=cmap(j / len(lat.sizes)),
+                label=f"N = {n}",
+            )
+        ax.axhline(1.0, color="k", lw=0.6, ls="--")
+        ax.set_xscale("log")
+        ax.set_xlabel("t_w / N (geometric centre of 3 consecutive late t_w)")
+        ax.set_title(f"{key}: mu(t_w), least S, bootstrap errors", fontsize=9)
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("aging exponent mu in the window")
+    fig.tight_layout()
+    fig.savefig(docs / "mu_tw.png", dpi=90)
+    plt.close(fig)
 
-# ----------------------------------------------------------------------------- README
+
+def law_word(verdicts):
+    """One law tested in several independent cases: 'supported' when it collapses in every
+    one, 'not supported' when it fails (does not collapse) in at least one, else cannot be
+    decided."""
+    verdicts = list(verdicts)
+    if any(v == DOES_NOT_COLLAPSE for v in verdicts):
+        return NOT_SUPPORTED
+    if verdicts and all(v == COLLAPSES for v in verdicts):
+        return SUPPORTED
+    return CANNOT_DECIDE
+
+
+def counts(verdicts):
+    """'does not collapse in 9 of 12, cannot be decided in 2, collapses in 1'."""
+    verdicts = list(verdicts)
+    parts = []
+    for word, text in (
+        (DOES_NOT_COLLAPSE, "does not collapse in"),
+        (CANNOT_DECIDE, "cannot be decided in"),
+        (COLLAPSES, "collapses in"),
+    ):
+        k = sum(v == word for v in verdicts)
+        if k:
+            parts.append(f"{text} {k}")
+    return ", ".join(parts) + f" (of {len(verdicts)})"
+
+
+def span(values, digits=3):
+    v = np.asarray([x for x in values if np.isfinite(x)], dtype=float)
+    if v.size == 0:
+        return "n/a"
+    return (
+        f"{v.min():.{digits}g}"
+        if v.min() == v.max()
+        else f"{v.min():.{digits}g}-{v.max():.{digits}g}"
+    )
+
+
+def s_cell(s_tuple):
+    s, _, verdict = s_tuple
+    return f"{s:.3g}: {verdict}"
+
+
+def null_cell(a: AgingTest):
+    return f"{a.q95:.3g} / {a.q997:.3g}"
+
+
+def combined_drift(qres, lats):
+    """The drift of mu over the lattice/size cases (independent runs): mu of the first
+    window minus mu of the last, per case; their weighted mean with the test that they
+    agree, how many are positive (mu lower at late t_w) and the sign test's p-value."""
+    rows = [(key, n, qres[key][n]["windows"].delta) for key, lat in lats.items() for n in lat.sizes]
+    d = np.array([r[2][0] for r in rows])
+    e = np.array([r[2][1] for r in rows])
+    fit = constancy_test(d, e)
+    lower = int(np.sum(d > 0))
+    sign_p = float(sum(math.comb(d.size, k) for k in range(lower, d.size + 1)) / 2**d.size)
+    return rows, fit, lower, sign_p
+
+
+def drift_verdict(fit, lower, total, sign_p, rejected):
+    """'mu is one constant in t_w': not supported when the mean difference between the
+    earliest and latest windows is beyond 3 of its errors (or, where the differences
+    disagree between cases, when the sign test gives p < 0.003); supported when it is
+    within 2 and no case drifts; else cannot be decided."""
+    c, err = fit.value("c"), fit.error("c")
+    if np.isfinite(err):
+        z = c / err
+        if abs(z) > 3:
+            return NOT_SUPPORTED, z
+        if abs(z) <= 2 and rejected == 0:
+            return SUPPORTED, z
+        return CANNOT_DECIDE, z
+    return (NOT_SUPPORTED if sign_p < 0.003 else CANNOT_DECIDE), float("nan")
+
+
 def runs_table(lats, results: Path):
     timings = {}
     tp = results / "timings.json"
@@ -771,85 +1015,385 @@ def q_section(lat: Lattice, qres, across):
     late = ", ".join(f"{lat.tw[n0][i] / n0:g}" for i in lat.late(n0))
     early = ", ".join(f"{lat.tw[n0][i] / n0:g}" for i in lat.early(n0))
     L.append(
-        f"Late waiting times t_w / N = {late}; early ones t_w / N = {early}. S of q "
-        "against ln tau (no aging), ln(tau / t_w) (simple aging) and ln(tau / t_w^mu) "
-        f"(mu minimising S; error: bootstrap over samples, {N_BOOT_MU} resamples), over "
-        "all tau = t - t_w >= 1:"
+        f"Late waiting times t_w / N = {late}; early ones t_w / N = {early}. Over all "
+        "tau = t - t_w >= 1: S of q against ln tau (no aging), ln(tau / t_w) (simple aging) "
+        "and ln(tau / t_w^mu) (mu: least S), each with its verdict against the split-half "
+        "null of the same curves (its 95 % / 99.7 % points given); 'mu within the null's "
+        "95 %' is the range of the S(mu) profile (step 0.02) that would collapse:"
     )
     L.append("")
     L.append(
-        "| N | samples | S(tau) late | S(tau/t_w) late | mu | S(mu) | mu verdict "
-        "| S(tau) early | S(tau/t_w) early | q at the first grid point after each early t_w "
-        "| 1 / rows |"
+        "| N | samples | null 95 % / 99.7 % | S(tau) | S(tau/t_w) | mu (least S) | S(mu) "
+        "| mu within the null's 95 % | aging verdict |"
     )
-    L.append("|---|---|---|---|---|---|---|---|---|---|---|")
+    L.append("|---|---|---|---|---|---|---|---|---|")
     for n in lat.sizes:
-        q = qres[n]
-        mu, dmu, smu = q["mu"]
-        q1 = [q["q1"][i] for i in lat.early(n)]
-        q1s = ", ".join(f"{fmt(m, s, 2)} (tau {d})" for m, s, d in q1)
+        a, w = qres[n]["late"], qres[n]["windows"]
         L.append(
-            f"| {n} | {lat.runs[n].samples.size} | {q['tau'][0]:.3g} ({q['tau'][1]} pts) | "
-            f"{q['tau/tw'][0]:.3g} ({q['tau/tw'][1]} pts) | {fmt(mu, dmu)} | {smu:.3g} | "
-            f"{mu_word(mu, dmu)} | {q['early_S']['tau'][0]:.3g} | "
-            f"{q['early_S']['tau/tw'][0]:.3g} | {q1s} | {1 / lat.cells(n)[2]:.3g} |"
+            f"| {n} | {lat.runs[n].samples.size} | {null_cell(a)} | {s_cell(a.s['tau'])} | "
+            f"{s_cell(a.s['tau/t_w'])} | {a.mu:.3g} | {s_cell(a.s['tau/t_w^mu'])} | "
+            f"{a.range_text()} | {aging_word(a, w.drift)} |"
         )
-    per_tw, pooled = across
+    L.append("")
+    labels = [
+        "-".join(f"{x:g}" for x in (ws[0], ws[-1])) for ws, _, _ in qres[n0]["windows"].windows
+    ]
+    L.append(
+        f"mu(t_w): the exponent of least S over {MU_WINDOW} consecutive late waiting times, "
+        f"windows moved by one (bootstrap over samples, {N_BOOT_MU} resamples, the same in "
+        "every window); drift: chi^2 test that the windows share one mu, with the bootstrap "
+        "covariance between them (they share samples and waiting times); 'first - last' is "
+        "mu of the earliest window minus mu of the latest, with the bootstrap error of the "
+        "difference:"
+    )
+    L.append("")
+    L.append(
+        "| N | "
+        + " | ".join(f"mu, t_w = {x} N" for x in labels)
+        + " | drift test | first - last | replicates at the grid edge |"
+    )
+    L.append("|---|" + "---|" * len(labels) + "---|---|---|")
+    for n in lat.sizes:
+        w = qres[n]["windows"]
+        L.append(
+            f"| {n} | "
+            + " | ".join(fmt(v, e) for _, v, e in w.windows)
+            + f" | {drift_word(w)} | {fmt(*w.delta)} | {w.edge} |"
+        )
+    L.append("")
+    L.append(
+        "Early waiting times (no memory to age, see below): q at the first grid point after "
+        "each early t_w against the random-coincidence floor 1 / rows:"
+    )
+    L.append("")
+    L.append("| N | q at the first grid point after each early t_w | 1 / rows |")
+    L.append("|---|---|---|")
+    for n in lat.sizes:
+        q1 = [qres[n]["q1"][i] for i in lat.early(n)]
+        q1s = ", ".join(f"{fmt(m, s, 2)} (tau {d})" for m, s, d in q1)
+        L.append(f"| {n} | {q1s} | {1 / lat.cells(n)[2]:.3g} |")
+    per_tw, pooled, null = across
     L.append("")
     L.append(
         "Across sizes: S of q against ln(tau / N) over every N at each late t_w / N (at "
-        "fixed t_w / N this is the same as tau / t_w), and pooled over every late t_w and N:"
+        "fixed t_w / N this is the same as tau / t_w), each against the split-half null of "
+        "its curves, and pooled over every late t_w and N (one null for both scalings: "
+        f"95 % {np.quantile(null, 0.95):.3g}, 99.7 % {np.quantile(null, 0.997):.3g}):"
     )
     L.append("")
-    for x, (s, m) in per_tw:
-        L.append(f"- t_w = {x:g} N: S = {s:.3g} ({m} points): {s_word(s)}")
-    for label, (s, m) in pooled.items():
-        L.append(f"- pooled, against {label}: S = {s:.3g} ({m} points): {s_word(s)}")
+    for x, s, m, nl, verdict in per_tw:
+        L.append(
+            f"- t_w = {x:g} N: S = {s:.3g} ({m} points; null 95 % {np.quantile(nl, 0.95):.3g}, "
+            f"99.7 % {np.quantile(nl, 0.997):.3g}): {verdict}"
+        )
+    for label, (s, m, verdict) in pooled.items():
+        L.append(f"- pooled, against {label}: S = {s:.3g} ({m} points): {verdict}")
     return L
 
 
-def q_verdict(lat: Lattice, qres, across):
-    words = []
+def correlation_results(lat: Lattice):
+    """C(t_w, t) and q(t_w, t) of the same runs: the collapse tests of both."""
+    out = {}
     for n in lat.sizes:
-        q = qres[n]
-        s = {"tau": q["tau"][0], "tau/t_w": q["tau/tw"][0], "tau/t_w^mu": q["mu"][2]}
-        best = min(s, key=lambda k: s[k])
-        ok = [k for k, v in s.items() if v <= S_OK]
-        words.append(
-            f"N = {n}: smallest S for {best} ({s[best]:.3g}); within errors (S <= {S_OK:g}): "
-            f"{', '.join(ok) if ok else 'none'}; mu = {fmt(*q['mu'][:2])}, "
-            f"{mu_word(*q['mu'][:2])}"
+        r, tw = lat.runs[n], lat.tw[n]
+        out[n] = {}
+        for name, seed in (("density_correlation", 60), ("band_overlap", 80)):
+            curves = two_time_curves(r, tw, lat.late(n), r.values[name])
+            null = pooled_null(curve_nulls(curves, seed=1000 * seed + n))
+            out[n][name] = aging_test(curves, null)
+    return out
+
+
+def alike_word(c: AgingTest, q: AgingTest):
+    if c.s["tau/t_w^mu"][2] != COLLAPSES or q.s["tau/t_w^mu"][2] != COLLAPSES:
+        which = " and ".join(
+            name for name, a in (("C", c), ("q", q)) if a.s["tau/t_w^mu"][2] != COLLAPSES
         )
-    per_tw, pooled = across
-    bad = [x for x, (s, _) in per_tw if not s <= S_OK]
-    words.append(
-        "dependence on tau / N alone (pooled over t_w and N): "
-        f"{s_word(pooled['tau/N'][0])} (S = {pooled['tau/N'][0]:.3g}); at fixed t_w / N "
-        "across N: "
-        + (
-            "collapse within errors at every late t_w / N"
-            if not bad
-            else "no collapse at t_w / N = " + ", ".join(f"{x:g}" for x in bad)
+        return f"cannot be decided from these data (no calibrated collapse of {which})"
+    lo, hi = max(c.compatible[0], q.compatible[0]), min(c.compatible[-1], q.compatible[-1])
+    return "alike (their mu ranges overlap)" if lo <= hi else "differently (disjoint mu ranges)"
+
+
+def correlation_section(lat: Lattice, cres):
+    """C(t_w, t) beside q(t_w, t) from the same runs: which time scale, calibrated, and
+    whether they age alike (only where both collapse)."""
+    L = ["", "## 6. Density correlation C(t_w, t) (square lattice)", ""]
+    L += ["![C(t_w, t)](density_correlation_square.png)", ""]
+    L.append(
+        f"From the scene {lat.scene.name}: C(t_w, t) is the connected correlation over the "
+        "cells of the density at t_w and at t, normalised by its value at t = t_w (exact "
+        "integer moments, docs/model.md), with q(t_w, t) of the same runs. The same tests "
+        f"as for q in section 1 (late waiting times t_w >= {LATE_TW:g} N; every S against "
+        f"the split-half null of the same curves, {SPLITS} splits; mu of least S and the "
+        "range of mu within the null's 95 %). C and q 'age alike' only where both collapse "
+        "and their mu ranges overlap."
+    )
+    L.append("")
+    L.append(
+        "| N | samples | C: null 95 % / 99.7 % | C: S(tau) | C: S(tau/t_w) | C: mu (least S) "
+        "| C: S(mu) | C: mu within 95 % | q (same runs): S(mu) | q: mu within 95 % | C and q "
+        "| C at the last t, per late t_w |"
+    )
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for n in lat.sizes:
+        c, q = cres[n]["density_correlation"], cres[n]["band_overlap"]
+        r = lat.runs[n]
+        end = r.values["density_correlation"][:, -1, :]  # the last grid point
+        last = ", ".join(fmt(*mean_sem(end[:, i]), 2) for i in lat.late(n))
+        L.append(
+            f"| {n} | {r.samples.size} | {null_cell(c)} | {s_cell(c.s['tau'])} | "
+            f"{s_cell(c.s['tau/t_w'])} | {c.mu:.3g} | {s_cell(c.s['tau/t_w^mu'])} | "
+            f"{c.range_text()} | {s_cell(q.s['tau/t_w^mu'])} | {q.range_text()} | "
+            f"{alike_word(c, q)} | {last} |"
+        )
+    tests = [cres[n]["density_correlation"] for n in lat.sizes]
+    c_s = [a.s["tau/t_w^mu"][0] for a in tests]
+    none = all(a.s[k][2] == DOES_NOT_COLLAPSE for a in tests for k in a.s)
+    alike = [alike_word(cres[n]["density_correlation"], cres[n]["band_overlap"]) for n in lat.sizes]
+    L += [
+        "",
+        (
+            f"Verdict: C collapses on none of the three scalings at any N (least S = "
+            f"{span(c_s)} against null 99.7 % points {span([a.q997 for a in tests])}), so C "
+            "has no aging exponent here to compare with q's"
+            if none
+            else f"Verdict: least S of C = {span(c_s)}; "
+            + counts([a.s["tau/t_w^mu"][2] for a in tests])
+        )
+        + "; C and q: "
+        + "; ".join(f"N = {n}: {w}" for n, w in zip(lat.sizes, alike, strict=True))
+        + ". What would decide whether they age alike: a scaling form under which both "
+        "collapse within the null, e.g. mu(t_w) in windows of waiting times as for q in "
+        f"section 1, with more samples at N = {lat.sizes[-1]} "
+        f"({lat.runs[lat.sizes[-1]].samples.size} here).",
+    ]
+    return L
+
+
+def aging_summary(lats, qres):
+    """Which aging verdicts the calibrated collapses allow, case by case, in one phrase."""
+    kinds = {}
+    for key, lat in lats.items():
+        for n in lat.sizes:
+            word = aging_word(qres[key][n]["late"], qres[key][n]["windows"].drift)
+            kind = word.split(" (")[0].split(":")[0]
+            kind = "none" if kind == "no aging verdict" else kind
+            kinds.setdefault(kind, []).append(f"{key} {n}")
+    return "; ".join(f"{kind} at {', '.join(cases)}" for kind, cases in kinds.items())
+
+
+def findings(lats, qres, across, drift, inhom_ok, jumps, law, bands, flat, refresh, cres):
+    """The findings block's verdict objects, from the same results as the tables."""
+    cases = [(key, n) for key, lat in lats.items() for n in lat.sizes]
+    late = {c: qres[c[0]][c[1]]["late"] for c in cases}
+    F = []
+    v_simple = [late[c].s["tau/t_w"][2] for c in cases]
+    q95 = [late[c].q95 for c in cases]
+    F.append(
+        Finding(
+            "Simple aging, q(t_w, t_w + tau) a function of tau / t_w at late t_w (>= 10 N)",
+            f"S(tau/t_w) = {span([late[c].s['tau/t_w'][0] for c in cases])} against split-half "
+            f"null 95 % points {span(q95)}: {counts(v_simple)} lattice/size cases",
+            law_word(v_simple),
         )
     )
-    return words
-
-
-def write_readme(
-    lats, qres, across, ages, pers, jumps, bands, refresh, results, docs, corr=(), extra=None
-):
+    v_mu = [late[c].s["tau/t_w^mu"][2] for c in cases]
+    ok = [
+        f"{k} N = {n} (mu {late[(k, n)].range_text()})"
+        for k, n in cases
+        if late[(k, n)].s["tau/t_w^mu"][2] == COLLAPSES
+    ]
+    F.append(
+        Finding(
+            "One aging exponent mu for all late t_w (q a function of tau / t_w^mu)",
+            f"least S = {span([late[c].s['tau/t_w^mu'][0] for c in cases])}: {counts(v_mu)}"
+            + (": " + ", ".join(ok) if ok else ""),
+            law_word(v_mu),
+            "aging verdicts: " + aging_summary(lats, qres),
+        )
+    )
+    rows, fit, lower, sign_p = drift
+    first = [qres[k][n]["windows"].windows[0][1] for k, n in cases]
+    last = [qres[k][n]["windows"].windows[-1][1] for k, n in cases]
+    rejected = sum(qres[k][n]["windows"].drift.rejected for k, n in cases)
+    word, z = drift_verdict(fit, lower, len(rows), sign_p, rejected)
+    F.append(
+        Finding(
+            "mu is one constant in t_w",
+            f"mu(t_w = 10-100 N) = {span(first)}, mu(100-1000 N) = {span(last)}; lower at "
+            f"late t_w in {lower} of {len(rows)} cases (sign test p = {sign_p:.2g}), mean "
+            f"difference {fmt(fit.value('c'), fit.error('c'))}"
+            + (f" ({z:.1f} SE)" if np.isfinite(z) else f" ({fit.quality()})")
+            + f"; one mu rejected within {rejected} of the {len(rows)} single cases",
+            word,
+            "mu is an effective, t_w-dependent exponent" if word == NOT_SUPPORTED else "",
+        )
+    )
+    v_n = [v for key in lats for *_, v in across[key][0]]
+    v_n += [across[key][1]["tau/N"][2] for key in lats]
+    F.append(
+        Finding(
+            "q depends on tau / N alone across sizes",
+            f"pooled S = {span([across[k][1]['tau/N'][0] for k in lats])} on the three "
+            f"lattices; {counts(v_n)} per-t_w and pooled tests",
+            law_word(v_n),
+        )
+    )
+    if cres:
+        c_tests = [cres[n]["density_correlation"] for n in cres]
+        v_c = [a.s["tau/t_w^mu"][2] for a in c_tests]
+        F.append(
+            Finding(
+                "C(t_w, t_w + tau) scales with tau / t_w^mu for one mu (square lattice, N = "
+                + ", ".join(str(n) for n in cres)
+                + ")",
+                f"least S = {span([a.s['tau/t_w^mu'][0] for a in c_tests])} against null "
+                f"95 % points {span([a.q95 for a in c_tests])}: {counts(v_c)}",
+                law_word(v_c),
+                "whether C and q age alike is decided only where both collapse; section 6",
+            )
+        )
     sq = lats["square"]
+    ages, inhom = inhom_ok
+    nev = [ages[n][-1]["never"][0] for n in sq.sizes]
+    tv = [ages[n][-1]["tv"][0] for n in sq.sizes]
+    F.append(
+        Finding(
+            "Inhomogeneous aging (square lattice)",
+            f"never-refreshed fraction at t = 4000 N = {span(nev, 2)} (N = {sq.sizes[0]}-"
+            f"{sq.sizes[-1]}) against 0 for a homogeneous refresh, TV distance of the age "
+            f"distribution to the homogeneous one {span(tv, 3)}",
+            SUPPORTED if all(inhom.values()) else CANNOT_DECIDE,
+        )
+    )
+    words = [jump_word(jumps[n]) for n in sq.sizes]
+    exp_chi = [jumps[n]["exp(-k rho)"].chi2_dof for n in sq.sizes]
+    low = [jumps[n]["local"]["low"][0] for n in sq.sizes]
+    high = [jumps[n]["local"]["high"][0] for n in sq.sizes]
+    if all(w == SUPPORTED for w in words):
+        jw = SUPPORTED
+    elif any(w == NOT_SUPPORTED for w in words):
+        jw = NOT_SUPPORTED
+    else:
+        jw = CANNOT_DECIDE
+    accepted = [f"{k} at N = {n}" for n in sq.sizes for k in JUMP_FORMS if not jumps[n][k].rejected]
+    F.append(
+        Finding(
+            "The jump rate P decreases faster than exponentially with <rho> (within each N)",
+            f"exp(-k rho) rejected at every N (chi2/dof {span(exp_chi)}); the slope "
+            f"-d ln P / d rho grows from {span(low)} in the lower to {span(high)} in the "
+            "upper half of each N's densities",
+            jw,
+            "of the four forms only " + (", ".join(accepted) if accepted else "none") + " is "
+            "not rejected",
+        )
+    )
+    rows_rho, lw = law
+    at = {lv: (vals, f) for lv, vals, f in rows_rho}
+    vals, f = at[0.85]
+    n_lo, n_hi = sq.sizes[0], sq.sizes[-1]
+    F.append(
+        Finding(
+            "P is a function of the mean density <rho> alone",
+            f"at <rho> = 0.85, P = {fmt(*vals[0], 2)} at N = {n_lo} against {fmt(*vals[-1], 2)} "
+            f"at N = {n_hi} (one value for all N: {f.quality()})",
+            lw,
+            "P depends on N at fixed <rho>: not a law in <rho>" if lw == NOT_SUPPORTED else "",
+        )
+    )
+    ch = [bands[n][0][1] * 100 for n in sq.sizes]
+    F.append(
+        Finding(
+            "The band density is roughly constant below t_c1 (square lattice)",
+            f"rho_SB(t_c1) / rho_SB(0) - 1 = +{span(ch, 3)} % (errors <= "
+            f"{max(bands[n][1][1] for n in sq.sizes) * 100:.2g} %)",
+            NOT_SUPPORTED
+            if all(v == "not roughly constant" for v in flat.values())
+            else (
+                SUPPORTED if all(v == "roughly constant" for v in flat.values()) else CANNOT_DECIDE
+            ),
+        )
+    )
+    half = {k: [refresh["square"][n][(k, 0.5)][0] for n in sq.sizes] for k in REFRESH_K}
+    order = [
+        order_word(
+            [refresh[key][n][(k, 0.5)][0] for n in lat.sizes],
+            n_exponent(
+                lat.sizes,
+                [refresh[key][n][(k, 0.5)][0] for n in lat.sizes],
+                [refresh[key][n][(k, 0.5)][1] for n in lat.sizes],
+            ),
+        )
+        for key, lat in lats.items()
+        for k in REFRESH_K
+    ]
+    F.append(
+        Finding(
+            "The initial phase lasts until the cells are refreshed a few times, t of order N",
+            "half the cells refreshed k = "
+            + ", ".join(f"{k}" for k in REFRESH_K)
+            + " times at t/N = "
+            + "; ".join(span(v, 3) for v in half.values())
+            + " (square, every N); "
+            + (
+                "of the order of N at every N on all three lattices"
+                if all(o.startswith("of the order of N") for o in order)
+                else "not of the order of N at every k and lattice"
+            ),
+            SUPPORTED if all(o.startswith("of the order of N") for o in order) else CANNOT_DECIDE,
+            ("for the bulk: the last 1 % of the square lattice's cells are not refreshed by 4000 N")
+            if not any(np.isfinite(refresh["square"][n][(1, 0.99)][0]) for n in sq.sizes)
+            else "",
+        )
+    )
+    return F
+
+
+def inhomogeneity(lat: Lattice, ages):
+    """Inhomogeneous aging at N: at every t >= AGE_LATE N of the table the never-refreshed
+    fraction exceeds the null by more than SIG SE and the TV distance exceeds TV_MIN."""
+    out = {}
+    for n in lat.sizes:
+        good = True
+        for row in ages[n]:
+            nv = row["never"]
+            if row["t/N"] >= AGE_LATE:
+                good &= bool(nv[0] - row["never0"] > SIG * nv[1] and row["tv"][0] > TV_MIN)
+        out[n] = good
+    return out
+
+
+def write_readme(lats, res, results, docs, corr_lat=None):
+    qres, across, drift = res["q"], res["across"], res["drift"]
+    ages, pers, jumps, bands, refresh = (
+        res[k] for k in ("ages", "pers", "jumps", "bands", "refresh")
+    )
+    sq = lats["square"]
+    flat = {n: flat_word(bands[n][0][2], bands[n][1][2]) for n in sq.sizes}
+    inhom = inhomogeneity(sq, ages)
+    law = law_in_rho(jumps, sq.sizes)
+    block = findings(
+        lats, qres, across, drift, (ages, inhom), jumps, law, bands, flat, refresh, res["corr"]
+    )
     L = ["# Aging in the shear-band model (issue 16)", ""]
     L.append(
         "Generated by `python experiments/aging/analyze.py` from the committed runs in "
         "experiments/aging/results/; every number below is computed by that script (do not "
-        "edit by hand). Errors are one standard error; for derived quantities (fitted "
-        "exponents and parameters, crossing times, relative changes) they are bootstrap "
-        f"errors over samples with {N_BOOT} resamples ({N_BOOT_MU} for the aging "
-        "exponent mu), with fixed seeds."
+        "edit by hand). Errors are one standard error; for derived quantities (exponents, "
+        "local slopes, crossing times, relative changes) they are bootstrap errors over "
+        f"samples with {N_BOOT} resamples ({N_BOOT_MU} for the aging exponent mu), with fixed "
+        "seeds. Every collapse verdict is calibrated: its S is compared with the "
+        f"distribution of S between two random halves of the same curves ({SPLITS} splits, "
+        "jaxshear.analysis.split_half_null): 'collapses' within its 95 % point, 'does not "
+        "collapse' beyond its 99.7 %, 'cannot be decided from these data' between. Every "
+        "fit gives chi2/dof and its p-value; a form with p < 0.003 is rejected and "
+        "quoted with no error. The findings below are written from the same verdicts as "
+        "the tables after them."
     )
+    L.append("")
+    L += findings_block(block).rstrip("\n").split("\n")
     L += ["", "## Runs", ""]
-    L += runs_table({**lats, **(extra or {})}, results)
+    L += runs_table({**lats, **({"correlation": corr_lat} if corr_lat else {})}, results)
     L += [
         "",
         "Cells: sites (square: N^2; tilted: the N^2 / 2 sites with x + y even) or bonds "
@@ -858,33 +1402,58 @@ def write_readme(
         "hierarchical) or 2/N (tilted), and the mean number of refreshes per cell is t f, "
         "exactly, by construction.",
         "",
-        "Figures: overlap_square.png, overlap_other_lattices.png, ages_square.png, "
+        "Figures: overlap_square.png, overlap_other_lattices.png, mu_tw.png, ages_square.png, "
         "jump_rate_square.png, band_density_square.png, refresh_counts.png"
-        + (", density_correlation_square.png." if extra else "."),
+        + (", density_correlation_square.png." if corr_lat else "."),
     ]
 
     L += ["", "## 1. Band overlap q(t_w, t_w + tau): which time scale?", ""]
     L.append(
         "Collapse quality S (Houdayer-Hartmann, jaxshear.analysis.collapse_quality) of the "
         "mean q(t_w, t_w + tau), with its standard error, against ln(tau / scale) for the "
-        f"different t_w at one N. Rule: S <= {S_OK:g} is a collapse within errors, larger S "
-        "none. mu verdict: simple aging if |mu - 1| <= 2 SE, sub-aging if mu < 1, "
-        "super-aging if mu > 1 by more than 2 SE. q includes its random-coincidence floor "
-        "(about 1 / rows: the chance that an unrelated band passes through the same cell of "
-        "a column), which all curves share at one N."
+        "different t_w at one N. S averages strongly correlated points of each curve, so a "
+        "fixed threshold on S means nothing; the null is S between two random halves of the "
+        "samples of the same curves on the same grid, so that the correlations along a curve "
+        "are the data's own (one null per lattice and N: the halves share their grid, so it "
+        "does not depend on the scaling of tau). An aging verdict is given only where "
+        "tau/t_w^mu collapses: simple aging if tau/t_w collapses, super-aging (sub-aging) if "
+        "tau/t_w does not collapse and every mu within the null's 95 % lies above (below) "
+        "1, else 'cannot be decided from these data'; and none where mu(t_w) drifts. q "
+        "includes its random-coincidence floor (about 1 / rows: the chance that an "
+        "unrelated band passes through the same cell of a column), which all curves share "
+        "at one N."
     )
     for key, lat in lats.items():
         L += ["", f"### {key} lattice ({lat.scene.name})", ""]
         L += q_section(lat, qres[key], across[key])
-        L += ["", "Verdict:", ""]
-        L += [f"- {w}" for w in q_verdict(lat, qres[key], across[key])]
+    rows, fit, lower, sign_p = drift
+    L += ["", "### mu(t_w) across the lattice/size cases", ""]
+    L.append(
+        "mu of the earliest window minus mu of the latest, per case (independent runs): "
+        + "; ".join(f"{k} N = {n}: {fmt(*d)}" for k, n, d in rows)
+        + f". Lower at late t_w in {lower} of {len(rows)} cases (sign test, one-sided: p = "
+        f"{sign_p:.2g}); the weighted mean difference is "
+        f"{fmt(fit.value('c'), fit.error('c'))}, {fit.quality()} for one common difference. "
+        + (
+            "So mu is an effective exponent of the t_w range it is fitted on, falling from "
+            "early to late waiting times, not a constant: a single mu over t_w = 10-1000 N is "
+            "a compromise between windows, which is why tau/t_w^mu fails to collapse where "
+            "the statistics are best (small N, many samples). "
+            if drift_verdict(fit, lower, len(rows), sign_p, 0)[0] == NOT_SUPPORTED
+            else "Whether mu drifts cannot be decided from these differences alone. "
+        )
+        + "What would decide whether mu tends to "
+        "a constant (and whether that is 1): waiting times beyond 1000 N (runs longer than "
+        "4000 N) at N >= 256 with as many samples as N = 32 has, so that the late windows "
+        "reach the errors of the early ones."
+    )
     L += [
         "",
         "Early waiting times (t_w <= 3 N): below t_c1 ~ N the band moves to a different "
         "place at (almost) every step (d ~ N), so q at the first grid point after t_w is "
-        "near the random-coincidence level 1 / rows (compare the last two columns): no "
-        "memory to age, and the S of the early t_w then mostly measures how the floor "
-        "values agree; by t_w = 3 N q after a few steps can already be well above it.",
+        "near the random-coincidence level 1 / rows (compare the two columns of the early "
+        "tables): no memory to age, so no collapse of the early t_w is tested; by t_w = 3 N "
+        "q after a few steps can already be well above it.",
     ]
 
     L += ["", "## 2. Inhomogeneous aging: ages and persistence (square lattice)", ""]
@@ -900,18 +1469,13 @@ def write_readme(
     L.append("")
     L.append("| N | t / N | never refreshed | null | std log2 age | null | TV distance to null |")
     L.append("|---|---|---|---|---|---|---|")
-    inhom_ok = {}
     for n in sq.sizes:
-        good = True
         for row in ages[n]:
             nv, sd = row["never"], row["sd"]
             L.append(
                 f"| {n} | {row['t/N']:.3g} | {fmt(*nv)} | {row['never0']:.3g} | {fmt(*sd)} | "
                 f"{row['sd0']:.3g} | {fmt(*row['tv'])} |"
             )
-            if row["t/N"] >= AGE_LATE:
-                good &= bool(nv[0] - row["never0"] > SIG * nv[1] and row["tv"][0] > TV_MIN)
-        inhom_ok[n] = good
     L.append("")
     L.append(
         "Persistence p(t_w, t) (fraction of cells not refreshed since t_w) against the null "
@@ -923,8 +1487,8 @@ def write_readme(
     for n in sq.sizes:
         for x, dtn, m, s, null in pers[n]:
             L.append(f"| {n} | {x:g} | {dtn:.3g} | {fmt(m, s)} | {null:.3g} |")
-    yes = [n for n in sq.sizes if inhom_ok[n]]
-    no = [n for n in sq.sizes if not inhom_ok[n]]
+    yes = [n for n in sq.sizes if inhom[n]]
+    no = [n for n in sq.sizes if not inhom[n]]
     L += ["", "Verdict:", ""]
     L.append(
         f"Rule: inhomogeneous aging is 'supported' at N if at every t >= {AGE_LATE:g} N of "
@@ -947,66 +1511,7 @@ def write_readme(
         "the material stops aging-by-refresh."
     )
 
-    L += ["", "## 3. Jump rate against density (square lattice)", ""]
-    L.append(
-        "Jump: a step where the band differs from the previous one at more than half of its "
-        "positions. Per window (t_prev, t]: the window-averaged jump rate per step P (mean "
-        "over samples, SE) against the window-averaged mean density off the band rho (mean "
-        f"over samples), windows pooled {JUMP_MERGE} grid windows at a time (weighted by their "
-        f"lengths; a quarter decade in t). Fitted bins: starting at t >= {JUMP_T_MIN:g} N "
-        f"(after t_c1 ~ N, when jumps stop happening at every step) with at least "
-        f"{JUMP_MIN_COUNT} jumps in the bin, all samples together; the last fitted bin "
-        "ends at the t/N given. Each form is fitted as ln P = a + b g(rho) by weighted "
-        "least squares "
-        "(error of ln P: SE / P; the SE of rho is neglected); parameter errors by bootstrap. "
-        "Curvature c: coefficient of rho^2 in a weighted quadratic fit of ln P; ln P is "
-        "concave (c < 0) for a faster-than-exponential decrease."
-    )
-    L.append("")
-    L.append(
-        "| N | bins | last t/N | jumps in last bin | rho range | "
-        + " | ".join(f"{k}: param, chi2/dof" for k in JUMP_FORMS)
-        + " | curvature c | verdict |"
-    )
-    L.append("|---|---|---|---|---|" + "---|" * len(JUMP_FORMS) + "---|---|")
-    verdicts = {}
-    for n in sq.sizes:
-        fits = jumps[n]
-        rho = fits["data"][0][fits["idx"]]
-        cells = []
-        for k, (_, name, sign) in JUMP_FORMS.items():
-            _, b, db, chi2, dof = fits[k]
-            cells.append(f"{name} = {fmt(sign * b, db)}, {fmt(chi2)} ({dof} dof)")
-        verdicts[n] = jump_word(fits)
-        rng = f"{rho.min():.3f} .. {rho.max():.3f}" if rho.size else "n/a"
-        last = fits["idx"][-1] if fits["idx"].size else None
-        tail = (
-            f"{fits['edges'][last, 1] / n:.3g} | {fits['count'][last]:.0f}"
-            if last is not None
-            else "n/a | n/a"
-        )
-        L.append(
-            f"| {n} | {fits['idx'].size} | {tail} | {rng} | "
-            + " | ".join(cells)
-            + f" | {fmt(*fits['curv'])} | {verdicts[n]} |"
-        )
-    L += ["", "Verdict:", ""]
-    L.append(
-        "Rule: 'decreases faster than exponentially' is supported at N if c < 0 by more than "
-        "2 SE and the best faster-than-exponential form has a smaller chi2/dof than the "
-        "exponential; 'not supported' if c is within 2 SE of 0 (consistent with exponential) "
-        "or positive by more than 2 SE. Per N: "
-        + "; ".join(f"N = {n}: {v}" for n, v in verdicts.items())
-        + ". Best form (smallest chi2/dof) per N: "
-        + "; ".join(
-            f"N = {n}: {min(JUMP_FORMS, key=lambda k, n=n: jumps[n][k][3])} "
-            f"(chi2/dof {min(jumps[n][k][3] for k in JUMP_FORMS):.3g})"
-            for n in sq.sizes
-        )
-        + f". A form with chi2/dof above {S_OK:g} does not describe the data within errors "
-        "over the fitted range (the SE of rho and the correlations between windows are "
-        "neglected)."
-    )
+    L += jump_section(sq, jumps, law)
 
     L += ["", "## 4. Band density below t_c1 (square lattice)", ""]
     L.append(
@@ -1022,10 +1527,8 @@ def write_readme(
     L.append("")
     L.append("| N | t_c1 / N | rho_SB(0) | rho_SB(t_c1) | change | largest excursion | verdict |")
     L.append("|---|---|---|---|---|---|---|")
-    flat = {}
     for n in sq.sizes:
         (tc, ch, dev), (dtc, dch, ddev), rho0 = bands[n]
-        flat[n] = flat_word(dev, ddev)
         L.append(
             f"| {n} | {fmt(tc / n, dtc / n)} | {fmt(*rho0)} | {fmt(rho0[0] * (1 + ch))} | "
             f"{fmt(100 * ch, 100 * dch)} % | {fmt(100 * dev, 100 * ddev)} % | {flat[n]} |"
@@ -1039,7 +1542,127 @@ def write_readme(
         + "."
     )
 
-    L += ["", "## 5. Refresh counts: how long until every cell has been refreshed?", ""]
+    L += refresh_section(lats, refresh)
+    if corr_lat is not None:
+        L += correlation_section(corr_lat, res["corr"])
+    L += [
+        "",
+        "## Caveats",
+        "",
+        "- q and C are sampled on the logarithmic time grid only (16 points per decade), so "
+        "the decay right after t_w is resolved by few points, and q's random-coincidence "
+        "floor (about 1 / rows) is included in every collapse. The split-half null has the "
+        "data's correlations along a curve, but its halves carry half the samples: with 8 "
+        "samples (square N = 512, hierarchical N = 256) each half has 4, and the null's "
+        "tails are then rough.",
+        "- mu(t_w) windows share samples and waiting times; their drift test uses the "
+        "bootstrap covariance between them, which 40 resamples estimate only roughly.",
+        "- The jump-rate fits use ensemble-mean densities per bin; the rate and the "
+        "density both follow from time, so a fit against density is also a fit against "
+        "time, and at one N the density range is set by the run's length.",
+        "- The age distribution is binned in powers of two, so its moments are those of the "
+        "bin index; the null is computed on the same bins.",
+        "- No spatial age or density maps are stored in these files.",
+    ]
+    (docs / "README.md").write_text("\n".join(L) + "\n")
+
+
+def jump_section(sq: Lattice, jumps, law):
+    L = ["", "## 3. Jump rate against density (square lattice)", ""]
+    L.append(
+        "Jump: a step where the band differs from the previous one at more than half of its "
+        "positions. Per window (t_prev, t]: the window-averaged jump rate per step P (mean "
+        "over samples, SE) against the window-averaged mean density off the band rho (mean "
+        f"over samples, SE), windows pooled {JUMP_MERGE} grid windows at a time (weighted by "
+        f"their lengths; a quarter decade in t). Fitted bins: starting at t >= "
+        f"{JUMP_T_MIN:g} N (after t_c1 ~ N, when jumps stop happening at every step) with at "
+        f"least {JUMP_MIN_COUNT} jumps in the bin, all samples together; the last fitted bin "
+        "ends at the t/N given. Each form is fitted as ln P = a + p g(rho) by weighted least "
+        "squares, the error of ln P being SE / P with the SE of rho carried through the "
+        "fitted slope (effective variance); the bins are treated as independent (the "
+        "correlation between the samples' rates in different bins, averaged over the pairs "
+        "of bins, is given). Each fit: its parameter with the Birge-scaled "
+        "error, chi2/dof and p-value; a rejected form (p < 0.003) has no error. Local slope: "
+        "-d ln P / d rho of a weighted line through the lower and through the upper half of "
+        "the fitted bins (in rho), and their difference (bootstrap over samples, the same "
+        "resamples for both); an exponential has one slope everywhere, a "
+        "faster-than-exponential decrease a slope that grows with rho."
+    )
+    L.append("")
+    L.append(
+        "| N | bins | last t/N | jumps in last bin | rho range | bin correlation | "
+        + " | ".join(JUMP_FORMS)
+        + " | slope, lower half | upper half | upper - lower | faster than exponential |"
+    )
+    L.append("|---|---|---|---|---|---|" + "---|" * len(JUMP_FORMS) + "---|---|---|---|")
+    for n in sq.sizes:
+        fits = jumps[n]
+        rho = fits["data"][0][fits["idx"]]
+        cells = [fits[k].describe(name) for k, (_, name) in JUMP_FORMS.items()]
+        rng = f"{rho.min():.3f} .. {rho.max():.3f}" if rho.size else "n/a"
+        last = fits["idx"][-1] if fits["idx"].size else None
+        tail = (
+            f"{fits['edges'][last, 1] / n:.3g} | {fits['count'][last]:.0f}"
+            if last is not None
+            else "n/a | n/a"
+        )
+        loc = fits["local"]
+        L.append(
+            f"| {n} | {fits['idx'].size} | {tail} | {rng} | {fits['corr']:+.2f} | "
+            + " | ".join(cells)
+            + f" | {fmt(*loc['low'])} | {fmt(*loc['high'])} | {fmt(*loc['gain'])} | "
+            f"{jump_word(fits)} |"
+        )
+    L += ["", "Verdict:", ""]
+    L.append(
+        "Rule: 'decreases faster than exponentially' is supported at N if the exponential "
+        "form is rejected and the slope in the upper half of the densities exceeds the one "
+        "in the lower half by more than 3 bootstrap errors; not supported if the slope falls by "
+        "more than 3, or if the exponential is accepted and the slopes agree within 2; else "
+        "cannot be decided. Per N: "
+        + "; ".join(f"N = {n}: {jump_word(jumps[n])}" for n in sq.sizes)
+        + ". Forms not rejected: "
+        + (
+            ", ".join(
+                f"{k} at N = {n}" for n in sq.sizes for k in JUMP_FORMS if not jumps[n][k].rejected
+            )
+            or "none"
+        )
+        + " (of the four forms at the five sizes)."
+    )
+    rows, word = law
+    mid = RHO_REF[len(RHO_REF) // 2]
+    vals = {lv: v for lv, v, _ in rows}[mid]
+    ratio = vals[0][0] / vals[-1][0]
+    L += ["", "Is P a function of <rho> alone? The rate at fixed <rho> in every size:", ""]
+    L.append(
+        "| <rho> | " + " | ".join(f"P at N = {n}" for n in sq.sizes) + " | one value for all N |"
+    )
+    L.append("|---|" + "---|" * len(sq.sizes) + "---|")
+    for level, vals, fit in rows:
+        L.append(
+            f"| {level:.2f} | "
+            + " | ".join(fmt(v, e, 2) for v, e in vals)
+            + f" | {fit.quality()} |"
+        )
+    L.append("")
+    L.append(
+        "P at a given <rho>: ln P interpolated linearly in rho between the two bins (t >= "
+        f"{JUMP_T_MIN:g} N) that bracket it, bootstrap over samples ({N_BOOT} resamples); "
+        "'one value for all N': the chi2 test that the sizes (independent runs) share one "
+        f"ln P. Verdict on 'P is a function of <rho> alone': {word}. At the same mean "
+        f"density the larger lattices jump far less often (at <rho> = {mid:.2f}, P(N = "
+        f"{sq.sizes[0]}) / P(N = {sq.sizes[-1]}) = {ratio:.3g}), so the forms above describe "
+        "P(t) of one size seen through its <rho>(t), not a law P(<rho>); which variable "
+        "does set the rate is not decided by these data (a run design that separates "
+        "<rho> from t and N would: e.g. prepared initial fields of the same <rho> at "
+        "several N)."
+    )
+    return L
+
+
+def refresh_section(lats, refresh):
+    L = ["", "## 5. Refresh counts: how long until every cell has been refreshed?", ""]
     L.append(
         "Time t / N at which the fraction of cells refreshed at least k times reaches 1/2, "
         "0.99 and 1 (the ensemble mean, interpolated linearly in the fraction and in log t "
@@ -1079,16 +1702,18 @@ def write_readme(
         L.append("")
         L.append(
             f"Verdict (rule: 'of the order of N' if t/N lies in [{ORDER_N[0]:g}, "
-            f"{ORDER_N[1]:g}] at every N and t/N ~ N^z with |z| <= {Z_TOL:g}, z from a "
-            "weighted fit of ln(t/N) against ln N; else 'drifting with N'):"
+            f"{ORDER_N[1]:g}] at every N and t/N ~ N^z with |z| + 2 SE <= {Z_TOL:g}, z from "
+            "a weighted fit of ln(t/N) against ln N over the sizes reached, not rejected; "
+            "else 'drifting with N'):"
         )
         L.append("")
         for k in REFRESH_K:
             for lv in (0.5, 0.99):
                 vals = [refresh[key][n][(k, lv)][0] for n in lat.sizes]
                 errs = [refresh[key][n][(k, lv)][1] for n in lat.sizes]
-                z, dz = n_exponent(lat.sizes, vals, errs)
-                L.append(f"- k = {k}, fraction {lv:g}: z = {fmt(z, dz)}; {order_word(vals, z, dz)}")
+                fit = n_exponent(lat.sizes, vals, errs)
+                text = fit.describe("z") if fit is not None else "z: n/a"
+                L.append(f"- k = {k}, fraction {lv:g}: {text}; {order_word(vals, fit)}")
     L += [
         "",
         "Reading: 'until on average all sites have been refreshed a few times, a number of "
@@ -1097,23 +1722,7 @@ def write_readme(
         "last cells (0.99 and 1 levels) are refreshed much later or never within the run, "
         "because the band's refreshes are not spread uniformly (section 2).",
     ]
-    L += list(corr)
-    L += [
-        "",
-        "## Caveats",
-        "",
-        "- q is sampled on the logarithmic time grid only (16 points per decade), so the "
-        "decay right after t_w is resolved by few points, and its random-coincidence floor "
-        "(about 1 / rows) is included in every collapse; S over points in time of one "
-        "sample set is a mean over correlated terms.",
-        "- The jump-rate fits use ensemble-mean densities per window; the rate and the "
-        "density both follow from time, so a fit against density is also a fit against "
-        "time.",
-        "- The age distribution is binned in powers of two, so its moments are those of the "
-        "bin index; the null is computed on the same bins.",
-        "- No spatial age or density maps are stored in these files.",
-    ]
-    (docs / "README.md").write_text("\n".join(L) + "\n")
+    return L
 
 
 def main(argv=None) -> int:
@@ -1130,23 +1739,23 @@ def main(argv=None) -> int:
         if not path.exists():
             raise SystemExit(f"no {path}: run run_all.py first")
         lats[key] = Lattice(key, path)
-    qres = {key: {n: q_test(lat, n) for n in lat.sizes} for key, lat in lats.items()}
-    across = {key: q_across_n(lat) for key, lat in lats.items()}
     sq = lats["square"]
-    ages = {n: age_measures(sq, n) for n in sq.sizes}
-    pers = {n: persistence_rows(sq, n) for n in sq.sizes}
-    jumps = {n: jump_fits(sq.runs[n], n) for n in sq.sizes}
-    bands = {n: band_density_change(sq.runs[n], n) for n in sq.sizes}
-    refresh = {key: {n: refresh_times(lat, n) for n in lat.sizes} for key, lat in lats.items()}
+    res = {"q": {key: {n: q_results(lat, n) for n in lat.sizes} for key, lat in lats.items()}}
+    res["across"] = {key: q_across_n(lat, res["q"][key]) for key, lat in lats.items()}
+    res["drift"] = combined_drift(res["q"], lats)
+    res["ages"] = {n: age_measures(sq, n) for n in sq.sizes}
+    res["pers"] = {n: persistence_rows(sq, n) for n in sq.sizes}
+    res["jumps"] = {n: jump_fits(sq.runs[n], n) for n in sq.sizes}
+    res["bands"] = {n: band_density_change(sq.runs[n], n) for n in sq.sizes}
+    res["refresh"] = {
+        key: {n: refresh_times(lat, n) for n in lat.sizes} for key, lat in lats.items()
+    }
     corr_path = args.results / f"{CORRELATION_SCENE}.nc"
     corr_lat = Lattice("square", corr_path) if corr_path.exists() else None
-    corr = correlation_section(corr_lat) if corr_lat is not None else []
-    extra = {"correlation": corr_lat} if corr_lat is not None else {}
-    write_readme(
-        lats, qres, across, ages, pers, jumps, bands, refresh, args.results, docs, corr, extra
-    )
+    res["corr"] = correlation_results(corr_lat) if corr_lat is not None else {}
+    write_readme(lats, res, args.results, docs, corr_lat)
     if not args.no_figures:
-        figures(lats, qres, jumps, bands, docs)
+        figures(lats, res["q"], res["jumps"], res["bands"], docs)
         if corr_lat is not None:
             correlation_figure(corr_lat, docs)
     print(f"wrote {docs / 'README.md'}" + ("" if args.no_figures else " and figures"))
