@@ -57,8 +57,9 @@ from jaxshear.analysis import (
     local_exponents,
     log_curve,
     mean_sem,
-    p_value,
+    p_text,
     split_half_null,
+    test_value,
     verdict_against,
     z_score,
 )
@@ -105,13 +106,6 @@ def curve(r):
     keep = r.t > 0
     m, e = mean_sem(deficit(r)[:, keep])
     return r.t[keep], m, e
-
-
-def p_text(p: float) -> str:
-    """'p = 0.018', 'p < 1e-300' (below the floats' range), 'p = n/a'."""
-    if not np.isfinite(p):
-        return "p = n/a"
-    return f"p = {p:.2g}" if p >= 1e-300 else "p < 1e-300"
 
 
 def pair_list(pairs) -> str:
@@ -474,18 +468,6 @@ class AlphaAnalysis:
     pairs: list  # [(n1, n2, Fit of constancy, rise, its error)]
 
 
-def chi2_against(values, value, cov):
-    """chi^2 of ``values`` around a fixed ``value`` with their covariance (the diagonal if
-    it is singular), the degrees of freedom (the number of values) and the p-value."""
-    r = np.asarray(values, dtype=float) - value
-    try:
-        w = np.linalg.solve(np.linalg.cholesky(cov), r)
-    except np.linalg.LinAlgError:
-        w = r / np.sqrt(np.diag(cov))
-    chi2 = float(w @ w)
-    return chi2, r.size, p_value(chi2, r.size)
-
-
 def alpha_analysis(runs, s, n_boot) -> AlphaAnalysis | None:
     specs = pair_levels(runs, s)
     if len(specs) < 2:
@@ -516,7 +498,7 @@ def alpha_analysis(runs, s, n_boot) -> AlphaAnalysis | None:
     cov = np.atleast_2d(np.cov(reps, rowvar=False, ddof=1))
     one = constancy_test(values, cov)
     fixed = {
-        label: (v, *chi2_against(values, v, cov))
+        label: (v, *(lambda f: (f.chi2, f.dof, f.p_value))(test_value(values, v, cov)))
         for label, v in (("1/ln 2", 1 / math.log(2)), ("1/log10 2", 1 / math.log10(2)))
     }
     pairs = []

@@ -39,20 +39,17 @@ from jaxshear.analysis import (
     SUPPORTED,
     CollapseTest,
     Finding,
-    Fit,
     ShuffledNull,
     band_profile,
     collapse_test,
     constancy_test,
     crossing_with_systematics,
     findings_block,
-    fit_linear,
     fit_power_corrected,
     fit_power_law,
     fit_saturating,
     fmt,
     log_curve,
-    mean_covariance,
     mean_sem,
     near_far,
     shuffled_field_null,
@@ -60,6 +57,7 @@ from jaxshear.analysis import (
     value_at,
     z_score,
 )
+from jaxshear.analysis import size_differences as analysis_size_differences
 from jaxshear.io import from_dataset, scene_of
 from jaxshear.plots import partial_note
 
@@ -289,118 +287,15 @@ def per_sample_of(label):
     return lambda r, n: 1 - r.values["mean_density"]
 
 
-def samples_at(t, per_sample, times) -> np.ndarray:
-    """Each sample's value at each of ``times`` (samples x times), interpolated linearly
-    in log t between the two grid points that bracket it, as
-    :func:`jaxshear.analysis.value_at` does before it averages (NaN outside the recorded
-    range): the per-sample values whose covariance a fit across times needs."""
-    t = np.asarray(t, dtype=float)
-    ps = np.atleast_2d(np.asarray(per_sample, dtype=float))
-    keep = np.isfinite(t) & (t > 0)
-    t, ps = t[keep], ps[:, keep]
-    out = np.full((ps.shape[0], len(times)), np.nan)
-    for j, at in enumerate(times):
-        if t.size == 0 or not (t[0] <= at <= t[-1]):
-            continue
-        k = int(np.searchsorted(t, at))
-        if t[k] == at:
-            out[:, j] = ps[:, k]
-            continue
-        w = (np.log(at) - np.log(t[k - 1])) / (np.log(t[k]) - np.log(t[k - 1]))
-        out[:, j] = (1 - w) * ps[:, k - 1] + w * ps[:, k]
-    return out
-
-
-@dataclass(frozen=True)
-class SizeDifferences:
-    """How the curves of successive sizes differ: ``diff[i, j]`` = ln y(N_{i+1}) -
-    ln y(N_i) at t/N = ``taus[j]`` (``err`` its standard error), ``per_tau[j]`` the fit
-    |diff| ~ N_i^z at one t/N (None where the sign changes or there are too few pairs),
-    ``joint`` the fit ln |diff| = c_tau + z ln N_i over the t/N of one sign (``joint_taus``),
-    both with the full covariance (points at one size share samples; neighbouring
-    differences share a size)."""
-
-    pairs: tuple
-    taus: tuple
-    diff: np.ndarray
-    err: np.ndarray
-    per_tau: tuple
-    joint: Fit | None
-    joint_taus: tuple
-
-
-def size_differences(main, label, taus) -> SizeDifferences | None:
-    """The differences of ln y between successive sizes at the given t/N, their covariance
-    (sizes independent, each size's points from the covariance of its samples,
-    :func:`jaxshear.analysis.mean_covariance`, turned into ln y), and the power-law fits of
-    their size dependence (a collapse with O(1/N) corrections: z = -1). None with fewer
-    than two sizes or two samples a size."""
-    ns = list(main)
+def size_differences(main, label, taus):
+    """The differences of ln y between successive sizes at the given t/N
+    (:func:`jaxshear.analysis.size_differences`)."""
     of = per_sample_of(label)
-    lys, blocks = [], []
-    for n, r in main.items():
-        ps = samples_at(r.t, of(r, n), [tau * n for tau in taus])
-        lys.append(ps)
-    ok = [j for j in range(len(taus)) if all(np.sum(np.isfinite(p[:, j])) >= 2 for p in lys)]
-    if len(ns) < 2 or not ok:
-        return None
-    taus = tuple(taus[j] for j in ok)
-    lys, means = [p[:, ok] for p in lys], []
-    for ps in lys:
-        ps = ps[np.all(np.isfinite(ps), axis=1)]
-        if ps.shape[0] < 2:
-            return None
-        m = ps.mean(axis=0)
-        if np.any(m <= 0):
-            return None
-        means.append(np.log(m))
-        blocks.append(mean_covariance(ps) / np.outer(m, m))
-    k, s = len(taus), len(ns)
-    cov = np.zeros((s * k, s * k))
-    for i, b in enumerate(blocks):
-        cov[i * k : (i + 1) * k, i * k : (i + 1) * k] = b
-    diff_op = np.zeros(((s - 1) * k, s * k))
-    for i in range(s - 1):
-        for j in range(k):
-            diff_op[i * k + j, i * k + j] = -1.0
-            diff_op[i * k + j, (i + 1) * k + j] = 1.0
-    d = diff_op @ np.concatenate(means)
-    cd = diff_op @ cov @ diff_op.T
-    diff, err = d.reshape(s - 1, k), np.sqrt(np.diag(cd)).reshape(s - 1, k)
-    ln_n = np.log(np.array(ns[:-1], dtype=float))
-    per_tau, joint_taus = [], []
-    for j in range(k):
-        col = diff[:, j]
-        one_sign = np.all(col > 0) or np.all(col < 0)
-        if s - 1 < 3 or not one_sign:
-            per_tau.append(None)
-            continue
-        idx = np.arange(s - 1) * k + j
-        per_tau.append(fit_power_law(np.exp(ln_n), np.abs(col), cd[np.ix_(idx, idx)]))
-        joint_taus.append(j)
-    joint = None
-    if joint_taus:
-        idx = np.array([i * k + j for i in range(s - 1) for j in joint_taus])
-        design = np.zeros((idx.size, len(joint_taus) + 1))
-        for row, (i, j) in enumerate((i, j) for i in range(s - 1) for j in joint_taus):
-            design[row, joint_taus.index(j)] = 1.0
-            design[row, -1] = ln_n[i]
-        names = [f"c{j}" for j in joint_taus] + ["z"]
-        joint = fit_linear(
-            design,
-            np.log(np.abs(d[idx])),
-            cd[np.ix_(idx, idx)] / np.outer(d[idx], d[idx]),
-            names,
-            form="ln |diff| = c_tau + z ln N",
-        )
-    return SizeDifferences(
-        tuple(itertools.pairwise(ns)),
+    return analysis_size_differences(
+        list(main),
+        [(r.t, of(r, n)) for n, r in main.items()],
         taus,
-        diff,
-        err,
-        tuple(per_tau),
-        joint,
-        tuple(taus[j] for j in joint_taus),
+        [[tau * n for tau in taus] for n in main],
     )
 
 
@@ -454,15 +349,8 @@ def fit_text(fit, name, digits=3) -> str:
     if fit is None:
         return "too few sizes for a fit"
     if fit.rejected:
-        return f"{name} = {fit.value(name):.{digits}g}, no error: rejected ({quality(fit)})"
-    return f"{name} = {fmt(fit.value(name), fit.error(name), digits)} ({quality(fit)})"
-
-
-def quality(fit) -> str:
-    """'chi2/dof = 1.3, p = 0.27' (without degrees of freedom: 'no degrees of freedom')."""
-    if fit.dof <= 0:
-        return "no degrees of freedom"
-    return f"chi2/dof = {fit.chi2_dof:.3g}, p = {fit.p_value:.2g}"
+        return f"{name} = {fit.value(name):.{digits}g}, no error: rejected ({fit.brief()})"
+    return f"{name} = {fmt(fit.value(name), fit.error(name), digits)} ({fit.brief()})"
 
 
 @dataclass(frozen=True)
@@ -679,7 +567,7 @@ def row_early_collapse(m, ns) -> Row:
             f"; the differences of ln(1 - <rho>) between successive sizes at t/N = "
             f"{', '.join(f'{x:g}' for x in sd.joint_taus)} scale as "
             + (_z_of(joint) if not joint.rejected else "a power law that is rejected")
-            + f" ({quality(joint)}, full covariance)"
+            + f" ({joint.brief()}, full covariance)"
         )
     if ct.verdict == COLLAPSES:
         verdict, detail = SUPPORTED, "the curves collapse within errors at these sizes"
@@ -821,7 +709,7 @@ def row_tc1(m, ns) -> Row:
     short = f"t_c1/N = {_cross_ends(m['tc1'])} (stat +- syst)"
     if power is not None:
         short += "; the pure power law is " + (
-            f"rejected ({quality(power)})"
+            f"rejected ({power.brief()})"
             if power.rejected
             else f"accepted ({fit_text(power, 'z')})"
         )
@@ -830,7 +718,7 @@ def row_tc1(m, ns) -> Row:
     if corr is not None and not corr.rejected:
         short += (
             f" and a N^z (1 + c N^-w) with z = {fmt(corr.value('z'), corr.error('z'))} "
-            f"({quality(corr)})"
+            f"({corr.brief()})"
         )
     return Row(
         "tc1",
@@ -1032,7 +920,7 @@ def row_attract(m, ns) -> Row:
         )
     short = f"0.5 - rho_SB first reaches 0 at t/N = {_cross_ends(cr)}"
     if fit is not None and not fit.rejected:
-        short += f", growing as {_z_of(fit)} ({quality(fit)})"
+        short += f", growing as {_z_of(fit)} ({fit.brief()})"
     return Row(
         "attract",
         "by the end of the transition regime the interaction turns attractive",
@@ -1311,7 +1199,7 @@ def claims(m, rows, timings) -> str:
             + (
                 "n/a"
                 if const is None
-                else f"{'rejected' if const.rejected else 'accepted'}: {quality(const)}"
+                else f"{'rejected' if const.rejected else 'accepted'}: {const.brief()}"
             )
             + " |"
         )

@@ -33,13 +33,14 @@ from jaxshear.analysis import (
     Crossing,
     Finding,
     Fit,
-    constancy_test,
+    SizeDependence,
     crossing_with_systematics,
     findings_block,
     fit_power_law,
     fmt,
     mean_sem,
     pairing,
+    size_dependence,
     value_at,
     z_score,
 )
@@ -161,59 +162,6 @@ def check_pairing(datasets) -> Pairing:
 
 
 # --- crossovers -------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class SizeDependence:
-    """Does a crossing depend on N? ``constancy``: the chi^2 test that the sizes' values
-    are one constant with their stat and syst errors added in quadrature (rejected: the
-    sizes differ beyond stat + syst); ``power``: T ~ N^z fitted with the stat errors
-    (independent sizes); ``z_methods``: z from each interpolation's values, whose half
-    range ``z_syst`` is the interpolation systematic of z."""
-
-    constancy: Fit
-    power: Fit
-    z_methods: dict
-    spread: float  # value at the largest N minus value at the smallest
-    spread_err: float  # stat and syst of both in quadrature
-    spread_methods: dict  # the spread by each interpolation
-
-    @property
-    def z_syst(self) -> float:
-        v = list(self.z_methods.values())
-        return 0.5 * (max(v) - min(v))
-
-    @property
-    def differ(self) -> bool:
-        return self.constancy.rejected
-
-    def z_text(self) -> str:
-        """'z = -0.011 +- 0.0029 (stat) +- 0.0035 (syst), chi2/dof = 0.85 (p = 0.36)'."""
-        if self.power.rejected:
-            return f"a power law N^z is rejected ({test_text(self.power)})"
-        return (
-            f"z = {fmt(self.power.value('z'), self.power.error('z'), 2, self.z_syst)} "
-            f"(stat, syst; {test_text(self.power)})"
-        )
-
-
-def size_dependence(sizes, crossings) -> SizeDependence:
-    """:class:`SizeDependence` of one crossing at each of ``sizes`` (independent runs).
-    (A helper this script adds to jaxshear.analysis's crossings.)"""
-    values = np.array([c.value for c in crossings])
-    stat = np.array([c.stat for c in crossings])
-    total = np.array([c.total for c in crossings])
-    z_methods = {
-        m: fit_power_law(sizes, [c.methods[m] for c in crossings], stat).value("z") for m in METHODS
-    }
-    return SizeDependence(
-        constancy_test(values, total),
-        fit_power_law(sizes, values, stat),
-        z_methods,
-        float(values[-1] - values[0]),
-        float(math.hypot(total[0], total[-1])),
-        {m: crossings[-1].methods[m] - crossings[0].methods[m] for m in METHODS},
-    )
-
-
 @dataclass(frozen=True)
 class Crossover:
     """One crossover temperature: where the ensemble mean of ``quantity`` (one value per
@@ -347,11 +295,6 @@ def halfway_rule(meas) -> HalfwayRule:
 
 
 # --- the other verdicts -----------------------------------------------------------------------
-def test_text(fit: Fit) -> str:
-    """'chi2/dof = 0.24, p = 0.79' of a chi^2 test."""
-    return f"chi2/dof = {fit.chi2_dof:.2g}, p = {fit.p_value:.2g}"
-
-
 def pct(x: float, digits: int = 1) -> str:
     """A relative change as a signed percentage ('+1.4 %'), 0 without a sign."""
     text = f"{100 * x:+.{digits}f}"
@@ -514,7 +457,7 @@ def dependence_finding(c: Crossover, symbol: str) -> Finding:
     measured = (
         f"{symbol}({n1}) - {symbol}({n0}) = {d.spread:+.4f} +- {d.spread_err:.2g} (stat and "
         f"syst) at 100 N, one value for all sizes "
-        f"{'rejected' if d.differ else 'accepted'} ({test_text(d.constancy)}); "
+        f"{'rejected' if d.differ else 'accepted'} ({d.constancy.brief(2)}); "
         + (
             f"{d.z_text()} at 100 N and {late.z_text()} at 1000 N"
             if not d.power.rejected
@@ -722,7 +665,7 @@ def dependence_cells(d: SizeDependence) -> str:
     zs = ", ".join(f"{d.z_methods[m]:+.4f}" for m in METHODS)
     return (
         f"{d.spread:+.4f} +- {d.spread_err:.2g} | "
-        f"{'rejected' if d.differ else 'accepted'} ({test_text(d.constancy)}) | "
+        f"{'rejected' if d.differ else 'accepted'} ({d.constancy.brief(2)}) | "
         f"{d.power.describe('z', 2)} | {zs}"
     )
 
@@ -1043,7 +986,7 @@ def crossover_section(meas, comp, mob, half, scan, gaps, sizes):
             lines.append(
                 f"| {row.level:g} | {time:g} N | "
                 + " | ".join(fmt(c.value, c.stat, 3, c.syst) for c in row.by_time[time])
-                + f" | {'rejected' if d.differ else 'accepted'} ({test_text(d.constancy)}) | "
+                + f" | {'rejected' if d.differ else 'accepted'} ({d.constancy.brief(2)}) | "
                 f"{d.power.describe('z', 2)} |"
             )
     low = [r for r in scan if r.level < COMPACTION_LEVEL]

@@ -23,18 +23,22 @@ from jaxshear.analysis.collapse import (
     COLLAPSES,
     DOES_NOT_COLLAPSE,
     CollapseTest,
+    SizeDifferences,
     best_collapse_exponent,
     collapse_quality,
     collapse_test,
     log_curve,
+    size_differences,
     split_half_null,
     verdict_against,
 )
 from jaxshear.analysis.crossings import (
     METHODS,
     Crossing,
+    SizeDependence,
     crossing_with_systematics,
     interpolated_crossing,
+    size_dependence,
     threshold_scan,
 )
 from jaxshear.analysis.exponents import LocalExponents, drift_test, local_exponents, sliding
@@ -50,7 +54,9 @@ from jaxshear.analysis.fits import (
     fit_power_laws,
     fit_saturating,
     mean_covariance,
+    p_text,
     p_value,
+    test_value,
 )
 from jaxshear.analysis.lpp import lpp_energies, moments
 from jaxshear.analysis.nulls import (
@@ -81,6 +87,7 @@ from jaxshear.analysis.series import (
     local_slope,
     mean_sem,
     rise_time,
+    samples_at,
     value_at,
 )
 
@@ -100,6 +107,8 @@ __all__ = [
     "LocalExponents",
     "NotPaired",
     "ShuffledNull",
+    "SizeDependence",
+    "SizeDifferences",
     "band_profile",
     "best_collapse_exponent",
     "bootstrap",
@@ -130,13 +139,18 @@ __all__ = [
     "mean_sem",
     "moments",
     "near_far",
+    "p_text",
     "p_value",
     "pairing",
     "require_paired",
     "rise_time",
+    "samples_at",
     "shuffled_field_null",
+    "size_dependence",
+    "size_differences",
     "sliding",
     "split_half_null",
+    "test_value",
     "threshold_scan",
     "value_at",
     "verdict_against",

@@ -3,11 +3,14 @@ calibrated verdict against the split-half null (S of two halves of the same curv
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
 
+from jaxshear.analysis.fits import Fit, fit_linear, fit_power_law, mean_covariance
 from jaxshear.analysis.report import CANNOT_DECIDE
+from jaxshear.analysis.series import mean_sem, samples_at
 
 
 def collapse_quality(curves) -> tuple[float, int]:
@@ -176,10 +179,104 @@ def verdict_against(s: float, null) -> str:
 def log_curve(x, per_sample):
     """A curve maker for :func:`collapse_test`: (x, ln of the ensemble mean, its error
     dy / y), points with a positive mean only."""
-    from jaxshear.analysis.series import mean_sem
-
     m, e = mean_sem(per_sample)
     x = np.asarray(x, dtype=float)
     with np.errstate(invalid="ignore", divide="ignore"):
         keep = np.isfinite(m) & (m > 0) & np.isfinite(x)
         return x[keep], np.log(m[keep]), e[keep] / m[keep]
+
+
+@dataclass(frozen=True)
+class SizeDifferences:
+    """How the curves of successive sizes differ, the test of a collapse with corrections:
+    ``diff[i, j]`` = ln y(N_{i+1}) - ln y(N_i) at the scaled time ``taus[j]`` (``err`` its
+    standard error), ``per_tau[j]`` the fit |diff| ~ N_i^z at one scaled time (None where
+    the sign changes or there are fewer than 3 pairs), ``joint`` the fit ln |diff| = c_tau +
+    z ln N_i over the scaled times of one sign (``joint_taus``), both with the full
+    covariance (points of one size share samples; neighbouring differences share a size).
+    A collapse with O(1/N) corrections has z = -1."""
+
+    pairs: tuple
+    taus: tuple
+    diff: np.ndarray
+    err: np.ndarray
+    per_tau: tuple
+    joint: Fit | None
+    joint_taus: tuple
+
+
+def size_differences(sizes, curves, taus, times) -> SizeDifferences | None:
+    """:class:`SizeDifferences` of the curves of successive sizes.
+
+    sizes: ascending; curves: per size (t, per_sample), per_sample (samples, points) of a
+    positive quantity y; taus: the scaled times (labels); times: per size the times
+    (same length as taus) at which y is compared, e.g. [tau * N for tau in taus]; each
+    sample interpolated in log t there (:func:`~jaxshear.analysis.series.samples_at`).
+    Sizes are independent; each size's points carry the covariance of its samples
+    (:func:`~jaxshear.analysis.fits.mean_covariance`), turned into ln y. Scaled times
+    without two finite samples at every size are dropped; None with fewer than two sizes,
+    or a size with fewer than two complete samples or a mean <= 0."""
+    ns = list(sizes)
+    taus = list(taus)
+    lys = [samples_at(t, ps, at) for (t, ps), at in zip(curves, times, strict=True)]
+    ok = [j for j in range(len(taus)) if all(np.sum(np.isfinite(p[:, j])) >= 2 for p in lys)]
+    if len(ns) < 2 or not ok:
+        return None
+    taus = tuple(taus[j] for j in ok)
+    lys, means, blocks = [p[:, ok] for p in lys], [], []
+    for ps in lys:
+        ps = ps[np.all(np.isfinite(ps), axis=1)]
+        if ps.shape[0] < 2:
+            return None
+        m = ps.mean(axis=0)
+        if np.any(m <= 0):
+            return None
+        means.append(np.log(m))
+        blocks.append(mean_covariance(ps) / np.outer(m, m))
+    k, s = len(taus), len(ns)
+    cov = np.zeros((s * k, s * k))
+    for i, b in enumerate(blocks):
+        cov[i * k : (i + 1) * k, i * k : (i + 1) * k] = b
+    diff_op = np.zeros(((s - 1) * k, s * k))
+    for i in range(s - 1):
+        for j in range(k):
+            diff_op[i * k + j, i * k + j] = -1.0
+            diff_op[i * k + j, (i + 1) * k + j] = 1.0
+    d = diff_op @ np.concatenate(means)
+    cd = diff_op @ cov @ diff_op.T
+    diff, err = d.reshape(s - 1, k), np.sqrt(np.diag(cd)).reshape(s - 1, k)
+    ln_n = np.log(np.array(ns[:-1], dtype=float))
+    per_tau, joint_taus = [], []
+    for j in range(k):
+        col = diff[:, j]
+        one_sign = np.all(col > 0) or np.all(col < 0)
+        if s - 1 < 3 or not one_sign:
+            per_tau.append(None)
+            continue
+        idx = np.arange(s - 1) * k + j
+        per_tau.append(fit_power_law(np.exp(ln_n), np.abs(col), cd[np.ix_(idx, idx)]))
+        joint_taus.append(j)
+    joint = None
+    if joint_taus:
+        idx = np.array([i * k + j for i in range(s - 1) for j in joint_taus])
+        design = np.zeros((idx.size, len(joint_taus) + 1))
+        for row, (i, j) in enumerate((i, j) for i in range(s - 1) for j in joint_taus):
+            design[row, joint_taus.index(j)] = 1.0
+            design[row, -1] = ln_n[i]
+        names = [f"c{j}" for j in joint_taus] + ["z"]
+        joint = fit_linear(
+            design,
+            np.log(np.abs(d[idx])),
+            cd[np.ix_(idx, idx)] / np.outer(d[idx], d[idx]),
+            names,
+            form="ln |diff| = c_tau + z ln N",
+        )
+    return SizeDifferences(
+        tuple(itertools.pairwise(ns)),
+        taus,
+        diff,
+        err,
+        tuple(per_tau),
+        joint,
+        tuple(taus[j] for j in joint_taus),
+    )

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import interpolate, optimize
 
+from jaxshear.analysis.fits import Fit, constancy_test, fit_power_law
 from jaxshear.analysis.report import fmt
 
 METHODS = ("linear", "pchip", "spline")
@@ -162,3 +163,59 @@ def threshold_scan(x, samples, levels, **kwargs) -> list[Crossing]:
     """The crossing (:func:`crossing_with_systematics`, same keywords) at each of
     ``levels``: how a threshold-defined quantity depends on its threshold."""
     return [crossing_with_systematics(x, samples, lv, **kwargs) for lv in levels]
+
+
+@dataclass(frozen=True)
+class SizeDependence:
+    """Does a crossing depend on the size? ``constancy``: the chi^2 test that the sizes'
+    values are one constant with their stat and syst errors added in quadrature (rejected:
+    the sizes differ beyond stat + syst); ``power``: value ~ N^z fitted with the stat
+    errors (independent sizes); ``z_methods``: z from each interpolation's values, whose
+    half range ``z_syst`` is the interpolation systematic of z; ``spread``: the value at
+    the largest N minus that at the smallest (``spread_err``: stat and syst of both in
+    quadrature; ``spread_methods``: by each interpolation)."""
+
+    constancy: Fit
+    power: Fit
+    z_methods: dict
+    spread: float
+    spread_err: float
+    spread_methods: dict
+
+    @property
+    def z_syst(self) -> float:
+        v = list(self.z_methods.values())
+        return 0.5 * (max(v) - min(v))
+
+    @property
+    def differ(self) -> bool:
+        return self.constancy.rejected
+
+    def z_text(self) -> str:
+        """'z = -0.011 +- 0.0029 +- 0.0035 (stat, syst; chi2/dof = 0.85, p = 0.36)', or
+        the power law's rejection."""
+        if self.power.rejected:
+            return f"a power law N^z is rejected ({self.power.brief(2)})"
+        return (
+            f"z = {fmt(self.power.value('z'), self.power.error('z'), 2, self.z_syst)} "
+            f"(stat, syst; {self.power.brief(2)})"
+        )
+
+
+def size_dependence(sizes, crossings) -> SizeDependence:
+    """:class:`SizeDependence` of one crossing (:class:`Crossing`) at each of ``sizes``
+    (independent runs, ascending)."""
+    values = np.array([c.value for c in crossings])
+    stat = np.array([c.stat for c in crossings])
+    total = np.array([c.total for c in crossings])
+    z_methods = {
+        m: fit_power_law(sizes, [c.methods[m] for c in crossings], stat).value("z") for m in METHODS
+    }
+    return SizeDependence(
+        constancy_test(values, total),
+        fit_power_law(sizes, values, stat),
+        z_methods,
+        float(values[-1] - values[0]),
+        float(np.hypot(total[0], total[-1])),
+        {m: crossings[-1].methods[m] - crossings[0].methods[m] for m in METHODS},
+    )

@@ -29,6 +29,13 @@ def p_value(chi2: float, dof: int) -> float:
     return float(stats.chi2.sf(chi2, dof))
 
 
+def p_text(p: float) -> str:
+    """'p = 0.018', 'p < 1e-300' (below the range of floats), 'p = n/a'."""
+    if not np.isfinite(p):
+        return "p = n/a"
+    return f"p = {p:.2g}" if p >= 1e-300 else "p < 1e-300"
+
+
 @dataclass(frozen=True)
 class Fit:
     """A least-squares fit: the form's name, its parameters (``names``, ``params``),
@@ -76,8 +83,15 @@ class Fit:
         """'chi2/dof = 1.3 (p = 0.27)', or with 'form rejected: ' in front."""
         if self.dof <= 0:
             return "no degrees of freedom"
-        text = f"chi2/dof = {self.chi2_dof:.3g} (p = {self.p_value:.2g})"
+        text = f"chi2/dof = {self.chi2_dof:.3g} ({p_text(self.p_value)})"
         return ("form rejected: " + text) if self.rejected else text
+
+    def brief(self, digits: int = 3) -> str:
+        """'chi2/dof = 1.3, p = 0.27', for use inside a parenthesis ('no degrees of
+        freedom' without any)."""
+        if self.dof <= 0:
+            return "no degrees of freedom"
+        return f"chi2/dof = {self.chi2_dof:.{digits}g}, {p_text(self.p_value)}"
 
     def describe(self, name: str, digits: int = 3) -> str:
         """The parameter with its error and the fit's quality, or the rejection alone:
@@ -134,6 +148,17 @@ def fit_power_law(x, y, sigma) -> Fit:
     s = s / y if s.ndim == 1 else s / np.outer(y, y)
     design = np.column_stack([np.ones_like(x), np.log(x)])
     return fit_linear(design, np.log(y), s, ("ln_a", "z"), form="y = a x^z")
+
+
+def test_value(values, value: float, sigma) -> Fit:
+    """The chi^2 test that ``values`` (errors or covariance ``sigma``) equal a fixed
+    ``value`` (no parameter fitted: dof = the number of values); rejected means they do
+    not, e.g. an exponent against its predicted value."""
+    v = np.asarray(values, dtype=float)
+    white, used = _whitener(sigma, v.size)
+    chi2 = float(np.sum(white(v - value) ** 2))
+    empty = np.zeros(0)
+    return Fit(f"= {value:.6g}", (), empty, empty, chi2, v.size, p_value(chi2, v.size), used)
 
 
 def constancy_test(values, sigma) -> Fit:

@@ -128,6 +128,28 @@ def value_at(t, per_sample: np.ndarray, at: float, log: bool = True) -> tuple[fl
     return float(np.mean(v)), err
 
 
+def samples_at(t, per_sample, times) -> np.ndarray:
+    """Each sample's value at each of ``times`` (samples x times), interpolated linearly in
+    log t between the two grid points that bracket it, as :func:`value_at` does before it
+    averages (NaN outside the recorded range): the per-sample values whose covariance a
+    fit across times needs. Points with t <= 0 or a non-finite t are skipped."""
+    t = np.asarray(t, dtype=float)
+    ps = np.atleast_2d(np.asarray(per_sample, dtype=float))
+    keep = np.isfinite(t) & (t > 0)
+    t, ps = t[keep], ps[:, keep]
+    out = np.full((ps.shape[0], len(times)), np.nan)
+    for j, at in enumerate(times):
+        if t.size == 0 or not (t[0] <= at <= t[-1]):
+            continue
+        k = int(np.searchsorted(t, at))
+        if t[k] == at:
+            out[:, j] = ps[:, k]
+            continue
+        w = (np.log(at) - np.log(t[k - 1])) / (np.log(t[k]) - np.log(t[k - 1]))
+        out[:, j] = (1 - w) * ps[:, k - 1] + w * ps[:, k]
+    return out
+
+
 def _mean_recorded(x: np.ndarray) -> np.ndarray:
     """Mean over axis 0 of the finite entries (NaN where there is none), as np.nanmean
     computes it but without its warning for a column with no finite entry."""
