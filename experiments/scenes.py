@@ -152,13 +152,3 @@ def run_scenes(folder: Path, names, out: Path, smoke=None, checkpoint_minutes=5.
         timings.write_text(json.dumps(log, indent=1))
         print(f"{name}: {wall:.0f} s", flush=True)
     return status
-
-
-def collapse_verdict(q: float) -> str:
-    """The rule of the result documents for a collapse quality S
-    (jaxshear.analysis.collapse_quality): S <= 2 within errors, S <= 10 close, else not."""
-    if q <= 2:
-        return "collapse within errors"
-    if q <= 10:
-        return "close, but not within errors"
-    return "no collapse within errors"
