@@ -218,3 +218,56 @@ def test_findings_and_numbers_with_errors():
     assert A.fmt(2.0) == "2"
     m, e = A.mean_sem(np.array([1.0, 2.0, 3.0, np.nan]))
     assert (m, e) == (2.0, pytest.approx(1 / np.sqrt(3)))
+
+
+def test_corrections_to_a_collapse_are_measured_between_successive_sizes():
+    rng = np.random.default_rng(12)
+    sizes = [32, 64, 128, 256, 512]
+    taus = [0.5, 1.0, 2.0]
+    curves = []
+    for n in sizes:
+        t = np.geomspace(0.1, 10, 25) * n
+        y = np.exp(-t / n) * (1 + 2.0 / n)  # one function of t/N with an O(1/N) correction
+        curves.append((t, y[None, :] * np.exp(rng.normal(0, 0.002, (64, t.size)))))
+    sd = A.size_differences(sizes, curves, taus, [[tau * n for tau in taus] for n in sizes])
+    assert sd.pairs == ((32, 64), (64, 128), (128, 256), (256, 512))
+    exact = np.log((1 + 2.0 / np.array(sizes[1:])) / (1 + 2.0 / np.array(sizes[:-1])))
+    assert np.all(np.abs(sd.diff - exact[:, None]) < 5 * sd.err)
+    assert not sd.joint.rejected, sd.joint.quality()
+    assert abs(sd.joint.value("z") + 1) < 3 * sd.joint.error("z") + 0.02
+    # the per-sample values at times between grid points are value_at's before averaging
+    t, ps = curves[0]
+    at = [5.0, 33.3, float(t[3])]
+    per = A.samples_at(t, ps, at)
+    for j, a in enumerate(at):
+        assert per[:, j].mean() == pytest.approx(A.value_at(t, ps, a)[0], rel=1e-12)
+    assert np.all(np.isnan(A.samples_at(t, ps, [1e9])))
+
+
+def test_a_crossing_s_size_dependence_and_a_fixed_value():
+    rng = np.random.default_rng(13)
+    sizes = np.array([64.0, 128, 256])
+    temps = np.array([0.1, 0.3, 1.0, 3.0])
+
+    def crossings(shift):
+        out = []
+        for n in sizes:
+            level = 1 / (1 + (shift(n) / temps) ** 2)  # crosses 0.5 at T = shift(N)
+            per = [rng.normal(v, 0.01, 32) for v in level]
+            out.append(A.crossing_with_systematics(temps, per, 0.5, n_boot=100))
+        return out
+
+    flat = A.size_dependence(sizes, crossings(lambda n: 0.5))
+    assert not flat.differ, flat.constancy.quality()
+    assert abs(flat.power.value("z")) < 3 * flat.power.plain_errors[1] + 3 * flat.z_syst
+    grows = A.size_dependence(sizes, crossings(lambda n: 0.5 * (n / 64) ** 0.3))
+    assert grows.differ
+    assert grows.spread > 0
+    assert "z =" in grows.z_text() or "rejected" in grows.z_text()
+    fixed = A.test_value([1.0, 1.1, 0.9], 1.0, [0.1, 0.1, 0.1])
+    assert fixed.chi2 == pytest.approx(2.0)
+    assert fixed.dof == 3
+    assert not fixed.rejected
+    assert A.test_value([1.0, 1.1, 0.9], 2.0, [0.1] * 3).rejected
+    assert A.p_text(0.0) == "p < 1e-300"
+    assert fixed.brief(2) == f"chi2/dof = 0.67, p = {fixed.p_value:.2g}"
