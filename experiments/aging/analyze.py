@@ -39,7 +39,6 @@ from jaxshear.analysis import (
     NOT_SUPPORTED,
     SUPPORTED,
     Finding,
-    Fit,
     best_collapse_exponent,
     bootstrap,
     collapse_quality,
@@ -47,17 +46,18 @@ from jaxshear.analysis import (
     crossing_time,
     drift_test,
     findings_block,
-    fit_linear,
     fit_power_law,
+    fit_x_errors,
     fmt,
     homogeneous_age_distribution,
     homogeneous_refresh_fraction,
     mean_sem,
+    pooled_null,
     rise_time,
     sliding,
-    split_half_null,
     verdict_against,
 )
+from jaxshear.analysis import curve_nulls as analysis_curve_nulls
 from jaxshear.io import from_dataset, scene_of
 
 HERE = Path(__file__).resolve().parent
@@ -202,26 +202,9 @@ class AgingTest:
 
 
 def curve_nulls(curves, seed):
-    """The split-half null of each curve on its own (:func:`split_half_null` of one curve,
-    SPLITS splits, seed ``seed`` + the curve's index) and the curve's number of points,
-    so that the null of any set of these curves is :func:`pooled_null` of theirs: each
-    curve's halves are computed once, whichever collapse (over t_w at one N, over N at one
-    t_w / N, over both) it enters. A helper this script adds to
-    jaxshear.analysis.collapse."""
-    out = []
-    for j, (x, p, *_) in enumerate(curves):
-        null = split_half_null([(x, p)], mean_curve, splits=SPLITS, seed=seed + j)
-        _, m, e = mean_curve(x, p)
-        out.append((null, int(np.sum(np.isfinite(m) & np.isfinite(e) & (e > 0)))))
-    return out
-
-
-def pooled_null(nulls):
-    """The null of a set of curves from their :func:`curve_nulls`: per split, the S of the
-    curves' halves averaged with the curves' numbers of points as weights (as
-    :func:`split_half_null` pools them)."""
-    w = np.array([n for _, n in nulls], dtype=float)
-    return np.sum([null * k for (null, _), k in zip(nulls, w, strict=True)], axis=0) / w.sum()
+    """The split-half null of each two-time curve on its own
+    (:func:`jaxshear.analysis.curve_nulls`, SPLITS splits)."""
+    return analysis_curve_nulls([(x, p) for x, p, *_ in curves], mean_curve, SPLITS, seed)
 
 
 def aging_test(curves, null) -> AgingTest:
@@ -430,21 +413,6 @@ def merged_windows(r):
     return out, np.array([(prev[k[0]], t[k[-1]]) for k in groups])
 
 
-def fit_with_x_errors(column, rho, drho, lnp, dlnp, name, form, iterations=3) -> Fit:
-    """ln P = a + p column(rho) by weighted least squares with the error of rho carried
-    into the error of ln P (effective variance: dlnp^2 + (p column'(rho) drho)^2, the
-    slope from the previous iteration; bins independent). A helper this script adds to
-    jaxshear.analysis.fits.fit_linear."""
-    design = np.column_stack([np.ones_like(rho), column(rho)])
-    fit = fit_linear(design, lnp, dlnp, ("a", name), form=form)
-    h = 1e-6
-    slope = (column(rho + h) - column(rho - h)) / (2 * h)
-    for _ in range(iterations):
-        sigma = np.sqrt(dlnp**2 + (fit.value(name) * slope * drho) ** 2)
-        fit = fit_linear(design, lnp, sigma, ("a", name), form=form)
-    return fit
-
-
 def half_slopes(rho, lnp, dlnp):
     """-d ln P / d rho of a weighted line through the lower and through the upper half of
     the fitted bins (in rho; the middle bin of an odd count in neither)."""
@@ -486,7 +454,7 @@ def jump_fits(r, n):
     out = {"idx": idx, "data": (rho, p, dp, drho), "count": count, "edges": edges}
     lnp, dlnp = np.log(p[idx]), dp[idx] / p[idx]
     for label, (column, name) in JUMP_FORMS.items():
-        out[label] = fit_with_x_errors(column, rho[idx], drho[idx], lnp, dlnp, name, label)
+        out[label] = fit_x_errors(column, rho[idx], drho[idx], lnp, dlnp, ("a", name), label)
     corr = np.corrcoef(stacked[:, idx, 0], rowvar=False)
     out["corr"] = float(np.mean(corr[np.triu_indices(idx.size, 1)]))
 

@@ -153,6 +153,29 @@ def split_half_null(per_sample_curves, curve_of, splits: int = 200, seed: int = 
     return np.asarray(out)
 
 
+def curve_nulls(per_sample_curves, curve_of, splits: int = 200, seed: int = 0):
+    """The split-half null of each curve on its own (:func:`split_half_null` of one curve,
+    seed ``seed`` + the curve's index) with the curve's number of points (finite y and
+    dy > 0 of ``curve_of`` on all samples), so that the null of any set of these curves is
+    :func:`pooled_null` of theirs: each curve's halves are computed once, whichever
+    collapse (over one parameter at one size, over sizes, over both) it enters."""
+    out = []
+    for j, (x, ps) in enumerate(per_sample_curves):
+        null = split_half_null([(x, ps)], curve_of, splits=splits, seed=seed + j)
+        _, y, dy = curve_of(x, ps)
+        y, dy = np.asarray(y, dtype=float), np.asarray(dy, dtype=float)
+        out.append((null, int(np.sum(np.isfinite(y) & np.isfinite(dy) & (dy > 0)))))
+    return out
+
+
+def pooled_null(nulls):
+    """The null of a set of curves from their :func:`curve_nulls`: per split, the curves'
+    S averaged with their numbers of points as weights (as :func:`split_half_null` pools
+    them within one split; here the weights are the curves' points on all samples)."""
+    w = np.array([n for _, n in nulls], dtype=float)
+    return np.sum([null * k for (null, _), k in zip(nulls, w, strict=True)], axis=0) / w.sum()
+
+
 def collapse_test(per_sample_curves, curve_of, splits: int = 200, seed: int = 0) -> CollapseTest:
     """S of the curves ``curve_of(x, per_sample)`` (one per size) with the verdict from
     the split-half null (:func:`split_half_null`, same arguments): "collapses" within the

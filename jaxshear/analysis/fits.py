@@ -138,6 +138,22 @@ def fit_linear(design, y, sigma, names, form: str = "linear") -> Fit:
     return Fit(form, tuple(names), p, np.sqrt(np.diag(cov)), chi2, dof, p_value(chi2, dof), used)
 
 
+def fit_x_errors(column, x, dx, y, dy, names, form: str = "linear", iterations: int = 3) -> Fit:
+    """y = a + b column(x) by weighted least squares with the error of x carried into
+    the error of y (effective variance: dy^2 + (b column'(x) dx)^2, b from the previous
+    iteration, ``iterations`` times; points independent). ``names``: (a's, b's)."""
+    x, dx = np.asarray(x, dtype=float), np.asarray(dx, dtype=float)
+    y, dy = np.asarray(y, dtype=float), np.asarray(dy, dtype=float)
+    design = np.column_stack([np.ones_like(x), column(x)])
+    fit = fit_linear(design, y, dy, names, form=form)
+    h = 1e-6
+    slope = (column(x + h) - column(x - h)) / (2 * h)
+    for _ in range(iterations):
+        sigma = np.sqrt(dy**2 + (fit.params[1] * slope * dx) ** 2)
+        fit = fit_linear(design, y, sigma, names, form=form)
+    return fit
+
+
 def fit_power_law(x, y, sigma) -> Fit:
     """y = a x^z, fitted as ln y = ln a + z ln x with the errors of ln y taken as
     sigma / y (a covariance as sigma / (y y^T)). Parameters "ln_a" and "z"."""
