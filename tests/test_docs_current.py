@@ -10,9 +10,9 @@ from repo_copy import script
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# the default suite checks docs/paper and docs/temperature (4 s and 3 s); the longer
-# analyses of docs/hierarchical and docs/aging (12 s and 16 s on a 2-core AMD EPYC) run in
-# .ci/run's extended pass
+# the default suite checks docs/paper and docs/temperature (7 s and 9 s); the longer
+# analyses of docs/hierarchical and docs/aging (17 s and 44 s on a 2-core AMD EPYC: their
+# split-half nulls and exponent bootstraps) run in .ci/run's extended pass
 SCRIPTS = [
     ("experiments/paper/make_figures.py", "docs/paper", ("README.md", "claims.md")),
     pytest.param(

@@ -271,3 +271,28 @@ def test_a_crossing_s_size_dependence_and_a_fixed_value():
     assert A.test_value([1.0, 1.1, 0.9], 2.0, [0.1] * 3).rejected
     assert A.p_text(0.0) == "p < 1e-300"
     assert fixed.brief(2) == f"chi2/dof = 0.67, p = {fixed.p_value:.2g}"
+
+
+def test_per_curve_nulls_pool_like_the_null_of_the_set():
+    rng = np.random.default_rng(14)
+    curves = _curves(rng, (0, 0))
+    nulls = A.curve_nulls(curves, _mean_curve, splits=50, seed=7)
+    one = A.split_half_null(curves[:1], _mean_curve, splits=50, seed=7)
+    np.testing.assert_array_equal(nulls[0][0], one)
+    assert nulls[0][1] == curves[0][0].size
+    pooled = A.pooled_null(nulls)
+    np.testing.assert_allclose(pooled, (nulls[0][0] + nulls[1][0]) / 2)
+
+
+def test_errors_of_x_are_carried_into_the_fit():
+    rng = np.random.default_rng(15)
+    x_true = np.linspace(0, 1, 30)
+    dx = np.full(x_true.size, 0.05)
+    x = x_true + rng.normal(0, 0.05, x_true.size)
+    y = 2 + 3 * x_true + rng.normal(0, 0.01, x_true.size)
+    dy = np.full(x_true.size, 0.01)
+    plain = A.fit_linear(np.column_stack([np.ones_like(x), x]), y, dy, ("a", "b"))
+    assert plain.rejected  # the x errors, left out, make the line look wrong
+    fit = A.fit_x_errors(lambda v: v, x, dx, y, dy, ("a", "b"))
+    assert not fit.rejected, fit.quality()
+    assert abs(fit.value("b") - 3) < 3 * fit.error("b")
