@@ -296,3 +296,34 @@ def test_errors_of_x_are_carried_into_the_fit():
     fit = A.fit_x_errors(lambda v: v, x, dx, y, dy, ("a", "b"))
     assert not fit.rejected, fit.quality()
     assert abs(fit.value("b") - 3) < 3 * fit.error("b")
+
+
+def test_a_fit_along_one_curve_gets_a_calibrated_p_value():
+    """Points of one curve share samples: chi2 with per-point errors is not chi2-distributed
+    (with errors that accumulate along the curve the plain p of the right form is near 1,
+    too lenient to reject anything close), the bootstrap-calibrated p-value is fair."""
+    rng = np.random.default_rng(16)
+    x = np.linspace(0, 1, 20)
+    design = np.column_stack([np.ones_like(x), x])
+
+    def chi2_of(curves, dy):
+        coef, *_ = np.linalg.lstsq(design / dy[:, None], (curves / dy).T, rcond=None)
+        return np.sum(((curves - (design @ coef).T) / dy) ** 2, axis=1), (design @ coef).T
+
+    def p_of(truth):
+        walk = np.cumsum(rng.normal(0, 0.05, (32, x.size)), axis=1)  # correlated points
+        ps = truth[None, :] + walk
+        m, dy = A.mean_sem(ps)
+        chi2, fitted = chi2_of(m[None, :], dy)
+        reps = A.resampled_means(ps, 100, seed=1)
+        plain.append(A.p_value(chi2[0], x.size - 2))
+        return A.calibrated_p(chi2[0], lambda c: chi2_of(c, dy)[0], fitted[0], m, reps)[0]
+
+    plain = []
+
+    right = [p_of(1 + 2 * x) for _ in range(40)]
+    assert np.mean(np.array(right) < 0.05) <= 0.2, right
+    assert np.mean(right) >= 0.02
+    assert np.median(plain) > 0.9
+    wrong = [p_of(1 + 2 * x + 1.5 * np.sin(6 * x)) for _ in range(10)]
+    assert np.mean(np.array(wrong) < 0.05) >= 0.8, wrong

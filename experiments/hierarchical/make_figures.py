@@ -46,6 +46,7 @@ from jaxshear.analysis import (
     CollapseTest,
     Finding,
     bootstrap_covariance,
+    calibrated_p,
     collapse_quality,
     constancy_test,
     crossing_time,
@@ -58,6 +59,7 @@ from jaxshear.analysis import (
     log_curve,
     mean_sem,
     p_text,
+    resampled_means,
     split_half_null,
     test_value,
     verdict_against,
@@ -405,15 +407,15 @@ def sum_fits(r, n, calibration) -> list[SumFit]:
     m, dy = mean_sem(ps)
     ok = np.isfinite(m) & np.isfinite(dy) & (dy > 0)
     t, ps, m, dy = t[ok], ps[:, ok], m[ok], dy[ok]
-    rng = np.random.default_rng(0)
-    k = ps.shape[0]
-    reps = np.array([mean_sem(ps[rng.integers(0, k, k)])[0] for _ in range(calibration)])
+    reps = resampled_means(ps, calibration, seed=0)
     out = []
     for terms in (1, 2):
         exps, amps, chi2 = power_law_sums(t, m, dy, terms)
         fitted = np.sum(amps[0][:, None] * t[None, :] ** -exps[0][:, None], axis=0)
         boot, _, _ = power_law_sums(t, reps, dy, terms)
-        _, _, null = power_law_sums(t, fitted[None, :] + (reps - m[None, :]), dy, terms)
+        _, exceed, count = calibrated_p(
+            chi2[0], lambda c, terms=terms: power_law_sums(t, c, dy, terms)[2], fitted, m, reps
+        )
         out.append(
             SumFit(
                 terms,
@@ -421,8 +423,8 @@ def sum_fits(r, n, calibration) -> list[SumFit]:
                 np.std(boot, axis=0, ddof=1),
                 float(chi2[0]),
                 t.size - 2 * terms,
-                int(np.sum(null >= chi2[0])),
-                int(null.size),
+                exceed,
+                count,
             )
         )
     return out

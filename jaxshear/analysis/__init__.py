@@ -48,6 +48,7 @@ from jaxshear.analysis.fits import (
     P_REJECT,
     Fit,
     bootstrap_covariance,
+    calibrated_p,
     constancy_test,
     fit_linear,
     fit_log_linear,
@@ -59,6 +60,7 @@ from jaxshear.analysis.fits import (
     mean_covariance,
     p_text,
     p_value,
+    resampled_means,
     test_value,
 )
 from jaxshear.analysis.lpp import lpp_energies, moments
@@ -116,6 +118,7 @@ __all__ = [
     "best_collapse_exponent",
     "bootstrap",
     "bootstrap_covariance",
+    "calibrated_p",
     "collapse_quality",
     "collapse_test",
     "constancy_test",
@@ -149,6 +152,7 @@ __all__ = [
     "pairing",
     "pooled_null",
     "require_paired",
+    "resampled_means",
     "rise_time",
     "samples_at",
     "shuffled_field_null",

@@ -271,6 +271,32 @@ def mean_covariance(per_sample) -> np.ndarray:
     return np.atleast_2d(np.cov(x, rowvar=False, ddof=1)) / x.shape[0]
 
 
+def resampled_means(per_sample, n_boot: int = 200, seed: int = 0) -> np.ndarray:
+    """The ensemble means of ``n_boot`` resamples of the samples (rows of per_sample,
+    samples x points; fixed seed; NaN entries skipped): (n_boot, points)."""
+    from jaxshear.analysis.series import mean_sem
+
+    ps = np.asarray(per_sample, dtype=float)
+    rng = np.random.default_rng(seed)
+    k = ps.shape[0]
+    return np.array([mean_sem(ps[rng.integers(0, k, k)])[0] for _ in range(n_boot)])
+
+
+def calibrated_p(chi2, chi2_of, fitted, means, replicates):
+    """The p-value of a fit to the points of one curve, calibrated by the bootstrap rather
+    than by the chi^2 law (its points share samples, so its chi^2 with per-point errors is
+    not chi^2-distributed): the fraction of curves made of the fitted form plus resampled
+    fluctuations of the mean (``fitted + replicates - means``) whose chi^2, refitted by
+    ``chi2_of`` (curves (rows, points) -> chi^2 (rows,)), is at least the data's ``chi2``.
+    Returns (p = (1 + exceed) / (1 + curves), exceed, curves); with no curve reaching the
+    data's chi^2, p is an upper bound."""
+    null = np.asarray(
+        chi2_of(np.asarray(fitted)[None, :] + (np.asarray(replicates) - np.asarray(means)[None, :]))
+    )
+    exceed = int(np.sum(null >= chi2))
+    return (1 + exceed) / (1 + null.size), exceed, int(null.size)
+
+
 def bootstrap_covariance(per_sample, statistic, n_boot: int = 500, seed: int = 0):
     """Covariance of a vector ``statistic`` of the per-sample array (samples first),
     from ``n_boot`` resamples of the samples with replacement (fixed seed). Replicates
