@@ -249,12 +249,16 @@ def check_size(path: Path, n: int, **changes) -> dict:
 
 
 def default_size(path: Path) -> int:
+    """The size a file is checked at: the largest, except on the hierarchical lattice and
+    at T > 0 (the Gibbs band costs 9-15 times a step at T = 0), where the smallest."""
     scene = committed(path)[1]
-    return min(scene.sizes) if scene.lattice == "hierarchical" else max(scene.sizes)
+    if scene.lattice == "hierarchical" or scene.temperature > 0:
+        return min(scene.sizes)
+    return max(scene.sizes)
 
 
 # the finite-temperature scenes share their code path (the Gibbs band in float32): the
-# default suite checks one of them (T = 0.1), the extended checks the others
+# default suite checks one of them (T = 0.1, at its smallest size), the extended the others
 EXTENDED = {
     f"temperature/results/{p.name}" for p in RESULTS if p.parent.parent.name == "temperature"
 }

@@ -33,7 +33,9 @@ def extrapolate(ns, values, errors, omega=2 / 3):
     ("end", "mean_inf", "var_inf", "omega"),
     [
         (0, -1.7710868, 0.8131948, 2 / 3),  # point to point: TW-GUE
-        (None, -0.7601, 0.6380, 1 / 3),  # point to line: 2**(-2/3) TW-GOE
+        # point to line: 2**(-2/3) TW-GOE (the extended pass: the same code path as point
+        # to point, its end left free)
+        pytest.param(None, -0.7601, 0.6380, 1 / 3, marks=pytest.mark.extended),
     ],
 )
 def test_exponential_lpp_converges_to_tracy_widom(end, mean_inf, var_inf, omega):
