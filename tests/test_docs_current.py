@@ -10,9 +10,10 @@ from repo_copy import script
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# the default suite checks docs/paper and docs/temperature (7 s and 9 s); the longer
-# analyses of docs/hierarchical and docs/aging (17 s and 44 s on a 2-core AMD EPYC: their
-# split-half nulls and exponent bootstraps) run in .ci/run's extended pass
+# the default suite checks docs/paper (7 s); docs/temperature (9 s; its scenes are to be
+# rerun, issue 28) and the longer analyses of docs/hierarchical and docs/aging (17 s and
+# 44 s on a 2-core AMD EPYC: their split-half nulls and exponent bootstraps) run in
+# .ci/run's extended pass
 SCRIPTS = [
     ("experiments/paper/make_figures.py", "docs/paper", ("README.md", "claims.md")),
     pytest.param(
@@ -24,7 +25,12 @@ SCRIPTS = [
     pytest.param(
         "experiments/aging/analyze.py", "docs/aging", ("README.md",), marks=pytest.mark.extended
     ),
-    ("experiments/temperature/analyze.py", "docs/temperature", ("README.md",)),
+    pytest.param(
+        "experiments/temperature/analyze.py",
+        "docs/temperature",
+        ("README.md",),
+        marks=pytest.mark.extended,
+    ),
 ]
 
 
