@@ -47,11 +47,16 @@ class Model:
     end_row: int | None = None
     waiting_times: tuple[int, ...] = ()
     temperature: float = 0.0
+    # the definitions the names resolved to when the model was made (observables and the
+    # carries they read): part of the model's identity, so that compiled kernels, cached
+    # per model, are never reused for another definition registered under the same name
+    definitions: tuple = dataclasses.field(init=False, repr=False, default=())
 
     def __post_init__(self) -> None:
         lat, arith = self.lattice, self.arithmetic
         object.__setattr__(self, "temperature", self._checked_temperature())
         object.__setattr__(self, "observables", check_observables(self.observables, lat))
+        object.__setattr__(self, "definitions", observables.definitions(self.observables))
         object.__setattr__(self, "waiting_times", self._checked_waiting_times())
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")

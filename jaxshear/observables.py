@@ -999,6 +999,14 @@ def registered(observable: Observable, *carries: Carry):
         unregister(observable.name)
 
 
+def definitions(names) -> tuple:
+    """The registered definitions of the observables ``names`` and of the carries they
+    read, as they stand now: (observables, carries), each a tuple of the objects."""
+    obs = tuple(OBSERVABLES[n] for n in names)
+    carries = tuple(sorted({c for o in obs for c in o.carries}))
+    return obs, tuple(CARRIES[c] for c in carries)
+
+
 def check_observables(requested, lattice=None) -> tuple[str, ...]:
     """Validated observable names in canonical order (defined on ``lattice`` if given)."""
     if isinstance(requested, str):

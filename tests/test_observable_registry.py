@@ -170,3 +170,34 @@ def test_registering_refuses_clashes_and_unregistering_forgets():
         Model(Lattice("square", "site", 6, 6), Arithmetic(), ("toy",))
     with pytest.raises(ValueError, match=r"observables\[0\]"):
         jaxshear.Scene.from_toml_string(SCENE.replace("lag_overlap", "toy"))
+
+
+def test_a_name_registered_again_gets_its_own_kernels():
+    """Compiled kernels are cached per model: a model keeps the definitions its names
+    resolved to, so a name unregistered and registered again with another computation
+    is computed anew (it returned the first definition's values before)."""
+
+    def toy(k):
+        return Observable(
+            "constant_toy",
+            "a constant (a test of the kernel cache)",
+            "1",
+            "none (a test)",
+            record="constant_toy",
+            compute=lambda step: jnp.int64(k),
+            value=observables.per_step,
+        )
+
+    def run():
+        res = jaxshear.simulate(
+            "square", "site", length=6, width=6, samples=1, steps=2, seed=1,
+            observables=("constant_toy",),
+        )  # fmt: skip
+        return res.values["constant_toy"][0, 1:].tolist()
+
+    with observables.registered(toy(1)):
+        first = run()
+    with observables.registered(toy(7)):
+        second = run()
+    assert first == [1.0, 1.0]
+    assert second == [7.0, 7.0]
