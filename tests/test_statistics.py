@@ -103,11 +103,21 @@ def test_p_values_are_uniform_under_the_right_form_and_birge_scales_the_error():
     ]
     assert 0.02 <= np.mean(np.array(ps) < 0.05) <= 0.09
     assert 0.4 <= np.mean(ps) <= 0.6
-    # errors twice too small: chi2/dof about 4, the error scaled by sqrt(chi2/dof)
-    y = 2 + 3 * x + rng.normal(0, 0.2, x.size)
+    # residuals that leave chi2/dof = 1.5 exactly: the error scaled by its root
+    v = (-1.0) ** np.arange(x.size)
+    v -= design @ np.linalg.lstsq(design, v, rcond=None)[0]  # orthogonal to the line
+    y = 2 + 3 * x + v * 0.1 * np.sqrt(1.5 * (x.size - 2) / (v @ v))
     fit = A.fit_linear(design, y, np.full(x.size, 0.1), "ab")
-    if not fit.rejected:
-        assert fit.error("b") == pytest.approx(fit.plain_errors[1] * np.sqrt(fit.chi2_dof))
+    assert fit.chi2_dof == pytest.approx(1.5)
+    assert not fit.rejected
+    assert fit.error("b") == pytest.approx(fit.plain_errors[1] * np.sqrt(fit.chi2_dof))
+    # chi2/dof = 2.6 at 2 dof: p = 0.07, rejected by the chi2/dof rule
+    bumped = 2 + 3 * x[:4] + np.array([0.0, 0.17, -0.17, 0.0])
+    far = A.fit_linear(design[:4], bumped, np.full(4, 0.1), "ab")
+    assert far.chi2_dof > 2
+    assert far.p_value > A.P_REJECT
+    assert far.rejected
+    assert np.isnan(far.error("b"))
     # a covariance matrix with the same diagonal gives the same fit as per-point errors
     diag = A.fit_linear(design, y, np.diag(np.full(x.size, 0.01)), "ab")
     assert diag.chi2 == pytest.approx(fit.chi2)

@@ -297,7 +297,7 @@ def drift_word(m: MuWindows) -> str:
     z = m.delta[0] / m.delta[1]
     if f.rejected:
         return f"drifts ({f.quality()})"
-    return f"no drift detected at p >= 0.003 ({f.quality()}; first - last {z:+.1f} SE)"
+    return f"no drift detected (p >= 0.003, chi2/dof <= 2: {f.quality()}; first - last {z:+.1f} SE)"
 
 
 def q_results(lat: Lattice, n):
@@ -596,8 +596,11 @@ def n_exponent(sizes, vals, errs):
     return fit_power_law(ns[ok], v[ok], e[ok])
 
 
-def order_word(tn, fit):
-    """t/N values and the fit of t/N ~ N^z -> verdict on 'of the order of N'."""
+def order_word(tn, fit, sizes):
+    """t/N values and the fit of t/N ~ N^z -> verdict on 'of the order of N'. Where the
+    power law is rejected, the span of t/N over the sizes decides: within N^(+-Z_TOL)
+    over the range of N is roughly N-independent (the form of a small drift then stays
+    open)."""
     tn = np.asarray(tn, float)
     if not np.all(np.isfinite(tn)):
         return "not of the order of N (not reached at every N by t = 4000 N)"
@@ -605,6 +608,12 @@ def order_word(tn, fit):
     if not inside:
         return "not of the order of N"
     if fit is None or fit.rejected:
+        spread = math.log(tn.max() / tn.min()) / math.log(max(sizes) / min(sizes))
+        if fit is not None and spread <= Z_TOL:
+            return (
+                f"of the order of N, t/N within a factor {tn.max() / tn.min():.3g} over the "
+                "sizes (N^z rejected: the form of the small drift cannot be decided)"
+            )
         return "t/N of order 1-10; its N-dependence cannot be decided from these data"
     z, dz = fit.value("z"), fit.error("z")
     if abs(z) + 2 * dz <= Z_TOL:
@@ -1291,6 +1300,7 @@ def findings(lats, qres, across, drift, inhom_ok, jumps, law, bands, flat, refre
                 [refresh[key][n][(k, 0.5)][0] for n in lat.sizes],
                 [refresh[key][n][(k, 0.5)][1] for n in lat.sizes],
             ),
+            lat.sizes,
         )
         for key, lat in lats.items()
         for k in REFRESH_K
@@ -1354,7 +1364,7 @@ def write_readme(lats, res, results, docs, corr_lat=None):
         f"distribution of S between two random halves of the same curves ({SPLITS} splits, "
         "jaxshear.analysis.split_half_null): 'collapses' within its 95 % point, 'does not "
         "collapse' beyond its 99.7 %, 'cannot be decided from these data' between. Every "
-        "fit gives chi2/dof and its p-value; a form with p < 0.003 is rejected and "
+        "fit gives chi2/dof and its p-value; a form with p < 0.003 or chi2/dof > 2 is rejected and "
         "quoted with no error. The findings below are written from the same verdicts as "
         "the tables after them."
     )
@@ -1550,7 +1560,8 @@ def jump_section(sq: Lattice, jumps, law):
         "fitted slope (effective variance); the bins are treated as independent (the "
         "correlation between the samples' rates in different bins, averaged over the pairs "
         "of bins, is given). Each fit: its parameter with the Birge-scaled "
-        "error, chi2/dof and p-value; a rejected form (p < 0.003) has no error. Local slope: "
+        "error, chi2/dof and p-value; a rejected form (p < 0.003 or "
+        "chi2/dof > 2) has no error. Local slope: "
         "-d ln P / d rho of a weighted line through the lower and through the upper half of "
         "the fitted bins (in rho), and their difference (bootstrap over samples, the same "
         "resamples for both); an exponential has one slope everywhere, a "
@@ -1671,7 +1682,8 @@ def refresh_section(lats, refresh):
         L.append(
             f"Verdict (rule: 'of the order of N' if t/N lies in [{ORDER_N[0]:g}, "
             f"{ORDER_N[1]:g}] at every N and t/N ~ N^z with |z| + 2 SE <= {Z_TOL:g}, z from "
-            "a weighted fit of ln(t/N) against ln N over the sizes reached, not rejected; "
+            "a weighted fit of ln(t/N) against ln N over the sizes reached, not rejected, or, "
+            f"where that fit is rejected, t/N within N^(+-{Z_TOL:g}) over the range of N; "
             "else 'drifting with N'):"
         )
         L.append("")
@@ -1681,7 +1693,8 @@ def refresh_section(lats, refresh):
                 errs = [refresh[key][n][(k, lv)][1] for n in lat.sizes]
                 fit = n_exponent(lat.sizes, vals, errs)
                 text = fit.describe("z") if fit is not None else "z: n/a"
-                L.append(f"- k = {k}, fraction {lv:g}: {text}; {order_word(vals, fit)}")
+                word = order_word(vals, fit, lat.sizes)
+                L.append(f"- k = {k}, fraction {lv:g}: {text}; {word}")
     L += [
         "",
         "Reading: 'until on average all sites have been refreshed a few times, a number of "

@@ -13,8 +13,8 @@ alpha = 1/log(2). Writes hierarchical.png, time_scale.png, README.md and claims.
 opening with the same findings block, made from the same verdict structures as the tables.
 
 The statistics (jaxshear.analysis): collapses against their split-half null
-(collapse_test); fits with chi^2, dof and p-value, rejected at p < 0.003 with no error
-quoted; points of one run's curve share samples, so the exponent alpha between successive
+(collapse_test); fits with chi^2, dof and p-value, rejected at p < 0.003 or chi2/dof > 2
+with no error quoted; points of one run's curve share samples, so the exponent alpha between successive
 sizes is tested with its bootstrap covariance and the power-law sums with a p-value
 calibrated by a bootstrap of the samples. Every bootstrap resamples samples, with seed 0.
 """
@@ -690,16 +690,33 @@ def findings(an: Analysis) -> dict:
 
         measured = "not rejected: " + (", ".join(short(f) for f in accepted) or "none")
         if rejected:
-            measured += "; rejected (p < 0.003): " + ", ".join(
+            measured += "; rejected (p < 0.003 or chi2/dof > 2): " + ", ".join(
                 f.label.split(" = ", 1)[1] for f in rejected
             )
         verdict = vanishing_verdict(forms)
         detail = ""
-        if verdict == CANNOT_DECIDE and len(accepted) >= 2:
-            pred = [f.ahead for f in accepted]
+        # the forms a longer run must tell apart: those not rejected, and where none of
+        # them vanishes, the vanishing form that came closest (least chi2/dof)
+        rivals = list(accepted)
+        if not any(f.limit == (0.0, 0.0) for f in accepted):
+            closest = sorted(
+                (f for f in rejected if f.limit == (0.0, 0.0) and np.isfinite(f.ahead)),
+                key=lambda f: f.fit.chi2_dof,
+            )
+            rivals += closest[:1]
+        if verdict == CANNOT_DECIDE and len(rivals) >= 2:
+            pred = [f.ahead for f in rivals]
             need, error, scatter = decisive_samples(an, use, max(pred) - min(pred))
+            which = (
+                "the forms not rejected"
+                if len(accepted) == len(rivals)
+                else " and ".join(
+                    f.label.split(" = ", 1)[1] + (" (rejected)" if f.fit.rejected else "")
+                    for f in rivals
+                )
+            )
             detail = (
-                f"the forms not rejected predict e({an.n_ahead}) = {min(pred):.3f} to "
+                f"{which} predict e({an.n_ahead}) = {min(pred):.3f} to "
                 f"{max(pred):.3f}; a run at n = {an.n_ahead}, N = "
                 f"{an.scene.segments**an.n_ahead}, measuring e to +- {error:.2g}, about {need} "
                 f"samples at the scatter of n = {scatter}, would tell them apart"
@@ -892,7 +909,8 @@ def rules_paragraph(an: Analysis, n_boot: int) -> str:
         f"samples of every curve, {SPLITS} splits, seed 0, so the correlations along a curve "
         "are the data's own): it collapses when S lies within the null's 95 % range, does not "
         "beyond its 99.7 %, and cannot be decided between. A fit reports chi2/dof and its "
-        "p-value; a form with p < 0.003 is rejected and quoted with no error (accepted ones "
+        "p-value; a form with p < 0.003 or "
+        "chi2/dof > 2 is rejected and quoted with no error (accepted ones "
         "carry Birge-scaled errors). Different n are independent runs; points of one run's "
         "curve share samples, so the exponent alpha between sizes is tested with its bootstrap "
         "covariance and the power-law sums with a p-value calibrated by the bootstrap (the "
@@ -1344,7 +1362,7 @@ def figure(an: Analysis, partial, path):
     lo, hi = WINDOWS[-1]
     ax.set_xlabel("generations n")
     ax.set_ylabel(f"effective exponent, {lo:g} <= t/N <= {hi:g}")
-    ax.set_title("forms not rejected (p >= 0.003)", fontsize=8)
+    ax.set_title("forms not rejected (p >= 0.003, chi2/dof <= 2)", fontsize=8)
     ax = axes[1, 2]
     a = an.alpha
     if a is not None:

@@ -1047,7 +1047,8 @@ def crossover_section(meas, comp, mob, half, scan, gaps, sizes):
         "",
         "The sizes are independent runs. Rule: a crossover depends on N when the chi^2 test "
         "that the sizes share one value, with each size's stat and syst in quadrature, "
-        "rejects it (p < 0.003); otherwise the N-dependence cannot be decided from these "
+        "rejects it (p < 0.003 or "
+        "chi2/dof > 2); otherwise the N-dependence cannot be decided from these "
         "data. The power law T ~ N^z is fitted with the stat errors; z from each "
         "interpolation's values gives its systematic.",
         "",

@@ -45,6 +45,7 @@ from jaxshear.analysis.crossings import (
 )
 from jaxshear.analysis.exponents import LocalExponents, drift_test, local_exponents, sliding
 from jaxshear.analysis.fits import (
+    CHI2_DOF_REJECT,
     P_REJECT,
     Fit,
     bootstrap_covariance,
@@ -98,6 +99,7 @@ from jaxshear.analysis.series import (
 
 __all__ = [
     "CANNOT_DECIDE",
+    "CHI2_DOF_REJECT",
     "COLLAPSES",
     "DOES_NOT_COLLAPSE",
     "METHODS",

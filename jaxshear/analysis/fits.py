@@ -1,5 +1,6 @@
 """Fits that say when they fail: every fit returns chi^2, its degrees of freedom and its
-p-value; a form with p < :data:`P_REJECT` is rejected and its parameters carry no error;
+p-value; a form with p < :data:`P_REJECT` or chi^2/dof > :data:`CHI2_DOF_REJECT` is
+rejected and its parameters carry no error;
 an accepted one carries the Birge-scaled error (the plain error times sqrt(chi^2/dof) when
 that exceeds 1). Errors may be given per point (independent points) or as a covariance
 matrix (points of one run's curve share samples: :func:`mean_covariance` or
@@ -19,6 +20,7 @@ import numpy as np
 from scipy import optimize, stats
 
 P_REJECT = 0.003  # a form whose chi^2 has a p-value below this is rejected (3 sigma)
+CHI2_DOF_REJECT = 2.0  # ... and so is one with chi^2/dof above this (few degrees of freedom)
 
 
 def p_value(chi2: float, dof: int) -> float:
@@ -59,8 +61,12 @@ class Fit:
 
     @property
     def rejected(self) -> bool:
-        """True when p < :data:`P_REJECT`: the form does not describe the data."""
-        return bool(np.isfinite(self.p_value) and self.p_value < P_REJECT)
+        """True when p < :data:`P_REJECT` or chi^2/dof > :data:`CHI2_DOF_REJECT`: the form
+        does not describe the data (with few degrees of freedom the second is the
+        stricter: chi^2/dof = 2.4 at 7 dof has p = 0.018)."""
+        if self.dof <= 0 or not np.isfinite(self.p_value):
+            return False
+        return bool(self.p_value < P_REJECT or self.chi2_dof > CHI2_DOF_REJECT)
 
     @property
     def birge(self) -> float:
