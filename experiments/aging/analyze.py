@@ -1261,8 +1261,12 @@ def findings(lats, qres, across, drift, inhom_ok, jumps, law, bands, flat, refre
             f"-d ln P / d rho grows from {span(low)} in the lower to {span(high)} in the "
             "upper half of each N's densities",
             jw,
-            "of the four forms only " + (", ".join(accepted) if accepted else "none") + " is "
-            "not rejected",
+            (
+                f"of the four forms only {', '.join(accepted)} is not rejected"
+                if accepted
+                else "each of the four forms is rejected at every N; the verdict rests on the "
+                "slopes"
+            ),
         )
     )
     rows_rho, lw = law
