@@ -393,9 +393,9 @@ def _after_run(args, ds, out) -> int:
 def _write_figures(ds, png: Path) -> None:
     """The figures of a result: observables (PNG), snapshots and the two-time panels
     (PNG-snapshots, PNG-aging) where the result has them."""
-    from jaxshear.plots import PANELS, plot_aging, plot_observables, plot_snapshots
+    from jaxshear.plots import panels, plot_aging, plot_observables, plot_snapshots
 
-    if any(n in ds.data_vars for n in PANELS):
+    if panels(ds, "observables"):
         print(f"wrote {plot_observables(ds, png)}")
     for suffix, plot in (("-snapshots", plot_snapshots), ("-aging", plot_aging)):
         made = plot(ds, png.with_name(png.stem + suffix + ".png"))

@@ -8,6 +8,7 @@ docs/model.md ("Time and observables"); only what is asked: docs/scenes.md.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 from typing import NamedTuple
 
@@ -15,11 +16,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxshear import cells, hierarchical, observables, rng, thermal, transfer
+from jaxshear import cells, hierarchical, observables, refresh, rng, thermal, transfer
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.distributions import UNIFORM, Family
 from jaxshear.lattice import Lattice, check_ends
-from jaxshear.observables import DEFAULT, Step, check_observables, records_for
+from jaxshear.observables import DEFAULT, Observable, Step
 
 OBJECTIVES = ("min", "max")
 CHOICE = transfer.CHOICE_DTYPE
@@ -35,11 +36,13 @@ class Model:
     maximising problem, e.g. last-passage percolation).
     start_row, end_row: None (free end) or the row the band must start (x = 0) / end
     (x = L - 1) in: point-to-line with start_row only, point-to-point with both.
+    refresh_width: the refresh rule (:mod:`jaxshear.refresh`): 0, the band's cells (the
+    paper); w > 0, also the w sites on either side of the band's site in each column.
     """
 
     lattice: Lattice
     arithmetic: Arithmetic = dataclasses.field(default_factory=Arithmetic)
-    observables: tuple[str, ...] = DEFAULT
+    observables: tuple[Observable, ...] = DEFAULT
     initial: Family = UNIFORM
     refresh: Family = UNIFORM
     objective: str = "min"
@@ -47,17 +50,16 @@ class Model:
     end_row: int | None = None
     waiting_times: tuple[int, ...] = ()
     temperature: float = 0.0
-    # the definitions the names resolved to when the model was made (observables and the
-    # carries they read): part of the model's identity, so that compiled kernels, cached
-    # per model, are never reused for another definition registered under the same name
-    definitions: tuple = dataclasses.field(init=False, repr=False, default=())
+    refresh_width: int = 0
 
     def __post_init__(self) -> None:
         lat, arith = self.lattice, self.arithmetic
         object.__setattr__(self, "temperature", self._checked_temperature())
-        object.__setattr__(self, "observables", check_observables(self.observables, lat))
-        object.__setattr__(self, "definitions", observables.definitions(self.observables))
+        object.__setattr__(self, "observables", observables.resolve(self.observables, lat))
         object.__setattr__(self, "waiting_times", self._checked_waiting_times())
+        if isinstance(self.refresh_width, np.integer):
+            object.__setattr__(self, "refresh_width", int(self.refresh_width))
+        self.zone.check(lat)
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
         if self.initial.grid(arith.bits) != self.refresh.grid(arith.bits):
@@ -99,21 +101,37 @@ class Model:
         tw = tuple(int(v) for v in tw)
         if any(b <= a for a, b in itertools.pairwise(tw)):
             raise ValueError(f"waiting_times must increase strictly, got {list(tw)}")
-        needs = [o.name for o in observables.entries(self.observables) if o.waiting_times]
+        needs = [o.name for o in self.observables if o.waiting_times]
         if needs and not tw:
             raise ValueError(f"{', '.join(needs)} need waiting times (waiting_times is empty)")
         if tw and not needs:
             return ()  # no observable reads them: the same model as without
         return tw
 
+    def __hash__(self) -> int:
+        """The hash of the fields, computed once (a model keys the kernel caches and the
+        values' cached forms, looked up per recorded entry); not pickled, since a string's
+        hash differs between processes."""
+        h = self.__dict__.get("_hash")
+        if h is None:
+            h = hash(tuple(getattr(self, f.name) for f in dataclasses.fields(self)))
+            self.__dict__["_hash"] = h
+        return h
+
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k != "_hash"}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+
     # --- the value map: stored numbers <-> levels <-> densities ---------------------------
-    @property
+    @functools.cached_property
     def grid(self) -> tuple[int, int]:
         """(k, 2c): a level m stands for the density (m + c) / 2**k."""
         k, c = self.refresh.grid(self.arithmetic.bits)
         return k, int(2 * c)
 
-    @property
+    @functools.cached_property
     def max_level(self) -> int:
         bits = self.arithmetic.bits
         return max(self.initial.max_level(bits), self.refresh.max_level(bits))
@@ -255,70 +273,72 @@ class Model:
         k = band.k.astype(CHOICE)
         return transfer.Band(j=band.j, k=k, energy=energy, cells=stored, log_z=log_z)
 
-    # --- what the observables need (their registry: jaxshear.observables) ---------------
     @property
-    def entries(self) -> tuple[observables.Observable, ...]:
-        return observables.entries(self.observables)
+    def zone(self) -> refresh.Zone:
+        """The refresh rule: the cells refreshed after each step's band is found."""
+        return refresh.Zone(self.refresh_width)
+
+    @property
+    def refreshed_fraction(self) -> float:
+        """The fraction of the lattice's cells refreshed per step (the homogeneous null
+        models' f: :func:`jaxshear.analysis.homogeneous_age_distribution`)."""
+        return self.zone.fraction(self.lattice)
+
+    # --- what the observables need (their definitions: jaxshear.observables) ----------
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The names of the model's observables, in canonical order."""
+        return tuple(o.name for o in self.observables)
+
+    def observable(self, name: str) -> Observable:
+        """The model's definition of the observable ``name``."""
+        for o in self.observables:
+            if o.name == name:
+                return o
+        raise KeyError(f"the model has no observable {name!r}; it has {self.names}")
 
     @property
     def records(self) -> tuple[str, ...]:
-        return records_for(self.observables)
+        return tuple(o.record for o in self.observables)
 
     @property
     def record_shapes(self) -> dict[str, tuple[int, ...]]:
         """Extra dimensions of each record's entry per step (an observable's moments last)."""
-        return {o.record: o.record_shape_of(self) for o in self.entries}
+        return {o.record: o.record_shape_of(self) for o in self.observables}
 
     @property
     def missing_records(self) -> tuple[str, ...]:
         """The records with no value at t = 0 (they compare with the previous band)."""
-        return tuple(o.record for o in self.entries if o.missing_at_zero)
+        return tuple(o.record for o in self.observables if o.missing_at_zero)
 
     @property
     def point_records(self) -> tuple[str, ...]:
         """The records of the observables computed at the recorded grid points only."""
-        return tuple(o.record for o in self.entries if o.at_points)
+        return tuple(o.record for o in self.observables if o.at_points)
 
     @property
     def record_width(self) -> int:
         """Integers recorded per sample and step, over all records."""
-        return sum(o.width_of(self) for o in self.entries)
+        return sum(o.width_of(self) for o in self.observables)
 
     @property
     def value_width(self) -> int:
         """Values per sample and grid point, over all observables (a record's moments
         reduce to one value)."""
-        return sum(o.value_width_of(self) for o in self.entries)
+        return sum(o.value_width_of(self) for o in self.observables)
 
     @property
     def carries(self) -> tuple[observables.Carry, ...]:
-        return observables.carries_of(self.observables)
+        """The carries the model's observables read (each once)."""
+        return observables.carry_list(self.observables)
 
     @property
     def max_record(self) -> int:
         """An upper bound of any single record of one step."""
         lat = self.lattice
         bounds = [lat.n_cells * max(self.max_level, lat.width)]
-        bounds += [o.bound(self) for o in self.entries if o.bound is not None]
+        bounds += [o.bound(self) for o in self.observables if o.bound is not None]
         return max(bounds)
-
-    @property
-    def scale(self) -> observables.Scale:
-        lat = self.lattice
-        free = (
-            {"free": observables.free_energy_form(self)}
-            if "free_energy" in self.observables
-            else {}
-        )
-        return observables.Scale(
-            self.grid,
-            lat.band_cells,
-            lat.n_cells - lat.band_cells,
-            lat.length,
-            lat.length - 1 if lat.has_bond_steps else lat.length,
-            self.max_level,
-            **free,
-        )
 
 
 class State(NamedTuple):
@@ -531,7 +551,7 @@ def records_of(
     them at the grid points, :meth:`jaxshear.hostloop._BatchRun.advance`)."""
     step = Step(model, state.carry, band, band_sum, t=t, field=state.field)
     out = {}
-    for o in model.entries:
+    for o in model.observables:
         if o.at_points and not at_points:
             out[o.record] = jnp.zeros(o.record_shape_of(model), jnp.int64)
         else:
@@ -553,14 +573,19 @@ def measure(model: Model, state: State, t=None, key=None):
 
 
 def draw(model: Model, key, t) -> jax.Array:
-    """Levels m (uint32) of the fresh draws for the band cells at step t."""
-    return model.draw(rng.refresh_words(key, t, model.lattice.band_cells), "refresh")
+    """Levels m of the fresh draws for the refreshed cells at step t (the band's first:
+    :meth:`jaxshear.refresh.Zone.words`)."""
+    return model.draw(model.zone.words(model.lattice, key, t), "refresh")
 
 
-def advance(model: Model, state: State, band: transfer.Band, band_sum, new_levels, t=None) -> State:
-    """The state after the band's refresh at step ``t``, except the field (see
-    :func:`refresh_field`): each carry's ``update``."""
-    step = Step(model, state.carry, band, band_sum, new_levels, t)
+def advance(
+    model: Model, state: State, band: transfer.Band, band_sum, new_levels, t=None, old_sum=None
+) -> State:
+    """The state after the refresh at step ``t``, except the field (see
+    :func:`refresh_field`): each carry's ``update`` (``new_levels``: the refreshed cells'
+    fresh levels; ``old_sum``: their level sum before, the band's ``band_sum`` unless
+    the refresh zone is wider than the band)."""
+    step = Step(model, state.carry, band, band_sum, new_levels, t, old_sum=old_sum)
     carry = {}
     for c in model.carries:
         carry.update(c.update(step))
@@ -610,32 +635,37 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
     each sample's band B_t, record the requested observables, refresh B_t's cells. This is
     the one definition of the dynamics, for every lattice; :func:`step` runs it on a batch
     of one."""
-    lat, how = model.lattice, finder(model)
+    lat, how, zone = model.lattice, finder(model), model.zone
     axes = batch_axes(model, state)
     band, found = jax.vmap(lambda st, k: how.find(model, st, k, t), in_axes=(axes, 0))(state, keys)
-    index = _batch_index(jax.vmap(lambda b: band_index(lat, b))(band), how.field_axis)
-    new_levels = jax.vmap(lambda k: draw(model, k, t))(keys)
+    refreshed = jax.vmap(lambda b: zone.index(lat, b))(band)  # the band's cells first
+    index = _batch_index(refreshed, how.field_axis)
+    new_levels = jax.vmap(lambda k: draw(model, k, t))(keys)  # (B, refreshed cells)
     levels = None  # the old levels of the band's cells: float modes need them (exact mode
     if not model.arithmetic.exact:  # has their sum in the band's energy)
         levels = how.band_levels(model, state, found, index)  # (B, cells)
     band_sum = jax.vmap(lambda b, lv: band_sum_of(model, b, lv))(band, levels)
+    old_sum = band_sum  # the refreshed cells' level sum before the refresh
+    if zone.width:  # and the zone's cells beside the band
+        beside = tuple(i[:, lat.band_cells :] for i in index)
+        old_sum = band_sum + jnp.sum(model.decode(state.field[beside]), axis=1)
     records = jax.vmap(
         lambda st, b, s: records_of(model, st, b, s, t, at_points=False), in_axes=(axes, 0, 0)
     )(state, band, band_sum)
     new = jax.vmap(
-        lambda st, b, s, lv: advance(model, st, b, s, lv, t),
-        in_axes=(axes, 0, 0, 0),
+        lambda st, b, s, lv, o: advance(model, st, b, s, lv, t, o),
+        in_axes=(axes, 0, 0, 0, 0),
         out_axes=axes,
-    )(state, band, band_sum, new_levels)
+    )(state, band, band_sum, new_levels, old_sum)
     written = [c for c in model.carries if c.write is not None]
-    if written:  # carries with field-shaped leaves, at the band's cells (at batch level)
-        at = _batch_index(jax.vmap(lambda b: band_index(lat, b))(band), 0)
+    if written:  # carries with field-shaped leaves, at the refreshed cells (batch level)
+        at = _batch_index(refreshed, 0)
         carry = dict(new.carry)
         for c in written:
             carry.update(c.write(model, carry, at, t, new_levels))
         new = new._replace(carry=carry)
-    # the band's cells get their fresh levels, and what the lattice derives from the field
-    # (the hierarchical pyramid) follows them (at batch level: Recursion)
+    # the refreshed cells get their fresh levels, and what the lattice derives from the
+    # field (the hierarchical pyramid) follows them (at batch level: Recursion)
     new = how.refresh(model, new, found, index, new_levels)
     return new, records
 

@@ -49,6 +49,7 @@ def make_model(
     end_row=None,
     waiting_times=(),
     temperature=0.0,
+    refresh_width=0,
 ) -> Model:
     """The validated Model of the keyword form of :func:`jaxshear.simulate` (the refresh
     law defaults to the initial one)."""
@@ -63,6 +64,7 @@ def make_model(
         end_row=end_row,
         waiting_times=waiting_times,
         temperature=temperature,
+        refresh_width=refresh_width,
     )
 
 

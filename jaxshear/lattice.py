@@ -212,7 +212,7 @@ class Lattice:
     def n_steps(self) -> int:
         return len(self.steps)
 
-    @property
+    @functools.cached_property
     def compact_width(self) -> int:
         """Wc: lattice sites per column."""
         return self.geometry.compact_width(self.width)
@@ -221,14 +221,21 @@ class Lattice:
     def is_bond(self) -> bool:
         return self.disorder == "bond"
 
-    @property
+    @functools.cached_property
     def band_cells(self) -> int:
         """Cells (sites or bonds) on one band: L or L - 1."""
         if self.is_hierarchical:
             return self.length  # s**n bonds, one per column
         return self.length - 1 if self.is_bond else self.length
 
-    @property
+    @functools.cached_property
+    def positions(self) -> int:
+        """A band's positions, where two bands are compared (the Hamming distance):
+        columns for sites and on the hierarchical lattice, bond positions (L - 1) for
+        bonds of the square and tilted lattices."""
+        return self.length - 1 if self.has_bond_steps else self.length
+
+    @functools.cached_property
     def n_cells(self) -> int:
         """Cells (sites or bonds) of the lattice."""
         sites = self.length * self.compact_width

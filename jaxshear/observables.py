@@ -12,7 +12,10 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import math
+import types
+import warnings
 from collections.abc import Callable
 from fractions import Fraction
 
@@ -30,17 +33,31 @@ class Step:
     (``carry``, a dict), the band B_t (``band``: a :class:`jaxshear.transfer.Band`, rows
     ``j`` and steps ``k``), its level sum ``band_sum`` (int64), the step ``t`` (None where
     no step is being taken), for the updates of the carries after the refresh, the band's
-    fresh levels ``new_levels`` (None while measuring), and the stored field ``field``
+    fresh levels ``new_levels`` of the refreshed cells (the band's first; None while
+    measuring) with ``old_sum``, their level sum before the refresh (the band's unless the
+    refresh zone is wider: :mod:`jaxshear.refresh`), and the stored field ``field``
     (internal layout; for the observables computed at the grid points only, ``at_points``:
     None in the time step)."""
 
-    __slots__ = ("at_point", "band", "band_sum", "carry", "field", "model", "new_levels", "t")
+    __slots__ = (
+        "at_point", "band", "band_sum", "carry", "field", "model", "new_levels", "old_sum", "t",
+    )  # fmt: skip
 
     def __init__(
-        self, model, carry: dict, band, band_sum, new_levels=None, t=None, at_point=None, field=None
+        self,
+        model,
+        carry: dict,
+        band,
+        band_sum,
+        new_levels=None,
+        t=None,
+        at_point=None,
+        field=None,
+        old_sum=None,
     ):
         self.model, self.carry, self.band = model, carry, band
         self.band_sum, self.new_levels, self.t = band_sum, new_levels, t
+        self.old_sum = band_sum if old_sum is None else old_sum
         self.at_point = at_point  # whether t is a recorded grid point (None: it is)
         self.field = field
 
@@ -58,10 +75,11 @@ class Carry:
     nbytes(model) -> device bytes of the leaves of one sample. Leaf names are unique over
     all carries (they name the checkpoint's arrays ``state.<leaf>``).
     write(model, leaves, index, t, new_levels) -> leaves: for carries with field-shaped
-    leaves, their update at the band's cells at step t, at batch level (``leaves``: the
+    leaves, their update at the refreshed cells at step t (the band's, and the refresh
+    zone's beside it: :mod:`jaxshear.refresh`), at batch level (``leaves``: the
     batch's, sample axis first, after ``update``; ``index``: one integer array per axis of
     a sample's field, sample indices first, each (samples, cells); ``new_levels``: the
-    band's fresh integer levels, (samples, cells)), written without a scatter
+    refreshed cells' fresh integer levels, (samples, cells)), written without a scatter
     (:func:`jaxshear.cells.write`), which would keep XLA from compiling the steps of a
     chunk into one kernel.
     memory(model) -> None, or a phrase that says what its bytes are and what sets them
@@ -87,21 +105,29 @@ class Dim:
     units: str = "1"
 
 
-NO_FREE_ENERGY = (0, Fraction(0), Fraction(0), 1)  # Scale.free without free_energy
-
-
 @dataclasses.dataclass(frozen=True)
-class Scale:
-    """What the host needs to turn summed records into values: grid = (k, 2c) of the
-    levels, the cells on and off the band, the number of columns."""
+class Panel:
+    """Where and how an observable is drawn (:mod:`jaxshear.plots`).
 
-    grid: tuple[int, int]
-    band_cells: int
-    off_cells: int
-    length: int
-    positions: int = 0  # a band's positions: columns for sites, bond positions for bonds
-    max_level: int = 0  # the largest level of the model's laws
-    free: tuple = NO_FREE_ENERGY  # the free energy's form (free_energy_form), when asked
+    figure: "observables" (one panel against t/N, a curve per size, Figs. 2-3) or "aging"
+    (two-time: a curve per waiting time, a row per size).
+    label: the y label (the observables figure) or the symbol (aging: "q" for q(t_w, t)).
+    yscale: "log", or "symlog" (linear near 0, for a variable that can change sign).
+    transform(mean, N) and error(sem, N): what is plotted of the mean and of its standard
+    error (None: as they are).
+    relabel(lo, hi, mean, objective): the label of the derived variable the panel shows
+    when the law is not the paper's uniform one or the objective is "max" (None: the
+    panel shows the observable itself, never a derived variable).
+    against_tw: the aging figure draws a second panel against (t - t_w) / t_w.
+    """
+
+    figure: str
+    label: str
+    yscale: str = "log"
+    transform: Callable | None = None
+    error: Callable | None = None
+    relabel: Callable | None = None
+    against_tw: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,14 +149,15 @@ class Observable:
     ``shape + (len(moments),)`` with moments).
     compute(step) -> its record for the band of one step (int64, the shape of ``dims``,
     with a last axis of its moments if it has them).
-    value(raw_sum, count, scale) -> the mean over ``count`` steps from the summed record
-    (Python ints in, a float out: formed exactly and rounded once); with moments,
+    value(raw_sum, count, model) -> the mean over ``count`` steps from the summed record
+    (Python ints in, a float out: formed exactly and rounded once; ``model``: the
+    :class:`jaxshear.dynamics.Model` the record was computed for); with moments,
     ``raw_sum`` is the tuple of the summed moments of one entry (Python ints) and the
     value reduces them to one number.
     moments: names of the integer sums an entry's value is formed from (a last axis of the
     record, not of the value: the record of an entry is several exact sums, e.g. the
     moments of a correlation), or a callable(model) -> them; () for one sum per entry.
-    carries: names of the :class:`Carry` entries it reads. dims: its extra dimensions, or
+    carries: the :class:`Carry` definitions it reads. dims: its extra dimensions, or
     a callable(model) -> them (dimensions set by the model, e.g. its waiting times).
     missing_at_zero: it compares with the previous band (no value at t = 0).
     first_step(model): None, or the first step of every entry (an int array of the
@@ -142,7 +169,11 @@ class Observable:
     its window averages are missing.
     lattices: the lattices it is defined on. bound(model): an upper bound of one step's
     record (None: the cells times the larger of the top level and the width).
-    derived: variables derived from its mean.
+    derived: variables derived from its mean. panel: where a figure draws it
+    (:class:`Panel`; None: in no figure).
+
+    An observable is a value: a model holds the definitions themselves, so that what is
+    compiled for a model is what the model computes. Its ``repr`` is its name.
     """
 
     name: str
@@ -152,7 +183,7 @@ class Observable:
     record: str
     compute: Callable
     value: Callable
-    carries: tuple[str, ...] = ()
+    carries: tuple[Carry, ...] = ()
     dims: tuple[Dim, ...] = ()
     missing_at_zero: bool = False
     lattices: tuple[str, ...] = ("square", "tilted", "hierarchical")
@@ -162,6 +193,10 @@ class Observable:
     waiting_times: bool = False
     at_points: bool = False
     moments: tuple[str, ...] | Callable = ()
+    panel: Panel | None = None
+
+    def __repr__(self) -> str:
+        return f"Observable({self.name!r})"
 
     def moments_of(self, model=None) -> tuple[str, ...]:
         if callable(self.moments):
@@ -209,7 +244,7 @@ def _total_init(model, levels):
 
 def _total_update(step: Step):
     new = jnp.sum(step.new_levels.astype(jnp.int64))
-    return {"total": step.carry["total"] + new - step.band_sum}
+    return {"total": step.carry["total"] + new - step.old_sum}
 
 
 def _band_init(model, levels):
@@ -277,8 +312,8 @@ def _unchanged(leaves: tuple[str, ...]) -> Callable:
 
 def _times_write(model, leaves, index, t, new_levels=None):
     """Per waiting time, the cells refreshed for the first time since t_w (those of this
-    step's band whose last refresh came before t_w), then the band's cells get t. One read
-    of the band's cells, and a write that depends on it (max(old, t) = t, old < t): XLA
+    step's refreshed cells whose last refresh came before t_w), then those cells get t. One
+    read of the refreshed cells, and a write that depends on it (max(old, t) = t, old < t): XLA
     then orders the read before the in-place write instead of copying the array."""
     old = leaves["last_refresh"][index]  # (samples, cells)
     tw = jnp.asarray(model.waiting_times, jnp.int64)[None, :, None]
@@ -319,7 +354,7 @@ def _counts_init(model, levels):
 
 def _counts_write(model, leaves, index, t, new_levels=None):
     """The cells whose count of refreshes reaches k with this step's refresh, and the
-    counts of the band's cells one up."""
+    counts of the refreshed cells one up."""
     new = leaves["refresh_count"][index] + 1  # (samples, cells)
     k = jnp.asarray(REFRESH_K, jnp.int32)[None, :, None]
     reached = jnp.sum(new[:, None, :] == k, axis=2, dtype=jnp.int64)
@@ -397,8 +432,8 @@ def _slots_init(model, levels):
 
 
 def _slots_write(model, leaves, index, t, new_levels):
-    """The band's fresh levels into the slot of step t (the first waiting time after t):
-    one read of the band's cells there and a write that depends on it (after the last
+    """The refreshed cells' fresh levels into the slot of step t (the first waiting time
+    after t): one read of those cells there and a write that depends on it (after the last
     waiting time the read levels are written back: nothing changes), so that XLA writes
     in place. O(L) per step whatever the number of waiting times."""
     tw = jnp.asarray(model.waiting_times, jnp.int64)
@@ -458,15 +493,15 @@ def _correlation(step: Step):
     return jax.lax.fori_loop(0, step.field.shape[0], column, out)  # (waiting times, moments)
 
 
-def correlation_value(raw, count: int, scale: Scale) -> float:
+def correlation_value(raw, count: int, model) -> float:
     """C(t_w, t) of one sample from its moments at one step (``count`` 1; NaN for the sums
     over a window, which give no correlation): the connected correlation over the n cells,
     [n sum ab - sum a sum b] / [n sum a**2 - (sum a)**2], numerator and denominator in
     Python integers, rounded once; NaN where the field at t_w is uniform (denominator 0)."""
     if count != 1:
         return math.nan
-    n = scale.band_cells + scale.off_cells
-    h, p = level_split(scale.max_level, n)
+    n = model.lattice.n_cells
+    h, p = level_split(model.max_level, n)
     sa, sb, *rest = (int(r) for r in raw)
     n_aa = p * (p + 1) // 2
     aa, ab = rest[:n_aa], rest[n_aa:]
@@ -524,10 +559,8 @@ JUMP_FRACTION = (1, 2)  # a jump: B_t differs from B_{t-1} at more than 1/2 of i
 def _is_jump(step: Step):
     """1 if B_t differs from B_{t-1} at more than half of the band's positions (the
     Hamming distance's positions), else 0."""
-    lat = step.lattice
-    positions = lat.length - 1 if lat.has_bond_steps else lat.length
     a, b = JUMP_FRACTION
-    return (b * _hamming(step) > a * positions).astype(jnp.int64)
+    return (b * _hamming(step) > a * step.lattice.positions).astype(jnp.int64)
 
 
 def _jump(step: Step):
@@ -586,29 +619,30 @@ def _from_waiting_times(model) -> np.ndarray:
     return np.asarray(model.waiting_times, np.int64)
 
 
-def per_cell(raw: int, count: int, scale: Scale) -> float:
+def per_cell(raw: int, count: int, model) -> float:
     """The mean fraction of the lattice's cells."""
-    return raw / (count * (scale.band_cells + scale.off_cells))
+    return raw / (count * model.lattice.n_cells)
 
 
-def not_per_cell(raw: int, count: int, scale: Scale) -> float:
+def not_per_cell(raw: int, count: int, model) -> float:
     """1 minus the mean fraction of the lattice's cells."""
-    n = scale.band_cells + scale.off_cells
+    n = model.lattice.n_cells
     return (count * n - raw) / (count * n)
 
 
-def per_position(raw: int, count: int, scale: Scale) -> float:
-    """The mean fraction of the band's positions."""
-    return raw / (count * scale.positions)
+def per_position(raw: int, count: int, model) -> float:
+    """The mean fraction of the band's positions (columns for sites, bond positions for
+    bonds)."""
+    return raw / (count * model.lattice.positions)
 
 
-def per_step(raw: int, count: int, scale: Scale) -> float:
+def per_step(raw: int, count: int, model) -> float:
     """The plain mean over the steps."""
     return raw / count
 
 
-def per_step_and_column(raw: int, count: int, scale: Scale) -> float:
-    return raw / (count * scale.length)
+def per_step_and_column(raw: int, count: int, model) -> float:
+    return raw / (count * model.lattice.length)
 
 
 def density_of(cells: str) -> Callable:
@@ -616,9 +650,10 @@ def density_of(cells: str) -> Callable:
     sum: a level m stands for (m + c) / 2**k, so n cells of level sum S have the mean
     density (2 S + 2c n) / (2**(k + 1) n)."""
 
-    def value(raw: int, count: int, scale: Scale) -> float:
-        k, c2 = scale.grid
-        n = getattr(scale, cells)
+    def value(raw: int, count: int, model) -> float:
+        k, c2 = model.grid
+        lat = model.lattice
+        n = lat.band_cells if cells == "band_cells" else lat.n_cells - lat.band_cells
         return (2 * raw + c2 * n * count) / (2 ** (k + 1) * n * count)
 
     return value
@@ -646,7 +681,7 @@ BUILTIN = (
         record="offband_sum",
         compute=lambda step: step.carry["total"] - step.band_sum,
         value=density_of("off_cells"),
-        carries=("total",),
+        carries=(TOTAL,),
         derived=(
             Derived(
                 "mean_density_deficit",
@@ -655,6 +690,16 @@ BUILTIN = (
                     f"distance of the mean density off the band from its limit "
                     f"{ref:g} (the support's sup when minimising, inf when maximising)"
                 ),
+            ),
+        ),
+        panel=Panel(
+            "observables",
+            r"$1 - \langle\rho\rangle$",
+            transform=lambda m, n: 1 - m,
+            relabel=lambda lo, hi, mean, objective: (
+                rf"${hi:g} - \langle\rho\rangle$"
+                if objective == "min"
+                else rf"$\langle\rho\rangle - {lo:g}$"
             ),
         ),
     ),
@@ -667,8 +712,14 @@ BUILTIN = (
         record="hamming",
         compute=_hamming,
         value=per_step,
-        carries=("previous_band",),
+        carries=(PREVIOUS_BAND,),
         missing_at_zero=True,
+        panel=Panel(
+            "observables",
+            r"$d / N$",
+            transform=lambda m, n: m / n,
+            error=lambda s, n: s / n,
+        ),
     ),
     Observable(
         "band_density",
@@ -688,6 +739,17 @@ BUILTIN = (
                 ),
             ),
         ),
+        panel=Panel(
+            "observables",
+            r"$0.5 - \rho_{SB}$",
+            yscale="symlog",
+            transform=lambda m, n: 0.5 - m,
+            relabel=lambda lo, hi, mean, objective: (
+                rf"${mean:.4g} - \rho_{{SB}}$"
+                if objective == "min"
+                else rf"$\rho_{{SB}} - {mean:.4g}$"
+            ),
+        ),
     ),
     Observable(
         "band_jump",
@@ -698,7 +760,7 @@ BUILTIN = (
         record="jump",
         compute=_jump,
         value=per_step_and_column,
-        carries=("previous_band",),
+        carries=(PREVIOUS_BAND,),
         missing_at_zero=True,
         lattices=("square", "tilted"),
     ),
@@ -733,10 +795,11 @@ AGING = (
         record="overlap",
         compute=_overlap,
         value=per_position,
-        carries=("waiting_bands",),
+        carries=(WAITING_BANDS,),
         dims=_waiting_dims,
         first_step=_from_waiting_times,
         waiting_times=True,
+        panel=Panel("aging", "q", against_tw=True),
     ),
     Observable(
         "jump_rate",
@@ -747,7 +810,7 @@ AGING = (
         record="jumps",
         compute=_is_jump,
         value=per_step,
-        carries=("previous_band",),
+        carries=(PREVIOUS_BAND,),
         missing_at_zero=True,
     ),
     Observable(
@@ -759,7 +822,7 @@ AGING = (
         record="not_persistent",
         compute=lambda step: step.carry["refreshed_since"],
         value=not_per_cell,
-        carries=("refresh_times",),
+        carries=(REFRESH_TIMES,),
         dims=_waiting_dims,
         first_step=_from_waiting_times,
         waiting_times=True,
@@ -773,7 +836,7 @@ AGING = (
         record="age_histogram",
         compute=_age_histogram,
         value=per_cell,
-        carries=("refresh_times",),
+        carries=(REFRESH_TIMES,),
         dims=(Dim("age_bin", AGE_BINS, "lower edge 2**b of the age bin [2**b, 2**(b+1))"),),
         at_points=True,
     ),
@@ -786,7 +849,7 @@ AGING = (
         record="refreshed_at_least",
         compute=lambda step: step.carry["refreshed_at_least"],
         value=per_cell,
-        carries=("refresh_counts",),
+        carries=(REFRESH_COUNTS,),
         dims=(Dim("refreshes", REFRESH_K, "k: the cells refreshed at least k times"),),
     ),
     Observable(
@@ -798,13 +861,14 @@ AGING = (
         record="density_moments",
         compute=_correlation,
         value=correlation_value,
-        carries=("waiting_fields",),
+        carries=(WAITING_FIELDS,),
         dims=_waiting_dims,
         first_step=_from_waiting_times,
         waiting_times=True,
         at_points=True,
         moments=_correlation_moments,
         bound=_correlation_bound,
+        panel=Panel("aging", "C"),
     ),
 )
 
@@ -839,9 +903,9 @@ def _energy_excess(step: Step):
     return excess if step.model.objective == "min" else -excess
 
 
-def per_band_cell_density(raw: int, count: int, scale: Scale) -> float:
+def per_band_cell_density(raw: int, count: int, model) -> float:
     """A level difference per band cell as a density (the offset c cancels)."""
-    return raw / (count * scale.band_cells * 2 ** scale.grid[0])
+    return raw / (count * model.lattice.band_cells * 2 ** model.grid[0])
 
 
 def log_paths(model) -> float:
@@ -870,6 +934,7 @@ def free_energy_bits(model) -> int:
     return max(0, 53 - _free_energy_bound(model).bit_length())
 
 
+@functools.lru_cache(maxsize=64)
 def free_energy_form(model) -> tuple[int, Fraction, Fraction, int]:
     """(s, a n, T ln M, sign) of :func:`free_energy_value` (levels; ``a n`` the offset of
     the stored levels' energy from the cost's, for the n cells of a band)."""
@@ -904,12 +969,12 @@ def _free_energy(step: Step):
     return jnp.clip(jnp.rint(g * 2.0**s), 0, top).astype(jnp.int64)
 
 
-def free_energy_value(raw: int, count: int, scale: Scale) -> float:
+def free_energy_value(raw: int, count: int, model) -> float:
     """-T ln Z / L (+T ln Z / L with "max") in density units from the summed G 2**s:
     sign (G + a n - T ln M) / (2**k L), formed in fractions and rounded once."""
-    s, shift, t_ln_m, sign = scale.free
+    s, shift, t_ln_m, sign = free_energy_form(model)
     mean = Fraction(raw, count * 2**s)
-    return float(sign * (mean + shift - t_ln_m) / (2 ** scale.grid[0] * scale.length))
+    return float(sign * (mean + shift - t_ln_m) / (2 ** model.grid[0] * model.lattice.length))
 
 
 THERMAL = (
@@ -943,88 +1008,110 @@ BUILTIN = BUILTIN + AGING + THERMAL
 NAMES = tuple(o.name for o in BUILTIN)  # the built-in observables
 DEFAULT = ("mean_density", "hamming_distance", "band_density")  # the paper's figures
 
-# The registries, in canonical order (the order of registration).
-OBSERVABLES: dict[str, Observable] = {o.name: o for o in BUILTIN}
-CARRIES: dict[str, Carry] = {
-    c.name: c
-    for c in (TOTAL, PREVIOUS_BAND, WAITING_BANDS, REFRESH_TIMES, REFRESH_COUNTS, WAITING_FIELDS)
-}
+# The registry, in canonical order (the order of registration), and its read-only view:
+# names are resolved to definitions here, at the edges (a scene's TOML, jaxshear.model);
+# a model then holds the definitions themselves.
+_REGISTRY: dict[str, Observable] = {o.name: o for o in BUILTIN}
+OBSERVABLES = types.MappingProxyType(_REGISTRY)
+_SEEN: dict[str, Observable] = dict(_REGISTRY)  # every definition a name has had
 
 
 def names() -> tuple[str, ...]:
     """The registered observables in canonical order."""
-    return tuple(OBSERVABLES)
+    return tuple(_REGISTRY)
 
 
-def register(observable: Observable, *carries: Carry) -> None:
-    """Add an observable (and the carries it needs that are not registered yet): from now
-    on scenes, :func:`jaxshear.simulate`, the runner, the netCDF file and the checkpoints
-    know it. Its name and its record must be new."""
+def carry_list(observables) -> tuple[Carry, ...]:
+    """The carries the observables read, in the order they first name them; two carries
+    under one name must be one definition (their leaves name the checkpoint's arrays)."""
+    out: dict[str, Carry] = {}
+    for o in observables:
+        for c in o.carries:
+            if not isinstance(c, Carry):
+                raise TypeError(
+                    f"observable {o.name}: carries must be Carry definitions, got {c!r}"
+                )
+            if out.setdefault(c.name, c) is not c:
+                raise ValueError(
+                    f"observables: two carries are named {c.name!r} (one read by {o.name}); "
+                    "a carry's name must be unique"
+                )
+    return tuple(out.values())
+
+
+def register(observable: Observable) -> None:
+    """Add an observable (its carries are part of it): from now on scenes and
+    :func:`jaxshear.model` know its name. Its name and its record must not be registered;
+    a name registered before with another definition (and unregistered since) is taken
+    with a warning: models made before keep the definition they were made with."""
     if not isinstance(observable, Observable):
         raise TypeError(f"register: expected an Observable, got {type(observable).__name__}")
-    if observable.name in OBSERVABLES:
+    if observable.name in _REGISTRY:
         raise ValueError(f"register: observable {observable.name!r} is already registered")
-    if observable.record in {o.record for o in OBSERVABLES.values()}:
+    if observable.record in {o.record for o in _REGISTRY.values()}:
         raise ValueError(f"register: record {observable.record!r} is already registered")
-    for c in carries:
-        if c.name in CARRIES and CARRIES[c.name] is not c:
-            raise ValueError(f"register: carry {c.name!r} is already registered")
-    new = {c.name: c for c in carries}
-    for name in observable.carries:
-        if name not in CARRIES and name not in new:
-            raise ValueError(f"register: {observable.name} needs carry {name!r}, not given")
-    CARRIES.update(new)
-    OBSERVABLES[observable.name] = observable
+    carry_list((*_REGISTRY.values(), observable))  # carry names stay unique
+    before = _SEEN.get(observable.name)
+    if before is not None and before != observable:
+        warnings.warn(
+            f"register: {observable.name!r} was registered before with another definition; "
+            "models made before keep theirs, new ones get this one",
+            UserWarning,
+            stacklevel=2,
+        )
+    _SEEN[observable.name] = observable
+    _REGISTRY[observable.name] = observable
 
 
 def unregister(name: str) -> None:
-    """Remove an observable registered with :func:`register` (the built-in ones stay);
-    carries no other observable names go with it."""
-    if name in {o.name for o in BUILTIN}:
+    """Remove an observable registered with :func:`register` (the built-in ones stay)."""
+    if name in NAMES:
         raise ValueError(f"unregister: {name!r} is built in")
-    obs = OBSERVABLES.pop(name)
-    used = {c for o in OBSERVABLES.values() for c in o.carries}  # the built-in ones too
-    for c in obs.carries:
-        if c not in used:
-            CARRIES.pop(c, None)
+    _REGISTRY.pop(name)
 
 
 @contextlib.contextmanager
-def registered(observable: Observable, *carries: Carry):
+def registered(observable: Observable):
     """The observable registered for the duration of a ``with`` block."""
-    register(observable, *carries)
+    register(observable)
     try:
         yield observable
     finally:
         unregister(observable.name)
 
 
-def definitions(names) -> tuple:
-    """The registered definitions of the observables ``names`` and of the carries they
-    read, as they stand now: (observables, carries), each a tuple of the objects."""
-    obs = tuple(OBSERVABLES[n] for n in names)
-    carries = tuple(sorted({c for o in obs for c in o.carries}))
-    return obs, tuple(CARRIES[c] for c in carries)
-
-
-def check_observables(requested, lattice=None) -> tuple[str, ...]:
-    """Validated observable names in canonical order (defined on ``lattice`` if given)."""
-    if isinstance(requested, str):
+def resolve(requested, lattice=None) -> tuple[Observable, ...]:
+    """The definitions of the requested observables (names, looked up in the registry, or
+    :class:`Observable` definitions) in canonical order: the registry's order, then
+    definitions not registered in the order given. Checks that none repeats, that each
+    is defined on ``lattice`` (if given) and that two observables do not give one
+    dimension different coordinates."""
+    if isinstance(requested, str | Observable):
         requested = (requested,)
     requested = tuple(requested)
     known = names()
-    for n in requested:
-        if n not in OBSERVABLES:
+    found = []
+    for i, n in enumerate(requested):
+        if isinstance(n, Observable):
+            found.append(n)
+        elif isinstance(n, str) and n in _REGISTRY:
+            found.append(_REGISTRY[n])
+        elif isinstance(n, str):
             raise ValueError(f"observables: unknown observable {n!r}; known: {known}")
-    if len(set(requested)) != len(requested):
-        raise ValueError(f"observables must not repeat, got {requested}")
+        else:
+            raise ValueError(
+                f"observables[{i}] must be an observable's name or an Observable, got {n!r}"
+            )
+    listed = [o.name for o in found]
+    if len(set(listed)) != len(listed):
+        raise ValueError(f"observables must not repeat, got {tuple(listed)}")
+    order = {name: i for i, name in enumerate(known)}
+    found.sort(key=lambda o: (order.get(o.name, len(order)), listed.index(o.name)))
     if lattice is not None:
-        undefined = [
-            n for n in known if n in requested and lattice.kind not in OBSERVABLES[n].lattices
-        ]
+        undefined = [o.name for o in found if lattice.kind not in o.lattices]
         if undefined:
             verb = "is" if len(undefined) == 1 else "are"
-            where = sorted({k for n in undefined for k in OBSERVABLES[n].lattices})
+            where = sorted({k for o in found if o.name in undefined for k in o.lattices})
             why = (
                 "its rows are not periodic steps"
                 if lattice.kind == "hierarchical"
@@ -1035,35 +1122,27 @@ def check_observables(requested, lattice=None) -> tuple[str, ...]:
                 f"{lattice.kind} lattice ({why})"
             )
     dims: dict[str, Dim] = {}
-    for n in requested:
-        if callable(OBSERVABLES[n].dims):
+    for o in found:
+        if callable(o.dims):
             continue  # set by the model (checked where the model is made)
-        for d in OBSERVABLES[n].dims:
+        for d in o.dims:
             if dims.setdefault(d.name, d).values != d.values:
                 raise ValueError(
-                    f"observables: {n} gives dimension {d.name!r} the coordinates {d.values}, "
-                    f"another observable {dims[d.name].values}"
+                    f"observables: {o.name} gives dimension {d.name!r} the coordinates "
+                    f"{d.values}, another observable {dims[d.name].values}"
                 )
-    return tuple(n for n in known if n in requested)
+    carry_list(found)
+    return tuple(found)
 
 
-def entries(requested) -> tuple[Observable, ...]:
-    return tuple(OBSERVABLES[n] for n in requested)
+def check_observables(requested, lattice=None) -> tuple[str, ...]:
+    """Validated observable names in canonical order (see :func:`resolve`)."""
+    return tuple(o.name for o in resolve(requested, lattice))
 
 
-def carries_of(requested) -> tuple[Carry, ...]:
-    """The carries the observables need, in registration order."""
-    needed = {c for n in requested for c in OBSERVABLES[n].carries}
-    return tuple(c for name, c in CARRIES.items() if name in needed)
-
-
-def records_for(requested) -> tuple[str, ...]:
-    """The raw records of the observables, in canonical order."""
-    return tuple(OBSERVABLES[n].record for n in names() if n in requested)
-
-
-def to_value(name: str, raw_sum, count, scale: Scale) -> np.ndarray:
-    """Mean over ``count`` steps of an observable from its summed raw record (float64).
+def to_value(obs: Observable, raw_sum, count, model) -> np.ndarray:
+    """Mean over ``count`` steps of the observable ``obs`` of ``model`` from its summed raw
+    record (float64).
 
     raw_sum: integer sums over the steps of the record, (sample, point, *dims) (any array
     of ints, Python ints included), with a last axis of moments for an observable that has
@@ -1071,7 +1150,6 @@ def to_value(name: str, raw_sum, count, scale: Scale) -> np.ndarray:
     point. Each ratio is formed in Python integers and rounded once, so it is exact to the
     last bit whatever the size.
     """
-    obs = OBSERVABLES[name]
     value = obs.value
     raw = np.asarray(raw_sum, dtype=object)
     shape = raw.shape[:-1] if obs.moments else raw.shape
@@ -1082,7 +1160,7 @@ def to_value(name: str, raw_sum, count, scale: Scale) -> np.ndarray:
     if obs.moments:
         out = np.empty(shape, dtype=np.float64)
         for idx in np.ndindex(*shape):
-            out[idx] = value(tuple(int(v) for v in raw[idx]), int(counts[idx]), scale)
+            out[idx] = value(tuple(int(v) for v in raw[idx]), int(counts[idx]), model)
         return out
-    ratio = np.frompyfunc(lambda r, c: value(int(r), int(c), scale), 2, 1)
+    ratio = np.frompyfunc(lambda r, c: value(int(r), int(c), model), 2, 1)
     return ratio(raw, counts).astype(np.float64)

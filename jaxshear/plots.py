@@ -15,42 +15,40 @@ import xarray as xr
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-# What each panel shows: (variable, transform of the mean, y label, y scale). The density
-# panels show the variables derived from the scene's law and objective (see
-# jaxshear.io): 1 - <rho> and 0.5 - rho_SB for the paper's uniform minimisation.
-PANELS = {
-    "mean_density": (lambda m, n: 1 - m, r"$1 - \langle\rho\rangle$", "log"),
-    "hamming_distance": (lambda m, n: m / n, r"$d / N$", "log"),
-    "band_density": (lambda m, n: 0.5 - m, r"$0.5 - \rho_{SB}$", "symlog"),
-}
-DERIVED = {"mean_density": "mean_density_deficit", "band_density": "band_density_excess"}
+
+def panels(ds: xr.Dataset, figure: str) -> list:
+    """The observables of the result that the figure ``figure`` draws (their entries'
+    :class:`jaxshear.observables.Panel`), in canonical order."""
+    from jaxshear.observables import OBSERVABLES
+
+    return [
+        o
+        for o in OBSERVABLES.values()
+        if o.panel is not None and o.panel.figure == figure and o.name in ds.data_vars
+    ]
 
 
 def panel(ds: xr.Dataset, name: str):
-    """(variable to plot, transform of its mean, y label, y scale) for observable name."""
-    transform, label, scale = PANELS[name]
-    derived = DERIVED.get(name)
-    if derived is None or derived not in ds.data_vars:
-        return name, transform, label, scale  # a file written before the derived variables
+    """(variable to plot, transform of its mean, y label, y scale) for observable name.
+    With another law than the paper's uniform one, or the objective "max", a panel with a
+    ``relabel`` shows the observable's derived variable (see :mod:`jaxshear.io`) as it
+    is, under the label ``relabel`` gives it."""
+    from jaxshear.observables import OBSERVABLES
+
+    p = OBSERVABLES[name].panel
+    transform = p.transform or (lambda m, n: m)
+    derived = OBSERVABLES[name].derived
+    if p.relabel is None or not derived or derived[0].name not in ds.data_vars:
+        return name, transform, p.label, p.yscale  # a file without the derived variables
     from jaxshear.io import scene_of
 
     scene = scene_of(ds)
-    if scene.refresh.name != "uniform" or scene.objective != "min":
-        lo, hi = scene.refresh.bounds()
-        mean = scene.refresh.mean(scene.arithmetic_mode.bits)
-        if name == "mean_density":
-            label = (
-                rf"${hi:g} - \langle\rho\rangle$"
-                if scene.objective == "min"
-                else rf"$\langle\rho\rangle - {lo:g}$"
-            )
-        else:
-            label = (
-                rf"${mean:.4g} - \rho_{{SB}}$"
-                if scene.objective == "min"
-                else rf"$\rho_{{SB}} - {mean:.4g}$"
-            )
-    return derived, (lambda m, n: m), label, scale
+    if scene.refresh.name == "uniform" and scene.objective == "min":
+        return derived[0].name, (lambda m, n: m), p.label, p.yscale
+    lo, hi = scene.refresh.bounds()
+    mean = scene.refresh.mean(scene.arithmetic_mode.bits)
+    label = p.relabel(lo, hi, mean, scene.objective)
+    return derived[0].name, (lambda m, n: m), label, p.yscale
 
 
 def partial_note(ds: xr.Dataset) -> str:
@@ -82,13 +80,14 @@ def observables_figure(ds: xr.Dataset):
     """The figure of :func:`plot_observables` (a matplotlib Figure, not managed by pyplot)."""
     from jaxshear.io import series
 
-    names = [n for n in PANELS if n in ds.data_vars]
-    if not names:
+    shown = panels(ds, "observables")
+    if not shown:
         raise ValueError("the result holds no observable to plot")
-    fig = _figure(figsize=(4.6 * len(names), 3.8))
-    axes = fig.subplots(1, len(names), squeeze=False)
-    for ax, name in zip(axes[0], names, strict=True):
-        var, transform, label, scale = panel(ds, name)
+    fig = _figure(figsize=(4.6 * len(shown), 3.8))
+    axes = fig.subplots(1, len(shown), squeeze=False)
+    for ax, obs in zip(axes[0], shown, strict=True):
+        var, transform, label, scale = panel(ds, obs.name)
+        error = obs.panel.error or (lambda s, n: s)
         sems = []
         for n in ds["size"].values:
             sel = series(ds, n)  # this size's grid points, without the padding
@@ -97,9 +96,7 @@ def observables_figure(ds: xr.Dataset):
             sem = sel[f"{var}_sem"].values
             keep = (x > 0) & np.isfinite(mean)
             y = transform(mean[keep], n)
-            err = np.where(np.isfinite(sem[keep]), sem[keep], 0) * (
-                1 / n if name == "hamming_distance" else 1
-            )
+            err = error(np.where(np.isfinite(sem[keep]), sem[keep], 0), n)
             ax.errorbar(x[keep], y, yerr=err, lw=1, elinewidth=0.6, capsize=0, label=f"N = {n}")
             sems.append(err[err > 0])
         ax.set_xscale("log")
@@ -134,21 +131,21 @@ def aging_figure(ds: xr.Dataset):
     or None without either. Points with tau = 0 (q = C = 1) are left out of the log axes."""
     from jaxshear.io import series
 
-    panels = []  # (variable, y label, x scaled by t_w)
-    if "band_overlap" in ds.data_vars:
-        panels += [("band_overlap", "q", False), ("band_overlap", "q", True)]
-    if "density_correlation" in ds.data_vars:
-        panels += [("density_correlation", "C", False)]
-    if not panels:
+    shown = []  # (variable, y symbol, x scaled by t_w)
+    for o in panels(ds, "aging"):
+        shown += [(o.name, o.panel.label, False)]
+        if o.panel.against_tw:
+            shown += [(o.name, o.panel.label, True)]
+    if not shown:
         return None
     sizes = ds["size"].values
-    fig = _figure(figsize=(4.6 * len(panels), 3.4 * len(sizes)))
-    axes = fig.subplots(len(sizes), len(panels), squeeze=False)
+    fig = _figure(figsize=(4.6 * len(shown), 3.4 * len(sizes)))
+    axes = fig.subplots(len(sizes), len(shown), squeeze=False)
     for row, n in zip(axes, sizes, strict=True):
         sel = series(ds, n)
         t = sel["t"].values
         steps = ds["waiting_time_steps"].sel(size=n).values
-        for ax, (name, y, by_tw) in zip(row, panels, strict=True):
+        for ax, (name, y, by_tw) in zip(row, shown, strict=True):
             v = sel[name].values  # (point, waiting_time)
             for i, tw in enumerate(steps):
                 tau = t - tw

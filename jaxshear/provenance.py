@@ -107,6 +107,11 @@ def description(scene: Scene) -> dict:
     law = "" if scene.refresh.name == "uniform" else f", refresh law {scene.refresh.name}"
     if scene.initial.name != "uniform":
         law += f", initial law {scene.initial.name}"
+    if scene.refresh_width:
+        law += (
+            f", a refresh zone of {scene.refresh_width} sites on either side of the band "
+            "in each column"
+        )
     return {
         "title": f"jaxshear shear-band ensemble: scene {scene.name!r}",
         "summary": (

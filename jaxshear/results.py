@@ -83,23 +83,26 @@ def assemble(ens, runs, return_final) -> EnsembleResult:
     runs (None for batches not started)."""
     model, grid, ids = ens.model, ens.grid, ens.ids
     lat, arith = model.lattice, model.arithmetic
-    scale = model.scale
     lengths = np.diff(grid, prepend=-1)
     n = ids.size
-    values = {o.name: np.full((n, grid.size, *o.shape_of(model)), np.nan) for o in model.entries}
-    window = {o.name: np.full((n, grid.size, *o.shape_of(model)), np.nan) for o in model.entries}
+    values = {
+        o.name: np.full((n, grid.size, *o.shape_of(model)), np.nan) for o in model.observables
+    }
+    window = {
+        o.name: np.full((n, grid.size, *o.shape_of(model)), np.nan) for o in model.observables
+    }
     for i, run in enumerate(runs):
         if run is None:
             continue
         start, stop = ens.ranges[i]
         rec = run.tables()
         done = rec.reached
-        for o in model.entries:
+        for o in model.observables:
             raw = rec.value[o.record][: run.keep][:, done]
             sums = rec.window_sums(o.record)[: run.keep][:, done]
-            values[o.name][start:stop, done] = to_value(o.name, raw, 1, scale)
-            window[o.name][start:stop, done] = to_value(o.name, sums, lengths[done], scale)
-    for o in model.entries:
+            values[o.name][start:stop, done] = to_value(o, raw, 1, model)
+            window[o.name][start:stop, done] = to_value(o, sums, lengths[done], model)
+    for o in model.observables:
         if o.missing_at_zero:
             values[o.name][:, grid == 0] = np.nan
             window[o.name][:, grid == 0] = np.nan

@@ -233,6 +233,7 @@ class Scene:
     start_row: int | None = None  # fixed start (point-to-line)
     end_row: int | None = None  # and fixed end (point-to-point)
     temperature: float = 0.0  # T > 0: the band drawn from the Gibbs measure (docs/model.md)
+    refresh_width: int = 0  # w > 0: also w sites on either side of the band (docs/model.md)
     output: str | None = None
 
     def __post_init__(self):
@@ -322,6 +323,7 @@ class Scene:
         if not (math.isfinite(t) and t >= 0):
             _fail("temperature", "must be finite and >= 0", t)
         set_(self, "temperature", float(t))
+        set_(self, "refresh_width", _int("refresh_width", self.refresh_width, 0))
         aging = any(registry.OBSERVABLES[o].waiting_times for o in self.observables)
         shortest = min(s / n for n, s in zip(self.sizes, self.steps_per_size, strict=True))
         models = {}
@@ -358,6 +360,7 @@ class Scene:
                     end_row=self.end_row,
                     waiting_times=waiting,
                     temperature=self.temperature,
+                    refresh_width=self.refresh_width,
                 )
             except ValueError as e:
                 raise SceneError(f"{e} (at size {n})") from None
@@ -417,8 +420,8 @@ class Scene:
             v = getattr(self, f.name)
             if v is None or (f.name == "aging" and v == Aging()):
                 continue  # (an empty aging table is left out: scenes without one read as before)
-            if f.name == "temperature" and v == 0.0:
-                continue  # (T = 0, the paper's band, is left out: scenes read as before)
+            if (f.name, v) in (("temperature", 0.0), ("refresh_width", 0)):
+                continue  # (the paper's band and refresh are left out: scenes read as before)
             if isinstance(v, Family):
                 v = v.to_dict()
             elif dataclasses.is_dataclass(v):

@@ -110,12 +110,30 @@ def band_cells(lattice, disorder, rows, ks):
     return (np.arange(len(ks)), np.asarray(rows[:-1]), np.asarray(ks))
 
 
-class Dynamics:
-    """Band-refresh dynamics on integer densities m (value (2m + 1) / 2**(bits + 1))."""
+def zone_offsets(width):
+    """The refresh zone's offsets beside the band, in order: -1, +1, -2, +2, ..."""
+    return [s * d for d in range(1, width + 1) for s in (-1, 1)]
 
-    def __init__(self, m_field, lattice, disorder, bits):
+
+def zone_cells(lattice, rows, width, zone):
+    """Index tuples of the refresh zone's cells beside a band of sites (public layout),
+    offset by offset: rows y + d on the square lattice, y + 2d on the tilted one (the
+    column's own sites), periodic in y."""
+    step = 2 if lattice == "tilted" else 1
+    x = np.arange(len(rows))
+    return [(x, (np.asarray(rows) + step * d) % width) for d in zone_offsets(zone)]
+
+
+class Dynamics:
+    """Band-refresh dynamics on integer densities m (value (2m + 1) / 2**(bits + 1)); with
+    ``zone`` w > 0 (sites only) the w sites on either side of the band's site in each
+    column are refreshed too."""
+
+    def __init__(self, m_field, lattice, disorder, bits, zone=0):
         self.m = np.array(m_field, dtype=np.int64)
         self.lattice, self.disorder, self.bits = lattice, disorder, bits
+        self.zone = zone
+        self.refreshed = None  # the cells refreshed by the last step
         self.valid = self._valid_mask()
         self.prev = None
 
@@ -128,7 +146,8 @@ class Dynamics:
         return mask if self.disorder == "site" else np.repeat(mask[:, :, None], shape[2], 2)
 
     def step(self, words=None):
-        """Find the band; return (band m-sum, off-band m-sum, hamming); refresh if words."""
+        """Find the band; return (band m-sum, off-band m-sum, hamming); refresh if words
+        (the band's words, or with a zone a list: the band's, then one per offset)."""
         field = np.where(self.valid, self.m, 0)
         rows, ks, _e = sweep_band(field, self.lattice, self.disorder)
         cells = band_cells(self.lattice, self.disorder, rows, ks)
@@ -145,7 +164,13 @@ class Dynamics:
             ) / len(rows)
         self.prev, self.prev_rows = ident, list(rows)
         if words is not None:
-            self.m[cells] = np.asarray(words, dtype=np.uint64) >> np.uint64(32 - self.bits)
+            shift = np.uint64(32 - self.bits)
+            if not self.zone:
+                words = [words]
+            todo = [cells, *zone_cells(self.lattice, rows, self.m.shape[1], self.zone)]
+            for where, w in zip(todo, words, strict=True):
+                self.m[where] = np.asarray(w, dtype=np.uint64) >> shift
+            self.refreshed = todo
         return band_sum, off_sum, hamming, jump
 
 

@@ -7,6 +7,7 @@ sums at the highest bit depth, invariance under batching, devices, split runs an
 the memory refusal, and that a scene without them carries nothing for them."""
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -333,7 +334,9 @@ def test_density_correlation_combines_any_split_exactly():
         moments += [dot(pa[i], pa[j]) for i in range(p) for j in range(i, p)]
         moments += [dot(pa[i], pb[j]) for i in range(p) for j in range(p)]
         assert max(moments) <= 2**63 - 1
-        scale = observables.Scale((0, 0), 0, n, 1, max_level=top)
+        # what the value reads of its model: the cells and the top level (57 bits: no
+        # model's laws reach it)
+        scale = SimpleNamespace(lattice=SimpleNamespace(n_cells=n), max_level=top)
         assert observables.correlation_value(moments, 1, scale) == want
         assert np.isnan(observables.correlation_value(moments, 2, scale))  # no window value
         flat = [sum(a), sum(a), *[dot(pa[i], pa[j]) for i in range(p) for j in range(i, p)]]

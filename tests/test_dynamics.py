@@ -14,13 +14,18 @@ from jaxshear.dynamics import Model
 from jaxshear.lattice import Lattice
 
 
-def words_of(seed, sample, shape=None, step=None, n=None):
-    """Canonical words, drawn through the documented key derivation."""
+def words_of(seed, sample, shape=None, step=None, n=None, zone=0):
+    """Canonical words, drawn through the documented key derivation (with a refresh zone
+    of width ``zone``: the band's words, then those of each offset beside it)."""
     with jax.enable_x64(True):
         key = rng.sample_key(jnp.int64(seed), sample)
         if shape is not None:
             return np.asarray(rng.initial_words(key, shape))
-        return np.asarray(rng.refresh_words(key, jnp.int64(step), n))
+        band = np.asarray(rng.refresh_words(key, jnp.int64(step), n))
+        if not zone:
+            return band
+        beside = [rng.zone_words(key, jnp.int64(step), p, n) for p in range(2 * zone)]
+        return [band] + [np.asarray(w) for w in beside]
 
 
 def level_of(values, bits):
@@ -35,21 +40,35 @@ REFRESH_K = (1, 2, 4, 8, 16, 32, 64)
     ("lattice", "disorder"), some_variants(("square", "site"), ("tilted", "bond"))
 )
 def test_matches_numpy_reference_step_by_step(lattice, disorder):
-    length, width, steps, seed, bits = 9, 6, 300, 5, 20
+    matches_numpy_reference(lattice, disorder, 0, 300)
+
+
+@pytest.mark.parametrize(("lattice", "zone"), [("square", 2), ("tilted", 1)])
+def test_a_refresh_zone_matches_numpy_reference_step_by_step(lattice, zone):
+    """A refresh zone of width w > 0 (the w sites on either side of the band's site in
+    each column get fresh draws too) against the NumPy reference, every observable: the
+    carries read the refreshed cells from the rule (persistence, ages, counts, the
+    correlation's fields, the total behind the mean density)."""
+    matches_numpy_reference(lattice, "site", zone, 120)
+
+
+def matches_numpy_reference(lattice, disorder, zone, steps):
+    length, width, seed, bits = 9, 6, 5, 20
     lat = Lattice(lattice, disorder, length, width)
     res = jaxshear.simulate(
-        lattice,
-        disorder,
-        length=length,
-        width=width,
+        jaxshear.model(
+            lattice,
+            disorder,
+            length=length,
+            width=width,
+            observables=jaxshear.OBSERVABLES,
+            waiting_times=WAITING,
+            refresh_width=zone,
+        ),
         samples=2,
         steps=steps,
         seed=seed,
-        linear_until=steps,
-        return_final=True,
-        snapshot_steps=[0, 17, steps],
-        observables=jaxshear.OBSERVABLES,
-        waiting_times=WAITING,
+        record=jaxshear.Record(linear_until=steps, final=True, snapshot_steps=(0, 17, steps)),
     )
     assert np.array_equal(res.t, np.arange(steps + 1))
     n_band = lat.band_cells
@@ -57,7 +76,7 @@ def test_matches_numpy_reference_step_by_step(lattice, disorder):
     scale = 2.0 ** (bits + 1)
     for s in range(2):
         m0 = np.asarray(words_of(seed, s, shape=lat.public_shape)) >> (32 - bits)
-        dyn = ref.Dynamics(m0, lattice, disorder, bits)
+        dyn = ref.Dynamics(m0, lattice, disorder, bits, zone)
         stored, fields = {}, {}
         valid = lat.valid_mask()
         last = np.full(lat.public_shape, -1)  # the step of each cell's last refresh
@@ -86,15 +105,13 @@ def test_matches_numpy_reference_step_by_step(lattice, disorder):
                 num = n_cells * np.sum(a * b) - np.sum(a) * np.sum(b)
                 assert got == num / (n_cells * np.sum(a * a) - np.sum(a) ** 2), (t, tw)
                 assert t != tw or got == 1.0
-            words = None if t == steps else words_of(seed, s, step=t, n=n_band)
+            words = None if t == steps else words_of(seed, s, step=t, n=n_band, zone=zone)
             band_sum, off_sum, hamming, jump = dyn.step(words)
             band = dyn.prev  # the band's positions: rows, or (row, step) of each bond
-            rows = np.asarray(dyn.prev_rows)
-            ks = None if disorder == "site" else np.asarray([k for _, k in band])
-            cells = ref.band_cells(lattice, disorder, rows, ks)
             if words is not None:
-                last[cells] = t
-                count[cells] += 1
+                for cells in dyn.refreshed:  # the band's cells and the zone's
+                    last[cells] = t
+                    count[cells] += 1
             if t in WAITING:
                 stored[t] = band
             for i, tw in enumerate(WAITING):  # q(t_w, t): positions where B_t = B_{t_w}

@@ -122,7 +122,7 @@ LAYERS = [
     ),
     ("cells",),
     ("transfer", "hierarchical", "thermal"),
-    ("observables", "recording", "dynamics"),
+    ("observables", "refresh", "recording", "dynamics"),
     (
         "memory",
         "kernels",

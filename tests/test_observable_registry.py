@@ -41,7 +41,7 @@ OVERLAP = Observable(
     record="lag_overlap",
     compute=lambda step: jnp.sum(step.band.j[None] == step.carry["history"], axis=1),
     value=observables.per_step,
-    carries=("band_history",),
+    carries=(HISTORY,),
     dims=(Dim("lag", LAGS, "steps between the two bands"),),
     bound=lambda model: model.lattice.length,
 )
@@ -60,7 +60,7 @@ observables = ["lag_overlap", "hamming_distance"]
 
 @pytest.fixture(scope="module")
 def registered():
-    with observables.registered(OVERLAP, HISTORY):
+    with observables.registered(OVERLAP):
         yield
 
 
@@ -159,10 +159,14 @@ def test_registering_refuses_clashes_and_unregistering_forgets():
     with pytest.raises(ValueError, match="record 'band_sum' is already registered"):
         observables.register(same_record)
     lost = dataclasses.replace(OVERLAP, name="toy", record="toy", carries=("nowhere",))
-    with pytest.raises(ValueError, match="toy needs carry 'nowhere', not given"):
+    with pytest.raises(TypeError, match="toy: carries must be Carry definitions"):
         observables.register(lost)
+    other = dataclasses.replace(HISTORY, init=lambda model, levels: {})
+    twin = dataclasses.replace(OVERLAP, name="toy", record="toy", carries=(other,))
+    with pytest.raises(ValueError, match="two carries are named 'band_history'"):
+        Model(Lattice("square", "site", 6, 6), Arithmetic(), (OVERLAP, twin))
     toy = dataclasses.replace(OVERLAP, name="toy", record="toy")
-    with observables.registered(toy, HISTORY):
+    with observables.registered(toy):
         assert "toy" in observables.names()
         assert jaxshear.Scene.from_toml_string(SCENE.replace("lag_overlap", "toy"))
     assert "toy" not in observables.names()
@@ -173,9 +177,10 @@ def test_registering_refuses_clashes_and_unregistering_forgets():
 
 
 def test_a_name_registered_again_gets_its_own_kernels():
-    """Compiled kernels are cached per model: a model keeps the definitions its names
+    """Compiled kernels are cached per model: a model holds the definitions its names
     resolved to, so a name unregistered and registered again with another computation
-    is computed anew (it returned the first definition's values before)."""
+    is computed anew (it returned the first definition's values before), with a warning
+    that the name had another definition; a model made before keeps its own."""
 
     def toy(k):
         return Observable(
@@ -197,7 +202,17 @@ def test_a_name_registered_again_gets_its_own_kernels():
 
     with observables.registered(toy(1)):
         first = run()
-    with observables.registered(toy(7)):
+        old = Model(Lattice("square", "site", 6, 6), Arithmetic(), ("constant_toy",))
+    with pytest.warns(UserWarning, match="'constant_toy' was registered before with another"):
+        observables.register(toy(7))
+    try:
         second = run()
+        new = Model(Lattice("square", "site", 6, 6), Arithmetic(), ("constant_toy",))
+    finally:
+        observables.unregister("constant_toy")
     assert first == [1.0, 1.0]
     assert second == [7.0, 7.0]
+    assert old != new
+    assert old.observables[0].compute is not new.observables[0].compute
+    again = jaxshear.simulate(old, samples=1, steps=2, seed=1)
+    assert again.values["constant_toy"][0, 1:].tolist() == [1.0, 1.0]

@@ -136,8 +136,8 @@ class Lattice:
         return n, (sc.branches * sc.segments) ** gen, sc.branches**gen
 
     def f(self, n):
-        band, cells, _ = self.cells(n)
-        return band / cells
+        """The fraction of the cells refreshed per step (the model's refresh rule)."""
+        return self.scene.model(n).refreshed_fraction
 
     def late(self, n):
         return [i for i, t in enumerate(self.tw[n]) if t >= LATE_TW * n]

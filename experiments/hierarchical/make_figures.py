@@ -14,9 +14,10 @@ opening with the same findings block, made from the same verdict structures as t
 
 The statistics (jaxshear.analysis): collapses against their split-half null
 (collapse_test); fits with chi^2, dof and p-value, rejected at p < 0.003 or chi2/dof > 2
-with no error quoted; points of one run's curve share samples, so the exponent alpha between successive
-sizes is tested with its bootstrap covariance and the power-law sums with a p-value
-calibrated by a bootstrap of the samples. Every bootstrap resamples samples, with seed 0.
+with no error quoted; points of one run's curve share samples, so the exponent alpha
+between successive sizes is tested with its bootstrap covariance and the power-law sums
+with a p-value calibrated by a bootstrap of the samples. Every bootstrap resamples
+samples, with seed 0.
 """
 
 from __future__ import annotations

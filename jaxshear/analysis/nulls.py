@@ -34,7 +34,8 @@ def homogeneous_age_distribution(t: int, f: float, n_bins: int = 33) -> np.ndarr
     """Expected age distribution at time t of the homogeneous null model, in the bins of
     the ``age_distribution`` observable ([2^b, 2^(b+1)), b = 0..n_bins-1): every step
     refreshes the same number of cells, chosen uniformly at random, so that each cell is
-    refreshed at each step with probability f, independently across steps. The age is
+    refreshed at each step with probability f, independently across steps (the model's
+    ``refreshed_fraction``: band cells / cells, times 2w + 1 with a refresh zone). The age is
     the steps since the last refresh (1 .. t) or t + 1 for a cell never refreshed, so
     P(age >= a) = (1 - f)^(a - 1) for 1 <= a <= t + 1 and 0 beyond: ages are geometric,
     truncated at t + 1. Exact; sums to 1."""
