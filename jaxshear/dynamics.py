@@ -506,6 +506,33 @@ def state_from_levels(model: Model, levels: jax.Array) -> State:
     return with_pyramid(model, State(field=model.encode(levels), carry=carry))
 
 
+@functools.lru_cache(maxsize=256)
+def state_shape(model: Model) -> State:
+    """The shapes and dtypes of one sample's state (``jax.ShapeDtypeStruct`` leaves:
+    the field, the pyramid, every carry's leaves), traced from abstract initial levels:
+    nothing is allocated (not even the lattice's index maps), so what a carry holds is
+    known from its ``init`` alone."""
+    with jax.enable_x64(True):
+        levels = jax.ShapeDtypeStruct(model.lattice.internal_shape, jnp.int64)
+        return jax.eval_shape(lambda lv: state_from_levels(model, lv), levels)
+
+
+@functools.lru_cache(maxsize=256)
+def carries_reading_levels(model: Model) -> tuple[str, ...]:
+    """The carries whose initial leaves are computed from the initial levels (the running
+    total sums them), not only shaped like them: traced, nothing allocated."""
+    out = []
+    with jax.enable_x64(True):
+        levels = jax.ShapeDtypeStruct(model.lattice.internal_shape, jnp.int64)
+        for c in model.carries:
+            closed = jax.make_jaxpr(lambda lv, c=c: c.init(model, lv))(levels)
+            levels_var = closed.jaxpr.invars[0]
+            used = [v for eqn in closed.jaxpr.eqns for v in eqn.invars]
+            if any(v is levels_var for v in [*used, *closed.jaxpr.outvars]):
+                out.append(c.name)
+    return tuple(out)
+
+
 def initial_state(model: Model, seed, sample) -> State:
     """State with the random initial field of sample ``sample`` (pure in seed, sample)."""
     lat = model.lattice

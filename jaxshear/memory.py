@@ -22,8 +22,14 @@ and float64, sizes 32..1024, batches of 1..16 samples and chunks of 16..256 step
   its measurement at the grid points, column by column, takes less than a chunk:
   measured on the square, tilted and hierarchical lattices, N = 32 and 64).
 
-The formulas below bound these terms (they exceed the measured totals by at most 1.5x)
-and are multiplied by :data:`DEVICE_SAFETY`. States kept on the device after a batch
+The state's bytes (the field, the pyramid, every carry's leaves) are not a formula: they
+come from the shapes of the initial state traced abstractly
+(:func:`jaxshear.dynamics.state_shape`; nothing is allocated, so a new carry needs no
+edit here). The formulas below bound the other terms (with the state they come within
+1.02-1.05x of the measured totals on the square and tilted lattices, 1.31x on the
+hierarchical one) and are multiplied by :data:`DEVICE_SAFETY`: the estimate is 1.27-1.35
+times the compiled peak there (tests/test_memory.py checks at least 1 and at most 1.5 on
+three scenes), 1.64 on the hierarchical lattice. States kept on the device after a batch
 finishes (an :class:`~jaxshear.ensemble.Ensemble` with ``keep_states``) add one
 :func:`state_bytes` per sample.
 
@@ -44,9 +50,11 @@ import math
 import os
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-from jaxshear import machine
+from jaxshear import dynamics, machine
 
 DEVICE_SAFETY = 1.25  # on the device formula: allocator slack, kernels not measured
 HOST_SAFETY = 1.25  # on the host formula: NumPy and Python temporaries not itemised
@@ -92,14 +100,26 @@ def _blocks(lat) -> int:
     return sum((lat.segments * lat.branches) ** k for k in range(lat.generations))
 
 
+def _nbytes(tree) -> int:
+    return sum(math.prod(x.shape) * np.dtype(x.dtype).itemsize for x in jax.tree.leaves(tree))
+
+
 def pyramid_bytes(model) -> int:
     """One sample's hierarchical block pyramid (costs in the path dtype, levels
     0..n-1), kept across steps at T = 0; 0 on the other lattices and at T > 0 (each
-    step computes it: :func:`thermal_bytes`)."""
-    lat = model.lattice
-    if not lat.is_hierarchical or model.temperature > 0:
-        return 0
-    return _blocks(lat) * _item(model)
+    step computes it: :func:`thermal_bytes`). From the traced state's shapes."""
+    return _nbytes(dynamics.state_shape(model).pyramid)
+
+
+def carry_bytes(model) -> dict[str, int]:
+    """Device bytes of each carry's leaves for one sample, from the shapes its ``init``
+    traces to (nothing allocated): a new carry needs no formula here."""
+    with jax.enable_x64(True):
+        levels = jax.ShapeDtypeStruct(model.lattice.internal_shape, jnp.int64)
+        return {
+            c.name: _nbytes(jax.eval_shape(lambda lv, c=c: c.init(model, lv), levels))
+            for c in model.carries
+        }
 
 
 def thermal_bytes(model) -> int:
@@ -117,11 +137,9 @@ def thermal_bytes(model) -> int:
 
 def state_bytes(model) -> int:
     """Device bytes of one sample's state: the field, the pyramid and what the
-    observables carry (the running total with mean_density, the previous band with
-    hamming_distance or band_jump)."""
-    lat = model.lattice
-    total = lat.n_cells * _item(model) + pyramid_bytes(model)
-    return total + sum(c.nbytes(model) for c in model.carries)
+    observables carry, from the shapes of the traced initial state
+    (:func:`jaxshear.dynamics.state_shape`)."""
+    return _nbytes(dynamics.state_shape(model))
 
 
 def carry_notes(model) -> str:
@@ -148,10 +166,12 @@ def device_parts(model, chunk: int = 256) -> dict:
     records = 8 * chunk * model.record_width
     chunk_bytes = state_bytes(model) + records + work
     initial = 12 * _public_cells(lat) + lat.n_cells * item + 2 * pyramid_bytes(model) + small
-    if "total" in {c.name for c in model.carries}:
-        initial += 8 * lat.n_cells  # the levels summed in int64
-    # carries that write whole fields (density_correlation's levels per waiting time)
-    initial += sum(c.nbytes(model) for c in model.carries if c.memory is not None)
+    if dynamics.carries_reading_levels(model):  # e.g. the running total: the levels
+        initial += 8 * lat.n_cells  # are summed in int64
+    # carries that keep whole fields (density_correlation's levels per waiting time:
+    # those that say what their bytes are, ``memory``) count in the initial kernel too
+    sizes = carry_bytes(model)
+    initial += sum(sizes[c.name] for c in model.carries if c.memory is not None)
     return {"chunk": chunk_bytes, "initial": initial}
 
 

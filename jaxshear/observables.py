@@ -71,9 +71,9 @@ class Carry:
     """State carried across steps for observables, shared by those that name it.
 
     init(model, levels) -> dict of leaves of one sample (``levels``: the initial field's
-    integer levels m, internal layout); update(step) -> the leaves after the step's refresh;
-    nbytes(model) -> device bytes of the leaves of one sample. Leaf names are unique over
-    all carries (they name the checkpoint's arrays ``state.<leaf>``).
+    integer levels m, internal layout); update(step) -> the leaves after the step's refresh.
+    Their bytes come from the shapes ``init`` traces to (:mod:`jaxshear.memory`). Leaf
+    names are unique over all carries (they name the checkpoint's arrays ``state.<leaf>``).
     write(model, leaves, index, t, new_levels) -> leaves: for carries with field-shaped
     leaves, their update at the refreshed cells at step t (the band's, and the refresh
     zone's beside it: :mod:`jaxshear.refresh`), at batch level (``leaves``: the
@@ -89,7 +89,6 @@ class Carry:
     name: str
     init: Callable
     update: Callable
-    nbytes: Callable
     write: Callable | None = None
     memory: Callable | None = None
 
@@ -262,11 +261,6 @@ def _band_update(step: Step):
     return leaves
 
 
-def _band_bytes(model) -> int:
-    lat = model.lattice
-    return 4 * lat.length + (lat.length - 1 if lat.has_bond_steps else 0)
-
-
 def _waiting_init(model, levels):
     lat, n = model.lattice, len(model.waiting_times)
     leaves = {"tw_j": jnp.zeros((n, lat.length), jnp.int32)}
@@ -290,11 +284,6 @@ def _waiting_bands(step: Step):
 def _waiting_update(step: Step):
     j, k = _waiting_bands(step)
     return {"tw_j": j} if k is None else {"tw_j": j, "tw_k": k}
-
-
-def _waiting_bytes(model) -> int:
-    lat, n = model.lattice, len(model.waiting_times)
-    return n * (4 * lat.length + (lat.length - 1 if lat.has_bond_steps else 0))
 
 
 def _times_init(model, levels):
@@ -323,10 +312,6 @@ def _times_write(model, leaves, index, t, new_levels=None):
         "last_refresh": cells.write(leaves["last_refresh"], index, new),
         "refreshed_since": leaves["refreshed_since"] + jnp.sum(first_time, axis=2),
     }
-
-
-def _times_bytes(model) -> int:
-    return 4 * model.lattice.n_cells + 8 * len(model.waiting_times)
 
 
 AGE_BINS = tuple(2**b for b in range(33))  # ages in [2**b, 2**(b + 1)): b = 0..32
@@ -445,10 +430,6 @@ def _slots_write(model, leaves, index, t, new_levels):
     return {"tw_levels": cells.write(slots, at, new)}
 
 
-def _slots_bytes(model) -> int:
-    return len(model.waiting_times) * model.lattice.n_cells * slot_dtype(model).itemsize
-
-
 def _slots_memory(model) -> str:
     n, cells_, item = len(model.waiting_times), model.lattice.n_cells, slot_dtype(model).itemsize
     total = n * cells_ * item
@@ -517,31 +498,28 @@ def correlation_value(raw, count: int, model) -> float:
     return (n * sab - sa * sb) / den
 
 
-TOTAL = Carry("total", _total_init, _total_update, lambda model: 8)
+TOTAL = Carry("total", _total_init, _total_update)
 REFRESH_TIMES = Carry(
     "refresh_times",
     _times_init,
     _unchanged(("last_refresh", "refreshed_since")),
-    _times_bytes,
     write=_times_write,
 )
 REFRESH_COUNTS = Carry(
     "refresh_counts",
     _counts_init,
     _unchanged(("refresh_count", "refreshed_at_least")),
-    lambda model: 4 * model.lattice.n_cells + 8 * len(REFRESH_K),
     write=_counts_write,
 )
-WAITING_BANDS = Carry("waiting_bands", _waiting_init, _waiting_update, _waiting_bytes)
+WAITING_BANDS = Carry("waiting_bands", _waiting_init, _waiting_update)
 WAITING_FIELDS = Carry(
     "waiting_fields",
     _slots_init,
     _unchanged(("tw_levels",)),
-    _slots_bytes,
     write=_slots_write,
     memory=_slots_memory,
 )
-PREVIOUS_BAND = Carry("previous_band", _band_init, _band_update, _band_bytes)
+PREVIOUS_BAND = Carry("previous_band", _band_init, _band_update)
 
 
 # --- the built-in records and values ---------------------------------------------------

@@ -67,6 +67,44 @@ def test_device_estimate_bounds_the_compiled_kernels(
     assert memory.largest_batch(model, estimate - 1, chunk) == batch - 1
 
 
+AGING = ("mean_density", "persistence", "age_distribution", "refresh_count", "density_correlation")
+
+
+@pytest.mark.parametrize(
+    ("lattice", "disorder", "size", "arithmetic", "observables", "waiting"),
+    [
+        ("square", "site", 64, "exact", jaxshear.DEFAULT_OBSERVABLES, ()),
+        ("tilted", "bond", 32, "float32", jaxshear.DEFAULT_OBSERVABLES, ()),
+        ("square", "site", 32, "exact", AGING, (0, 10, 100)),  # field-sized carries
+    ],
+)
+def test_device_estimate_is_within_one_and_a_half_of_the_compiled_peak(
+    lattice, disorder, size, arithmetic, observables, waiting
+):
+    """The state's bytes come from the traced shapes of the initial state and its carries
+    (no formula per carry); the estimate, safety factor included, is at least the
+    compiled kernels' peak and at most 1.5 times it."""
+    batch, chunk = 4, 64
+    model = jaxshear.model(
+        lattice, disorder, size, arithmetic=arithmetic, observables=observables,
+        waiting_times=waiting,
+    )  # fmt: skip
+    devices = tuple(jax.devices()[:1])
+    with jax.enable_x64(True):
+        k = _kernels(model, chunk, devices)
+        ids, seed = jnp.arange(batch), jnp.int64(0)
+        state = jax.eval_shape(k["initial"], seed, ids)
+        initial = _allocated(k["initial"].lower(seed, ids).compile())
+        step = _allocated(
+            k["chunk"].lower(state, seed, ids, jnp.int64(0), jnp.int64(chunk)).compile()
+        )
+    state_bytes = sum(math.prod(x.shape) * x.dtype.itemsize for x in jax.tree.leaves(state))
+    assert memory.state_bytes(model) * batch == state_bytes
+    peak = max(initial, step)
+    estimate = memory.device_bytes(model, batch, chunk)
+    assert peak <= estimate <= 1.5 * peak, (initial, step, estimate)
+
+
 def test_host_estimate_bounds_the_traced_peak_of_many_samples_on_a_dense_grid():
     steps, samples = 200, 160
     model = jaxshear.model("square", "site", 8)

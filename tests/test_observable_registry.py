@@ -13,7 +13,7 @@ import pytest
 from conftest import StopAfter
 
 import jaxshear
-from jaxshear import dynamics, observables, rng
+from jaxshear import dynamics, memory, observables, rng
 from jaxshear.arithmetic import Arithmetic
 from jaxshear.dynamics import Model
 from jaxshear.lattice import Lattice
@@ -31,7 +31,6 @@ HISTORY = Carry(
     update=lambda step: {
         "history": jnp.concatenate([step.band.j[None], step.carry["history"][:-1]])
     },
-    nbytes=lambda model: 4 * len(LAGS) * model.lattice.length,
 )
 OVERLAP = Observable(
     "lag_overlap",
@@ -108,6 +107,17 @@ def test_a_toy_observable_runs_through_simulate(registered):
         np.testing.assert_array_equal(r.values["lag_overlap"][s], want)
         np.testing.assert_array_equal(r.window["lag_overlap"][s], want)  # windows of 1 step
     np.testing.assert_array_equal(r.mean("lag_overlap"), r.values["lag_overlap"].mean(0))
+
+
+def test_a_toy_carry_needs_no_memory_formula():
+    """A model may hold an observable that is not registered; the memory estimate counts
+    its carry's leaves from the shapes their init traces to."""
+    model = Model(Lattice("square", "site", 6, 6), Arithmetic(), (OVERLAP,))
+    assert model.names == ("lag_overlap",)
+    assert model.carries == (HISTORY,)
+    plain = Model(Lattice("square", "site", 6, 6), Arithmetic(), ())
+    assert memory.carry_bytes(model) == {"band_history": 4 * len(LAGS) * 6}
+    assert memory.state_bytes(model) == memory.state_bytes(plain) + 4 * len(LAGS) * 6
 
 
 def test_a_toy_observable_runs_through_the_runner_and_the_file(registered, tmp_path):
