@@ -246,7 +246,7 @@ def main(argv=None) -> int:
         "statistics": stats,
         "sizes": size_rows,
         "size_cost_slope": slope,
-        "devices": jaxshear.devices.cores(),
+        "devices": jaxshear.core.devices.cores(),
     }
     (args.out / "accuracy_cost.json").write_text(json.dumps(result, indent=1))
     figure(arith, stats, size_rows, slope, args.out / "accuracy_cost.png")

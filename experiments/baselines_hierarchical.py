@@ -13,7 +13,7 @@ State of one sample, flat arrays:
   ``roff[k] = sum_{j<k} s**j``; Y_n are the rows of its bonds.
 
 Sums are formed in the field's dtype (int32 while a whole path's sum fits, as in
-jaxshear); ties go to the smallest branch (jaxshear.ties). :func:`check` compares the
+jaxshear); ties go to the smallest branch (jaxshear.core.ties). :func:`check` compares the
 bands with ``jaxshear.find_band`` and a whole run, step by step, with
 ``jaxshear.simulate`` fed the same draws, before anything is timed.
 """
@@ -218,7 +218,7 @@ def check_dynamics(kernels, n: int = 4, s: int = 2, b: int = 2, steps: int = 300
     import jax.numpy as jnp
 
     import jaxshear
-    from jaxshear import rng
+    from jaxshear.core import rng
 
     size, shape = s**n, (s**n, b**n)
     res = jaxshear.simulate(

@@ -46,12 +46,13 @@ from baselines import (  # noqa: E402
     numpy_step,
 )
 
-from jaxshear import autotune, ensemble  # noqa: E402
-from jaxshear.arithmetic import Arithmetic  # noqa: E402
+from jaxshear.core.arithmetic import Arithmetic  # noqa: E402
+from jaxshear.core.lattice import Lattice, lattice_of  # noqa: E402
 from jaxshear.dynamics import Model  # noqa: E402
-from jaxshear.hostloop import time_batch  # noqa: E402
-from jaxshear.lattice import Lattice, lattice_of  # noqa: E402
-from jaxshear.memory import auto_batch, batch_cache_bytes  # noqa: E402
+from jaxshear.ensemble import autotune  # noqa: E402
+from jaxshear.ensemble import simulation as ensemble  # noqa: E402
+from jaxshear.ensemble.hostloop import time_batch  # noqa: E402
+from jaxshear.ensemble.memory import auto_batch, batch_cache_bytes  # noqa: E402
 
 BITS = 20
 
@@ -241,7 +242,7 @@ def main(argv=None) -> None:
         "machine": platform.machine(),
         "processor": platform.processor(),
         "python": platform.python_version(),
-        "cores": jaxshear.devices.cores(),
+        "cores": jaxshear.core.devices.cores(),
         "bits": BITS,
     }
     print(

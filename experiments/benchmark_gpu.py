@@ -21,7 +21,7 @@ XLA reads XLA_FLAGS when JAX starts its backend, so each setting runs in a child
 of its own; this process starts no JAX backend (run as a script it imports neither jax
 nor jaxshear; benchmark.py imports both but computes nothing before it dispatches). A
 child's XLA_FLAGS are the caller's, then the setting's flags; ``import jaxshear`` then adds
-its XLA:CPU option (jaxshear.devices), and the child records the flags it ran with.
+its XLA:CPU option (jaxshear.core.devices), and the child records the flags it ran with.
 
 Per configuration: the compile time of the chunk kernel (``lower().compile()``), the
 cell-updates per second of its steps (cells x samples x steps / s; the chunk kernel
@@ -31,7 +31,7 @@ measured differentially, (wall(2k) - wall(k)) / k steps, medians, so that the fi
 of a call is reported apart as "call s", and the first call, which also builds the
 command buffers, as first_call_s), the device memory per sample (XLA's
 ``memory_analysis`` of the compiled chunk: arguments + outputs + temporaries - aliases,
-divided by the batch) beside jaxshear.memory's estimate, how many command buffers and
+divided by the batch) beside jaxshear.ensemble.memory's estimate, how many command buffers and
 while loops the compiled chunk has (``command_buffer`` computations in its optimised
 HLO, and the while loops directly inside them), and a checksum of two steps (the records
 and the field: equal across settings, or the table says so). The initial state of a
@@ -70,7 +70,14 @@ SETTINGS = {
 MEM_FRACTION = "0.90"  # XLA_PYTHON_CLIENT_MEM_FRACTION for the children, unless set
 INIT_FRACTION = 0.125  # of the memory limit, for one piece of the initial state
 # file I/O and plotting, which the preset must not import (the GPU machines lack netCDF4)
-IO_MODULES = ("xarray", "netCDF4", "h5netcdf", "matplotlib", "jaxshear.io", "jaxshear.plots")
+IO_MODULES = (
+    "xarray",
+    "netCDF4",
+    "h5netcdf",
+    "matplotlib",
+    "jaxshear.files.io",
+    "jaxshear.files.plots",
+)
 TINY = {"sizes": [16], "samples": [2, 4], "target_s": 0.002, "repeats": 1, "chunk": 8}
 
 
@@ -305,7 +312,8 @@ def initial_state(model, ks, samples: int, pieces: int):
     from jax.sharding import NamedSharding
     from jax.sharding import PartitionSpec as P
 
-    from jaxshear import dynamics, kernels
+    from jaxshear import dynamics
+    from jaxshear.ensemble import kernels
 
     sharding = ks["state_sharding"]
     ids_sharding = NamedSharding(sharding.field.mesh, P(kernels.SAMPLES))
@@ -343,7 +351,7 @@ def child_main(args) -> int:
     from jax.sharding import PartitionSpec as P
 
     import jaxshear  # adds its XLA option to XLA_FLAGS; JAX starts its backend below
-    from jaxshear import kernels, memory
+    from jaxshear.ensemble import kernels, memory
 
     devices = tuple(jax.devices())
     n_dev = len(devices)
@@ -407,8 +415,9 @@ def child_main(args) -> int:
             return {
                 **row,
                 "status": "skipped",
-                "reason": f"needs about {memory.human_bytes(need)} per device by jaxshear.memory's "
-                f"estimate, more than the {memory.human_bytes(limit)} limit ({source})",
+                "reason": f"needs about {memory.human_bytes(need)} per device by "
+                f"jaxshear.ensemble.memory's estimate, more than the "
+                f"{memory.human_bytes(limit)} limit ({source})",
             }
         ks = kernels.kernels(model, chunk, devices)
         mesh_sharding = ks["state_sharding"].field.mesh

@@ -35,7 +35,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxshear.ties import first_minimum  # noqa: E402
+from jaxshear.core.ties import first_minimum  # noqa: E402
 
 try:
     import baselines_hierarchical as baseline

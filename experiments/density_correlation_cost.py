@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 
 import jaxshear
-from jaxshear.ensemble import _kernels
+from jaxshear.ensemble.simulation import _kernels
 
 BASE = ("mean_density", "hamming_distance", "band_density")
 RUNS = {

@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import NoReturn
 
 import jaxshear
-from jaxshear.checkpoint import CheckpointError
-from jaxshear.runner import Checkpointing, RunError, run
+from jaxshear.files.checkpoint import CheckpointError
+from jaxshear.runs.runner import Checkpointing, RunError, run
 
 ROOT = Path(__file__).resolve().parent.parent
 SCRATCH = ROOT / "out" / "smoke"

@@ -6,7 +6,7 @@ Public API (everything else may change):
 - :class:`Scene` (with :class:`Grid`, :class:`Snapshots`, :class:`Distribution`): one
   declarative experiment, validated, read from and written to TOML; :func:`default_scene`.
 - :func:`run`: run a scene; returns an xarray Dataset (and writes it to netCDF); with
-  ``client=`` its parts run as tasks on a Dask cluster (:mod:`jaxshear.cluster`).
+  ``client=`` its parts run as tasks on a Dask cluster (:mod:`jaxshear.dask.cluster`).
 - :func:`open_result`, :func:`scene_of`, :func:`write_netcdf`: result files.
 - :func:`simulate`: the array-level ensemble entry point (NumPy results), with a
   :class:`Model` (the physics: ``Scene.model(N)`` or :func:`model`), a :class:`Record`
@@ -15,7 +15,7 @@ Public API (everything else may change):
 - :func:`find_band`: the band (minimal directed path) of one density field.
 - :func:`ground_states`: the bands of many independent fields, no dynamics (statics).
 - :func:`partition_function`, :func:`sample_bands`: log Z of one field at a temperature
-  T > 0 and paths drawn from its Gibbs measure (:mod:`jaxshear.thermal`).
+  T > 0 and paths drawn from its Gibbs measure (:mod:`jaxshear.bands.thermal`).
 - :func:`time_grid`: the recording grid.
 - :func:`use_cpu_cores`: one JAX CPU device per core (call before JAX starts).
 - constants ``LATTICES``, ``DISORDERS``, ``STEPS``, ``MIN_LENGTH``, ``MIN_WIDTH``,
@@ -25,29 +25,29 @@ Documentation: README.md and docs/ (docs/api.md for this API).
 """
 
 from jaxshear._version import __version__
-from jaxshear.arithmetic import DEFAULT_BITS, MODES
-from jaxshear.devices import set_default_xla_flags, use_cpu_cores
+from jaxshear.bands.thermal import GibbsBands, partition_function, sample_bands
+from jaxshear.bands.transfer import PublicBand, find_band
+from jaxshear.core.arithmetic import DEFAULT_BITS, MODES
+from jaxshear.core.devices import set_default_xla_flags, use_cpu_cores
+from jaxshear.core.lattice import DISORDERS, LATTICES, MIN_LENGTH, MIN_WIDTH, STEPS
 from jaxshear.dynamics import Model
-from jaxshear.ensemble import EnsembleResult, GroundStates, ground_states, simulate
-from jaxshear.keywords import make_model as model
-from jaxshear.lattice import DISORDERS, LATTICES, MIN_LENGTH, MIN_WIDTH, STEPS
-from jaxshear.observables import DEFAULT as DEFAULT_OBSERVABLES
-from jaxshear.observables import OBSERVABLES
-from jaxshear.options import Execution, Record
-from jaxshear.recording import time_grid
-from jaxshear.scene import Distribution, Grid, Scene, SceneError, Snapshots, default_scene
-from jaxshear.thermal import GibbsBands, partition_function, sample_bands
-from jaxshear.transfer import PublicBand, find_band
+from jaxshear.dynamics.observables import DEFAULT as DEFAULT_OBSERVABLES
+from jaxshear.dynamics.observables import OBSERVABLES
+from jaxshear.dynamics.recording import time_grid
+from jaxshear.ensemble.keywords import make_model as model
+from jaxshear.ensemble.options import Execution, Record
+from jaxshear.ensemble.simulation import EnsembleResult, GroundStates, ground_states, simulate
+from jaxshear.files.scene import Distribution, Grid, Scene, SceneError, Snapshots, default_scene
 
 set_default_xla_flags()  # before JAX starts its backends (docs/speed.md)
 
 # The xarray/netCDF layer loads on first use, so that the numerical core (and a GPU
 # benchmark) works without xarray or netCDF4 installed.
 _LAZY = {
-    "open_result": "jaxshear.io",
-    "scene_of": "jaxshear.io",
-    "write_netcdf": "jaxshear.io",
-    "run": "jaxshear.cluster",  # in this process (jaxshear.runner.run) or on Dask
+    "open_result": "jaxshear.files.io",
+    "scene_of": "jaxshear.files.io",
+    "write_netcdf": "jaxshear.files.io",
+    "run": "jaxshear.dask.cluster",  # in this process (jaxshear.runs.runner.run) or on Dask
 }
 
 

@@ -180,7 +180,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _load_scene(path: str | None):
-    from jaxshear.scene import Scene, SceneError, default_scene
+    from jaxshear.files.scene import Scene, SceneError, default_scene
 
     try:
         return default_scene() if path is None else Scene.from_toml(path)
@@ -189,7 +189,7 @@ def _load_scene(path: str | None):
 
 
 def _open(path: str):
-    from jaxshear.io import open_result
+    from jaxshear.files.io import open_result
 
     try:
         return open_result(path)
@@ -227,18 +227,18 @@ class _StopOnSignal:
 def _dask_client(args):
     """(client, cluster or None, the local workers or None, CPU devices per worker, the
     workers to split the samples for or None)."""
-    from jaxshear.planning import RunError
+    from jaxshear.runs.planning import RunError
 
     if args.workers is not None:
-        from jaxshear.cluster import local_cluster
+        from jaxshear.dask.cluster import local_cluster
 
         cluster, client = local_cluster(args.workers)
         return client, cluster, args.workers, args.devices, args.workers
     if args.scheduler is not None:
-        from jaxshear.cluster import connect
+        from jaxshear.dask.cluster import connect
 
         return connect(args.scheduler), None, None, args.devices, None
-    from jaxshear.jobqueue import ClusterFileError, ClusterSpec
+    from jaxshear.dask.jobqueue import ClusterFileError, ClusterSpec
 
     try:
         spec = ClusterSpec.from_toml(args.cluster)
@@ -255,9 +255,9 @@ def _dask_client(args):
 
 
 def _cmd_run_dask(args, scene, out) -> int:
-    from jaxshear.checkpoint import CheckpointError
-    from jaxshear.cluster import Stopped, TaskError, run_on_dask
-    from jaxshear.planning import RunError
+    from jaxshear.dask.cluster import Stopped, TaskError, run_on_dask
+    from jaxshear.files.checkpoint import CheckpointError
+    from jaxshear.runs.planning import RunError
 
     for flag, given in (
         ("--samples", args.samples),
@@ -336,8 +336,8 @@ def cmd_run(args) -> int:
         return _cmd_run_dask(args, scene, Path(args.output) if args.output else scene.output_path)
     if args.task_samples is not None:
         raise BadInput("--task-samples applies with --workers, --scheduler or --cluster only")
-    from jaxshear.checkpoint import CheckpointError
-    from jaxshear.runner import Checkpointing, RunError, run
+    from jaxshear.files.checkpoint import CheckpointError
+    from jaxshear.runs.runner import Checkpointing, RunError, run
 
     out = Path(args.output) if args.output else scene.output_path
     if args.no_checkpoint and (args.keep_state or args.resume):
@@ -393,7 +393,7 @@ def _after_run(args, ds, out) -> int:
 def _write_figures(ds, png: Path) -> None:
     """The figures of a result: observables (PNG), snapshots and the two-time panels
     (PNG-snapshots, PNG-aging) where the result has them."""
-    from jaxshear.plots import panels, plot_aging, plot_observables, plot_snapshots
+    from jaxshear.files.plots import panels, plot_aging, plot_observables, plot_snapshots
 
     if panels(ds, "observables"):
         print(f"wrote {plot_observables(ds, png)}")
@@ -438,7 +438,7 @@ def cmd_info(args) -> int:
 
 
 def cmd_merge(args) -> int:
-    from jaxshear.runner import RunError, merge
+    from jaxshear.runs.runner import RunError, merge
 
     scene = None if args.scene is None else _load_scene(args.scene)
     for p in args.parts:
@@ -452,7 +452,7 @@ def cmd_merge(args) -> int:
 
 
 def cmd_cache(args) -> int:
-    from jaxshear import autotune
+    from jaxshear.ensemble import autotune
 
     path = autotune.cache_file()
     if args.clear:
@@ -477,7 +477,7 @@ def cmd_cache(args) -> int:
 
 
 def cmd_scene(args) -> int:
-    from jaxshear.scene import default_scene
+    from jaxshear.files.scene import default_scene
 
     sys.stdout.write(default_scene().to_toml())
     return 0
@@ -489,7 +489,7 @@ def main(argv=None) -> int:
         print(f"jaxshear: error: --devices must be >= 1, got {args.devices}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if args.command == "run":
-        from jaxshear.devices import use_cpu_cores
+        from jaxshear.core.devices import use_cpu_cores
 
         try:  # every core by default: one CPU device per core, before JAX starts
             use_cpu_cores(args.devices)

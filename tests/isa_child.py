@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxshear
-from jaxshear import machine
+from jaxshear.core import machine
 
 CONFIGS = {
     "exact": {},

@@ -14,9 +14,10 @@ import pytest
 from conftest import StopAfter, assert_same_dataset, assert_same_simulation
 
 import jaxshear
-from jaxshear import kernels, memory, observables
-from jaxshear.runner import Checkpointing, RunError, merge, run
-from jaxshear.scene import SceneError, default_waiting
+from jaxshear.dynamics import observables
+from jaxshear.ensemble import kernels, memory
+from jaxshear.files.scene import SceneError, default_waiting
+from jaxshear.runs.runner import Checkpointing, RunError, merge, run
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENE = """\
@@ -358,7 +359,7 @@ def test_density_correlation_of_a_uniform_field_is_missing():
 
 
 def test_density_correlation_memory_is_counted_and_a_scene_beyond_it_refused(tmp_path, monkeypatch):
-    from jaxshear import runner
+    from jaxshear.runs import runner
 
     model = jaxshear.model(
         "square", "site", 64, observables=("density_correlation",), waiting_times=(0, 5, 50)

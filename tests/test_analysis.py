@@ -104,7 +104,7 @@ def test_helpers_take_a_padded_series_of_a_result_as_it_is(tiny_result):
     """ds.sel(size=N) of a size with fewer grid points ends in padding (t = -1, NaN):
     the helpers skip it and give what they give on the size's own points."""
     from jaxshear.analysis import crossing_time_bootstrap, fit_power_laws, local_slope
-    from jaxshear.io import series
+    from jaxshear.files.io import series
 
     one, own = tiny_result.sel(size=8), series(tiny_result, 8)
     assert one["t"].values[-1] == -1

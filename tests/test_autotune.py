@@ -1,4 +1,4 @@
-"""The measured default batch (jaxshear.autotune): the candidates and the 10 % rule, the
+"""The measured default batch (jaxshear.ensemble.autotune): the candidates and the 10 % rule, the
 cache keyed by machine and configuration (written atomically, read by later runs, one
 measurement under concurrent runs), the switches that skip it, the host-loop timer, and
 a run whose plan says where its batch came from. The suite runs with autotuning off
@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 import jaxshear
-from jaxshear import autotune, machine
-from jaxshear.hostloop import time_batch
-from jaxshear.memory import working_set_bytes
-from jaxshear.planning import autotuned, plan
+from jaxshear.core import machine
+from jaxshear.ensemble import autotune
+from jaxshear.ensemble.hostloop import time_batch
+from jaxshear.ensemble.memory import working_set_bytes
+from jaxshear.runs.planning import autotuned, plan
 
 
 @pytest.fixture
@@ -152,7 +153,7 @@ def test_only_a_batch_that_the_samples_run_as_measured_replaces_the_rule(tuning)
 
 
 def test_a_memory_budget_bounds_the_candidates(tuning):
-    from jaxshear.memory import device_bytes
+    from jaxshear.ensemble.memory import device_bytes
 
     budget = device_bytes(MODEL, 2, 256, 1)  # room for about two samples
     most = autotune.largest_batch(MODEL, budget, 256, 1)

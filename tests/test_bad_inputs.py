@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import jaxshear
-from jaxshear import planning
-from jaxshear.recording import time_grid
-from jaxshear.scene import SceneError
+from jaxshear.dynamics.recording import time_grid
+from jaxshear.files.scene import SceneError
+from jaxshear.runs import planning
 
 BUDGET = 4 * 2**30  # the plan's memory budget here: the same refusals on every machine
 PEAK = 32 * 2**20  # what validating and planning may allocate, at most

@@ -13,15 +13,15 @@ import numpy as np
 from conftest import QUICK_COMPILE, python, subprocess_env
 
 import jaxshear
-from jaxshear import kernels
-from jaxshear.devices import SMALL_WHILE_LOOP_OPTION
+from jaxshear.core.devices import SMALL_WHILE_LOOP_OPTION
+from jaxshear.ensemble import kernels
 
 ROOT = Path(__file__).resolve().parent.parent
 SCRIPT = ROOT / "experiments" / "benchmark_gpu.py"
 sys.path.insert(0, str(SCRIPT.parent))
 import benchmark_gpu  # noqa: E402
 
-IO = ("xarray", "netCDF4", "h5netcdf", "matplotlib", "jaxshear.io", "jaxshear.plots")
+IO = ("xarray", "netCDF4", "h5netcdf", "matplotlib", "jaxshear.files.io", "jaxshear.files.plots")
 
 
 def test_tiny_preset_runs_every_setting(tmp_path):
@@ -87,7 +87,8 @@ def test_the_preset_starts_no_jax_and_imports_no_file_io():
     code = (
         f"import sys; sys.path.insert(0, {str(SCRIPT.parent)!r}); import benchmark_gpu; "
         "benchmark_gpu.parse(['--tiny']); parent = 'jax' in sys.modules; "
-        "import jaxshear; from jaxshear import dynamics, kernels, memory; "
+        "import jaxshear; from jaxshear import dynamics; "
+        "from jaxshear.ensemble import kernels, memory; "
         f"print(parent, sorted(m for m in {IO!r} if m in sys.modules))"
     )
     proc = python("-c", code, PYTHONPATH=str(ROOT))

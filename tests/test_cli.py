@@ -8,7 +8,7 @@ from conftest import TINY_SCENE, python
 
 import jaxshear
 from jaxshear.cli import main
-from jaxshear.io import series
+from jaxshear.files.io import series
 
 
 def jaxshear_cli(*args, cwd):

@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 import jaxshear
-from jaxshear import machine
+from jaxshear.core import machine
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = sorted(ROOT.glob("experiments/*/results/*.nc"))
@@ -85,7 +85,7 @@ def rerun(scene, n: int, steps: int, start: int, stop: int):
         steps=(steps,),
         t_over_N=None,
         snapshots=snapshots,
-        aging=jaxshear.scene.Aging(steps=waiting_within(scene, n, steps)),
+        aging=jaxshear.files.scene.Aging(steps=waiting_within(scene, n, steps)),
     )
     return jaxshear.run(short, write=False, progress=False, samples=(start, stop))
 

@@ -1,4 +1,4 @@
-"""Runs on Dask (jaxshear.cluster, jaxshear.jobqueue), with real worker processes: the
+"""Runs on Dask (jaxshear.dask.cluster, jaxshear.dask.jobqueue), with real worker processes: the
 merged result equals a single process bit for bit; a worker killed in the middle of a part
 is replaced and the part resumes from its checkpoint; a part that kills every worker ends
 the run in one line and keeps the finished parts; a second run of the same output refuses;
@@ -18,10 +18,11 @@ import pytest
 from conftest import assert_same_dataset, jaxshear_process, subprocess_env
 
 import jaxshear
-from jaxshear import cli, cluster
-from jaxshear.checkpoint import CheckpointError, Store
-from jaxshear.jobqueue import ClusterFileError, ClusterSpec
-from jaxshear.planning import RunError
+from jaxshear import cli
+from jaxshear.dask import cluster
+from jaxshear.dask.jobqueue import ClusterFileError, ClusterSpec
+from jaxshear.files.checkpoint import CheckpointError, Store
+from jaxshear.runs.planning import RunError
 
 SCENE = """\
 name = "dk"
@@ -130,7 +131,7 @@ def _long_run_checkpointed(client, out):
                 client=client,
                 progress=False,
                 chunk=16,
-                checkpoint=jaxshear.runner.Checkpointing(every_chunks=1),
+                checkpoint=jaxshear.runs.runner.Checkpointing(every_chunks=1),
                 task_samples=2,
             )
         except BaseException as e:

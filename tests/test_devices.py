@@ -89,7 +89,7 @@ def test_the_numerical_core_imports_without_xarray_netcdf_or_plotting():
 
 
 def test_default_xla_flags_join_the_users():
-    from jaxshear.devices import SMALL_WHILE_LOOP_BYTES, with_default_xla_flags
+    from jaxshear.core.devices import SMALL_WHILE_LOOP_BYTES, with_default_xla_flags
 
     option = f"xla_cpu_small_while_loop_byte_threshold={SMALL_WHILE_LOOP_BYTES}"
     assert with_default_xla_flags("") == f"--xla_backend_extra_options={option}"
@@ -135,7 +135,7 @@ def test_results_are_bit_identical_with_and_without_loop_hoisting(tmp_path):
             runs[name] = dict(f)
     flags = str(runs["default"].pop("flags"))
     assert flags.startswith("--xla_cpu_enable_fast_math=false ")  # the user's flag is kept
-    from jaxshear.devices import SMALL_WHILE_LOOP_BYTES
+    from jaxshear.core.devices import SMALL_WHILE_LOOP_BYTES
 
     assert f"xla_cpu_small_while_loop_byte_threshold={SMALL_WHILE_LOOP_BYTES}" in flags
     assert "threshold=0" in str(runs["never"].pop("flags"))

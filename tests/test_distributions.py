@@ -11,7 +11,7 @@ import reference as ref
 from conftest import VARIANTS
 
 import jaxshear
-from jaxshear.distributions import Family
+from jaxshear.core.distributions import Family
 
 
 def words(n, seed=0):
@@ -78,7 +78,7 @@ def test_table_families_are_exact_integer_maps():
 def test_objectives_and_end_conditions_against_brute_force(lattice, disorder, kind):
     rng = np.random.default_rng(len(kind))
     length, width = 5, 6
-    lat = jaxshear.lattice.Lattice(lattice, disorder, length, width)
+    lat = jaxshear.core.lattice.Lattice(lattice, disorder, length, width)
     objective = "max" if kind.endswith("max") else "min"
     start = 2 if kind != "max" else None
     end = (2 + (length - 1)) % width if kind.startswith("p2p") else None
@@ -212,7 +212,7 @@ def test_user_fields_outside_the_declared_range_are_refused():
 def test_many_sample_statics_keep_one_batch_of_fields_at_a_time():
     """ground_states and simulate (without return_final) free each finished batch's
     state, so memory does not grow with the number of samples; results are unchanged."""
-    from jaxshear.ensemble import Ensemble
+    from jaxshear.ensemble.simulation import Ensemble
 
     model = jaxshear.model("square", "site", length=12, width=8)
     kw = {"samples": 12, "seed": 3, "steps": 5, "execution": jaxshear.Execution(batch_size=4)}
@@ -237,7 +237,7 @@ def test_many_sample_statics_keep_one_batch_of_fields_at_a_time():
 def test_plots_show_the_observables_derived_from_the_law_and_objective(tmp_path):
     """1 - <rho> and 0.5 - rho_SB for the paper's uniform minimisation; the distance from
     the law's limit and mean otherwise (positive, so it shows on a log axis)."""
-    from jaxshear.plots import panel, plot_observables
+    from jaxshear.files.plots import panel, plot_observables
 
     base = jaxshear.Scene(name="p", sizes=[8], samples=3, steps=30)
     ds = jaxshear.run(base, write=False)

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 import jaxshear
-from jaxshear import scene as scene_module
+from jaxshear.files import scene as scene_module
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
@@ -34,7 +34,7 @@ def test_the_documents_hold_examples():
 
 
 def is_cluster_file(text: str) -> bool:
-    """A cluster file (jaxshear.jobqueue) rather than a scene: it has a ``kind``."""
+    """A cluster file (jaxshear.dask.jobqueue) rather than a scene: it has a ``kind``."""
     import tomllib
 
     return "kind" in tomllib.loads(text)
@@ -46,7 +46,7 @@ def test_every_toml_example_is_a_valid_scene_or_cluster_file(path, line, text):
 
     data = tomllib.loads(text)
     if is_cluster_file(text):
-        from jaxshear.jobqueue import ClusterSpec
+        from jaxshear.dask.jobqueue import ClusterSpec
 
         spec = ClusterSpec.from_dict(data)
         for key, value in data.items():

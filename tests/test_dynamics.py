@@ -8,10 +8,10 @@ import reference as ref
 from conftest import assert_same_simulation, some_variants
 
 import jaxshear
-from jaxshear import rng
-from jaxshear.arithmetic import Arithmetic
+from jaxshear.core import rng
+from jaxshear.core.arithmetic import Arithmetic
+from jaxshear.core.lattice import Lattice
 from jaxshear.dynamics import Model
-from jaxshear.lattice import Lattice
 
 
 def words_of(seed, sample, shape=None, step=None, n=None, zone=0):

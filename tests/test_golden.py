@@ -13,7 +13,7 @@ import pytest
 from conftest import StopAfter
 
 import jaxshear
-from jaxshear.runner import Checkpointing, merge, run
+from jaxshear.runs.runner import Checkpointing, merge, run
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 sys.path.insert(0, str(GOLDEN))

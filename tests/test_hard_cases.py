@@ -9,7 +9,7 @@ import reference as ref
 from conftest import VARIANTS
 
 import jaxshear
-from jaxshear.lattice import Lattice
+from jaxshear.core.lattice import Lattice
 
 
 # --- ties -----------------------------------------------------------------------------

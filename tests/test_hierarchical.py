@@ -9,8 +9,8 @@ import reference as ref
 from conftest import StopAfter, assert_same_dataset
 
 import jaxshear
-from jaxshear import hierarchical as H
-from jaxshear import rng
+from jaxshear.bands import hierarchical as H
+from jaxshear.core import rng
 
 GEOMETRIES = [(1, 2, 2), (2, 2, 2), (3, 2, 2), (2, 3, 2), (2, 2, 3), (3, 3, 2), (2, 3, 3)]
 
@@ -126,7 +126,7 @@ def test_exactness_monotone_and_batch_invariance():
 
 
 def test_a_hierarchical_scene_runs_checkpoints_and_resumes(tmp_path):
-    from jaxshear.runner import Checkpointing, run
+    from jaxshear.runs.runner import Checkpointing, run
 
     scene = jaxshear.Scene(
         name="h",

@@ -12,9 +12,9 @@ import pytest
 import xarray as xr
 
 import jaxshear
-import jaxshear.io
-from jaxshear import provenance
-from jaxshear.io import write_netcdf
+import jaxshear.files.io
+from jaxshear.files import provenance
+from jaxshear.files.io import write_netcdf
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -151,7 +151,7 @@ def copy_package(top, pyproject):
 def git_commit_of(package):
     """git_commit() as the provenance module of the package at ``package`` reports it."""
     name = f"provenance_copy_{uuid.uuid4().hex}"
-    spec = importlib.util.spec_from_file_location(name, package / "provenance.py")
+    spec = importlib.util.spec_from_file_location(name, package / "files" / "provenance.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module.git_commit()
@@ -186,7 +186,7 @@ def test_git_commit_of_a_jaxshear_repository_is_its_head(tmp_path):
     head = git(repo, "rev-parse", "HEAD")
     assert re.fullmatch(r"[0-9a-f]{40}", head)
     assert git_commit_of(repo / "jaxshear") == head
-    (repo / "jaxshear" / "rng.py").write_text("# changed\n", encoding="utf-8")
+    (repo / "jaxshear" / "core" / "rng.py").write_text("# changed\n", encoding="utf-8")
     assert git_commit_of(repo / "jaxshear") == head + "-dirty"
     (repo / "README").write_text("changed outside the package\n")
     git(repo, "checkout", "-q", "--", "jaxshear")

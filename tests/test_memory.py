@@ -8,14 +8,16 @@ import jax.numpy as jnp
 import pytest
 
 import jaxshear
-from jaxshear import memory
-from jaxshear.arithmetic import Arithmetic
+from jaxshear.core.arithmetic import Arithmetic
+from jaxshear.core.lattice import lattice_of
 from jaxshear.dynamics import Model
-from jaxshear.ensemble import Ensemble, _kernels, auto_batch, bytes_per_sample
-from jaxshear.lattice import lattice_of
-from jaxshear.recording import time_grid
+from jaxshear.dynamics.recording import time_grid
+from jaxshear.ensemble import memory
+from jaxshear.ensemble.simulation import Ensemble, _kernels, auto_batch, bytes_per_sample
 
-DEVICE_FACTOR = 2.25  # measured <= estimate <= DEVICE_FACTOR x measured (docs: jaxshear.memory)
+DEVICE_FACTOR = (
+    2.25  # measured <= estimate <= DEVICE_FACTOR x measured (docs: jaxshear.ensemble.memory)
+)
 HOST_FACTOR = 2.0
 
 
@@ -277,7 +279,8 @@ def test_what_cannot_fit_the_default_budget_is_refused_before_compiling(
     tmp_path, monkeypatch, changes, message
 ):
     import jaxshear
-    from jaxshear import cli, runner
+    from jaxshear import cli
+    from jaxshear.runs import runner
 
     monkeypatch.setattr(memory, "available_bytes", lambda *a, **k: 16 * 2**30)
     compiled = []

@@ -17,7 +17,7 @@ def test_a_scene_model_runs_in_simulate_as_the_keywords_do():
     b = jaxshear.simulate(
         "tilted", "bond", 8, samples=3, steps=30, seed=5, objective="max", start_row=2
     )
-    for name in model.observables:
+    for name in model.names:
         np.testing.assert_array_equal(a.values[name], b.values[name])
     with pytest.raises(
         TypeError,
@@ -90,8 +90,8 @@ def test_simulate_takes_a_model_a_record_and_an_execution():
 
 
 def test_a_memory_budget_cuts_the_batch_and_refuses_what_cannot_fit():
-    from jaxshear import memory
-    from jaxshear.hostloop import Ensemble
+    from jaxshear.ensemble import memory
+    from jaxshear.ensemble.hostloop import Ensemble
 
     model = jaxshear.model("square", "site", 16)
     budget = memory.device_bytes(model, 3, 256)

@@ -1,4 +1,4 @@
-"""Adding an observable is one entry in the registry (jaxshear.observables): a toy
+"""Adding an observable is one entry in the registry (jaxshear.dynamics.observables): a toy
 observable that carries state across steps (the last bands) and has a dimension of its own
 (the lag) runs through simulate, the runner, checkpoint/resume and the netCDF file, and
 its values equal a plain NumPy computation from the bands of the one-sample step."""
@@ -13,12 +13,14 @@ import pytest
 from conftest import StopAfter
 
 import jaxshear
-from jaxshear import dynamics, memory, observables, rng
-from jaxshear.arithmetic import Arithmetic
-from jaxshear.dynamics import Model
-from jaxshear.lattice import Lattice
-from jaxshear.observables import Carry, Dim, Observable
-from jaxshear.runner import Checkpointing
+from jaxshear import dynamics
+from jaxshear.core import rng
+from jaxshear.core.arithmetic import Arithmetic
+from jaxshear.core.lattice import Lattice
+from jaxshear.dynamics import Model, observables
+from jaxshear.dynamics.observables import Carry, Dim, Observable
+from jaxshear.ensemble import memory
+from jaxshear.runs.runner import Checkpointing
 
 LAGS = (1, 2, 3)
 

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 import jaxshear
-from jaxshear import dynamics, ensemble
-from jaxshear.arithmetic import Arithmetic
+from jaxshear import dynamics
+from jaxshear.core.arithmetic import Arithmetic
+from jaxshear.core.lattice import Lattice
 from jaxshear.dynamics import Model
-from jaxshear.lattice import Lattice
+from jaxshear.ensemble import simulation as ensemble
 
 LAT = Lattice("square", "bond", 13, 7)
 

@@ -9,7 +9,7 @@ from repo_copy import assert_refused_in_one_line, copy_of_repository, script
 from repo_copy import committed_hashes as _hashes
 
 import jaxshear
-from jaxshear.runner import Checkpointing
+from jaxshear.runs.runner import Checkpointing
 
 ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = ROOT / "experiments" / "paper"

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from conftest import USER_XLA_FLAGS, python
 
-from jaxshear import machine
+from jaxshear.core import machine
 
 ROOT = Path(__file__).resolve().parent.parent
 HOST = machine.host_isa()

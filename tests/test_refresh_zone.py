@@ -8,8 +8,8 @@ import pytest
 from conftest import StopAfter, assert_same_simulation
 
 import jaxshear
-from jaxshear.runner import Checkpointing
-from jaxshear.scene import SceneError
+from jaxshear.files.scene import SceneError
+from jaxshear.runs.runner import Checkpointing
 
 SCENE = """\
 name = "zone"

@@ -15,8 +15,9 @@ from conftest import StopAfter, jaxshear_process
 from conftest import assert_same_dataset as assert_same
 
 import jaxshear
-from jaxshear import cli, runner
-from jaxshear.runner import Checkpointing, RunError, add_samples, run
+from jaxshear import cli
+from jaxshear.runs import runner
+from jaxshear.runs.runner import Checkpointing, RunError, add_samples, run
 
 SCENE = """\
 name = "re"

@@ -14,8 +14,8 @@ import xarray as xr
 from conftest import python
 
 import jaxshear
-from jaxshear import io, plots, provenance
-from jaxshear.observables import NAMES, OBSERVABLES
+from jaxshear.dynamics.observables import NAMES, OBSERVABLES
+from jaxshear.files import io, plots, provenance
 
 FORMAT1 = Path(__file__).resolve().parent / "data" / "format1_partial.nc"
 # The format-1 fixture is the tiny scene of conftest.py stopped early by jaxshear 0.1.0
@@ -249,18 +249,18 @@ def test_plots_of_a_partial_result_say_partial_with_the_step_reached(tiny_result
 PLOT_IN_A_FRESH_PROCESS = """
 import sys
 import matplotlib
-import jaxshear, jaxshear.plots
+import jaxshear, jaxshear.files.plots
 backends = [matplotlib.get_backend()]
 ds = jaxshear.open_result(sys.argv[1])
-jaxshear.plots.plot_observables(ds, sys.argv[2] + "/obs.png")
-jaxshear.plots.plot_snapshots(ds, sys.argv[2] + "/snap.png")
+jaxshear.files.plots.plot_observables(ds, sys.argv[2] + "/obs.png")
+jaxshear.files.plots.plot_snapshots(ds, sys.argv[2] + "/snap.png")
 backends.append(matplotlib.get_backend())
 print(backends, "matplotlib.pyplot" in sys.modules)
 """
 
 
 def test_plotting_leaves_the_users_matplotlib_backend_alone(files, tmp_path):
-    """Importing jaxshear.plots and writing figures neither switches matplotlib's backend
+    """Importing jaxshear.files.plots and writing figures neither switches matplotlib's backend
     (here svg, chosen by the user with MPLBACKEND) nor loads pyplot."""
     result = files["tilted site"].encoding["source"]
     proc = python("-c", PLOT_IN_A_FRESH_PROCESS, result, tmp_path, MPLBACKEND="svg")

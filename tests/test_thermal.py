@@ -12,8 +12,8 @@ from conftest import VARIANTS, StopAfter, assert_same_dataset
 from scipy import stats
 
 import jaxshear
-from jaxshear.lattice import Lattice
-from jaxshear.runner import Checkpointing, merge, run
+from jaxshear.core.lattice import Lattice
+from jaxshear.runs.runner import Checkpointing, merge, run
 
 ALPHA = 1e-3  # significance level of the chi-square tests (fixed seeds: deterministic)
 

@@ -14,7 +14,7 @@ from conftest import StopAfter, assert_same_dataset
 from scipy import stats
 
 import jaxshear
-from jaxshear.runner import Checkpointing, run
+from jaxshear.runs.runner import Checkpointing, run
 
 ALPHA = 1e-3  # significance level of the chi-square tests (fixed seeds: deterministic)
 
@@ -174,7 +174,7 @@ def test_the_dynamics_at_a_temperature():
 
 
 def test_the_memory_counts_the_free_energies_not_a_kept_pyramid():
-    from jaxshear import memory
+    from jaxshear.ensemble import memory
 
     cold = jaxshear.model("hierarchical", "bond", 64, arithmetic="float32")
     warm = jaxshear.model("hierarchical", "bond", 64, arithmetic="float32", temperature=0.5)

@@ -8,8 +8,8 @@ import reference as ref
 from conftest import VARIANTS, field_shape, seed_of, some_variants
 
 import jaxshear
-from jaxshear import transfer
-from jaxshear.lattice import Lattice
+from jaxshear.bands import transfer
+from jaxshear.core.lattice import Lattice
 
 # tiny sizes per lattice, the smallest allowed included
 TINY = {

@@ -58,7 +58,7 @@ from jaxshear.analysis import (
     verdict_against,
 )
 from jaxshear.analysis import curve_nulls as analysis_curve_nulls
-from jaxshear.io import from_dataset, scene_of
+from jaxshear.files.io import from_dataset, scene_of
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent

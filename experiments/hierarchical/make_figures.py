@@ -66,8 +66,8 @@ from jaxshear.analysis import (
     verdict_against,
     z_score,
 )
-from jaxshear.io import from_dataset, scene_of
-from jaxshear.plots import partial_note
+from jaxshear.files.io import from_dataset, scene_of
+from jaxshear.files.plots import partial_note
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent

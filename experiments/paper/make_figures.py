@@ -58,8 +58,8 @@ from jaxshear.analysis import (
     z_score,
 )
 from jaxshear.analysis import size_differences as analysis_size_differences
-from jaxshear.io import from_dataset, scene_of
-from jaxshear.plots import partial_note
+from jaxshear.files.io import from_dataset, scene_of
+from jaxshear.files.plots import partial_note
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
@@ -88,7 +88,7 @@ def per_size(ds, scene):
 
 def sweeps_per_step(lattice: str, disorder: str, n: int) -> float:
     """Fraction of the lattice's cells one step refreshes: band cells / cells."""
-    from jaxshear.lattice import Lattice
+    from jaxshear.core.lattice import Lattice
 
     lat = Lattice(lattice, disorder, n, n)
     return lat.band_cells / lat.n_cells

@@ -44,7 +44,7 @@ from jaxshear.analysis import (
     value_at,
     z_score,
 )
-from jaxshear.io import from_dataset, scene_of
+from jaxshear.files.io import from_dataset, scene_of
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))

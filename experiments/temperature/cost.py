@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 
 import jaxshear
-from jaxshear.ensemble import _kernels
+from jaxshear.ensemble.simulation import _kernels
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from density_correlation_cost import best

@@ -13,7 +13,7 @@ def lpp_energies(n: int, samples: int, seed: int, initial, end_row=0, bits: int 
     the tilted site lattice of length 2n - 1 from row 0 to ``end_row`` (0: point to
     point; None: point to line), on a width 4n + 4 that no path can wrap around.
     ``initial``: the field's distribution (e.g. {"family": "exponential"})."""
-    from jaxshear.ensemble import ground_states
+    from jaxshear.ensemble.simulation import ground_states
 
     g = ground_states(
         "tilted",

@@ -1,0 +1,735 @@
+"""Runs beyond one process: a scene's parts, each one size and one range of its samples,
+run as Dask tasks (:func:`run_on_dask`) on a local cluster of worker processes, on a
+scheduler the user runs, or on a batch-scheduler cluster through dask-jobqueue
+(:mod:`jaxshear.dask.jobqueue`), then merged into one result.
+
+Every part is an ordinary run (:func:`jaxshear.run` with ``samples=(start, stop)``) of the
+scene restricted to its size, written with its own checkpoint folder into ``OUT.parts/``
+beside the output: a task that is run again after its worker died resumes from the part's
+last checkpoint. Sample i of size N depends on (seed, i) only, so the merged result
+(:func:`jaxshear.runs.runner.merge`) equals a run of the whole scene in one process, bit for
+bit. What runs where, what is known to go wrong with JAX under Dask and how it is handled:
+docs/distributed.md.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import inspect
+import os
+import shutil
+import sys
+import threading
+import time
+from pathlib import Path
+
+from jaxshear.files.checkpoint import LockHeld, Store, fault_point, output_lock
+from jaxshear.files.scene import Scene
+from jaxshear.runs.planning import RunError, human_bytes
+
+PROGRESS_TOPIC = "jaxshear-progress"
+REPORT_SECONDS = 0.5  # a worker reports a part's progress at most this often
+CONNECT_SECONDS = 10.0  # how long to try to reach a scheduler
+# Dask's nanny kills a worker at 95% of its memory limit (distributed.worker.memory
+# .terminate); a part plans with this fraction of the limit.
+WORKER_BUDGET_FRACTION = 0.8
+# A part rescheduled while its previous attempt still runs on a retiring worker (its
+# lifetime, a walltime) finds the part's lock held: it waits, up to this long, for that
+# attempt to checkpoint and let go.
+LOCK_WAIT_SECONDS = 600.0
+IMPORT_CHECK = "__import__('jaxshear.dask.cluster').__version__"
+
+
+class TaskError(Exception):
+    """A part failed on the cluster (its worker died too often, or it raised); the
+    finished parts are kept, and running the same command again continues."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Part:
+    """One task: samples [start, stop) of one size."""
+
+    size: int
+    start: int
+    stop: int
+    steps: int
+
+    @property
+    def name(self) -> str:
+        return f"N{self.size}.{self.start}-{self.stop}"
+
+    @property
+    def work(self) -> int:
+        """Sample-steps (what the progress bar counts)."""
+        return (self.stop - self.start) * self.steps
+
+
+def part_scene(scene: Scene, size: int) -> Scene:
+    """The scene of one of ``scene``'s sizes alone (what a part of that size runs)."""
+    i = scene.sizes.index(size)
+    return scene.replace(
+        sizes=(size,),
+        samples=(scene.samples[i],),
+        steps=None if scene.steps is None else (scene.steps_per_size[i],),
+    )
+
+
+def split(scene: Scene, workers: int, task_samples: int | None = None) -> list[Part]:
+    """The parts of a scene, the most costly first (cells x steps x samples): per size,
+    ranges of ``task_samples`` samples (default: the size's samples shared evenly by the
+    workers, so that every size keeps them all busy)."""
+    if task_samples is not None and (isinstance(task_samples, bool) or task_samples < 1):
+        raise RunError(f"task_samples must be an integer >= 1, got {task_samples!r}")
+    parts = []
+    for n, count, steps in zip(scene.sizes, scene.samples, scene.steps_per_size, strict=True):
+        per = task_samples or -(-count // max(1, min(workers, count)))
+        for a in range(0, count, per):
+            parts.append(Part(n, a, min(a + per, count), steps))
+    cells = {n: scene.model(n).lattice.length * scene.model(n).lattice.width for n in scene.sizes}
+    return sorted(parts, key=lambda p: (-cells[p.size] * p.work, p.size, p.start))
+
+
+def parts_folder(output: Path) -> Path:
+    return output.with_name(output.name + ".parts")
+
+
+# --- the worker side --------------------------------------------------------------------
+_TASK_LOCK = threading.Lock()  # one part at a time per process, whatever its threads
+_CONFIGURED: dict = {}
+
+
+def _configure_process(spec: dict) -> None:
+    """Before JAX starts in this worker process: its cores (a local cluster pins each
+    worker to its own), its CPU device count and the persistent compilation cache."""
+    if _CONFIGURED:
+        if _CONFIGURED["devices"] != spec["devices"] and spec["devices"] is not None:
+            raise RunError(
+                f"this worker's JAX runs {_CONFIGURED['devices']} CPU devices, the task asks "
+                f"for {spec['devices']}"
+            )
+        return
+    from jaxshear.core import devices
+
+    _one_gpu_each(spec)
+    cores = spec.get("cores")
+    if cores is not None and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, cores)
+    n = spec["devices"] or devices.cores()
+    try:
+        devices.use_cpu_cores(n)
+    except RuntimeError as e:
+        raise RunError(f"worker: {e}") from None
+    import jax
+
+    cache = spec.get("compile_cache")
+    if cache is not None and not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+        with contextlib.suppress(AttributeError, ValueError):
+            jax.config.update("jax_compilation_cache_dir", cache)
+            jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    _CONFIGURED["devices"] = n
+
+
+def _nvidia_gpus() -> int:
+    """NVIDIA GPUs on this machine, as the driver lists them (0 without the driver)."""
+    try:
+        return len(list(Path("/proc/driver/nvidia/gpus").iterdir()))
+    except OSError:
+        return 0
+
+
+def _one_gpu_each(spec: dict) -> None:
+    """Worker i of a local cluster on a machine with at least as many NVIDIA GPUs as
+    workers sees GPU i alone, and JAX does not take most of its memory at start; a
+    CUDA_VISIBLE_DEVICES of the user's is kept. (Not run here: no GPU machine.)"""
+    workers = spec.get("local_workers")
+    if not workers or "CUDA_VISIBLE_DEVICES" in os.environ or _nvidia_gpus() < workers:
+        return
+    from distributed import get_worker
+
+    try:
+        index = int(get_worker().name)
+    except (TypeError, ValueError):
+        return
+    os.environ["CUDA_VISIBLE_DEVICES"] = str(index)
+    os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+
+
+def _worker_cores(worker, workers: int | None) -> list[int] | None:
+    """The cores of worker ``worker.name`` (0..workers-1) of a local cluster: the machine's
+    cores shared in contiguous, equal groups (None where that cannot be said)."""
+    if workers is None or not hasattr(os, "sched_getaffinity"):
+        return None
+    try:
+        index = int(worker.name)
+    except (TypeError, ValueError):
+        return None
+    cores = sorted(os.sched_getaffinity(0))
+    per = len(cores) // workers
+    if per < 1 or not 0 <= index < workers:
+        return None
+    return cores[index * per : (index + 1) * per]
+
+
+def _budget(spec: dict, worker) -> float | None:
+    if spec.get("memory_budget") is not None:
+        return spec["memory_budget"]
+    limit = getattr(getattr(worker, "memory_manager", None), "memory_limit", None)
+    return None if not limit else WORKER_BUDGET_FRACTION * limit
+
+
+def _steps_done(store: Store) -> int:
+    """Steps of batches the part's checkpoint holds (0 without one)."""
+    if not store.exists():
+        return 0
+    try:
+        manifest = store.load_manifest()
+    except Exception:  # a broken checkpoint: the run says so
+        return 0
+    return sum(int(e["t"]) for e in manifest["batches"].values())
+
+
+def probe(spec: dict) -> dict:
+    """Run first on a worker: what it is (versions, cores, memory limit) and the plan of
+    every part on it, so that the client can print it before anything runs."""
+    from distributed import get_worker
+
+    import jaxshear
+    from jaxshear.runs.planning import plan
+
+    worker = get_worker()
+    with _TASK_LOCK:
+        spec = {**spec, "cores": _worker_cores(worker, spec.get("local_workers"))}
+        _configure_process(spec)
+        import jax
+
+        scene = Scene.from_toml_string(spec["scene"])
+        budget = _budget(spec, worker)
+        plans = {}
+        for size, start, stop in spec["parts"]:
+            p = plan(
+                part_scene(scene, size),
+                batch_size=spec["batch_size"],
+                chunk=spec["chunk"],
+                samples=(start, stop),
+                memory_budget=budget,
+            )[0]
+            plans[f"N{size}.{start}-{stop}"] = {
+                k: p[k] for k in ("batch", "bytes_per_batch", "host_bytes")
+            }
+        return {
+            "jaxshear": jaxshear.__version__,
+            "jax": jax.__version__,
+            "devices": len(jax.devices()),
+            "memory_limit": getattr(getattr(worker, "memory_manager", None), "memory_limit", None),
+            "budget": budget,
+            "plans": plans,
+        }
+
+
+def run_part(spec: dict) -> dict:
+    """A Dask task: run one part (resuming its checkpoint if it has one) and say how."""
+    from distributed import Reschedule, get_worker
+    from distributed.core import Status
+
+    worker = get_worker()
+    with _TASK_LOCK:
+        fault_point(f"part_N{spec['size']}")  # test hook (kills this process)
+        spec = {**spec, "cores": _worker_cores(worker, spec.get("local_workers"))}
+        _configure_process(spec)
+        from jaxshear.runs.runner import Checkpointing
+        from jaxshear.runs.runner import run as run_here
+
+        scene = part_scene(Scene.from_toml_string(spec["scene"]), spec["size"])
+        out = Path(spec["path"])
+        store = Store(out)
+        name = Path(out).stem
+        last = [0.0]
+
+        def report(done, total):
+            now = time.monotonic()
+            if done == total or now - last[0] >= REPORT_SECONDS:
+                last[0] = now
+                worker.log_event(PROGRESS_TOPIC, {"part": name, "done": done, "total": total})
+
+        asked = {"at": 0.0, "set": False}
+
+        def stop():
+            """The worker is leaving (its lifetime or the job's walltime), or the client
+            asks the run to stop (its stop event, looked at once a second)."""
+            if worker.status in (Status.closing_gracefully, Status.closing, Status.closed):
+                return True
+            now = time.monotonic()
+            if spec.get("stop_event") and not asked["set"] and now - asked["at"] >= 1.0:
+                from distributed import Event
+
+                asked["at"] = now
+                with contextlib.suppress(Exception):
+                    asked["set"] = Event(spec["stop_event"]).is_set()
+            return asked["set"]
+
+        t0 = time.perf_counter()
+        while True:
+            resumed_at = _steps_done(store)  # what this attempt starts from
+            try:
+                ds = run_here(
+                    scene,
+                    output=out,
+                    samples=(spec["start"], spec["stop"]),
+                    resume=store.exists(),
+                    batch_size=spec["batch_size"],
+                    chunk=spec["chunk"],
+                    checkpoint=Checkpointing(
+                        every_chunks=spec["checkpoint_chunks"],
+                        every_minutes=spec["checkpoint_minutes"],
+                    ),
+                    memory_budget=_budget(spec, worker),
+                    progress=report,
+                    stop=stop,
+                )
+                break
+            except LockHeld:  # the previous attempt is still leaving (a retiring worker)
+                if time.perf_counter() - t0 > LOCK_WAIT_SECONDS:
+                    raise
+                time.sleep(0.5)
+        if ds.attrs.get("partial") and not asked["set"]:
+            raise Reschedule()  # checkpointed: run it again elsewhere
+        return {
+            "stopped": bool(ds.attrs.get("partial")),
+            "part": name,
+            "worker": worker.address,
+            "pid": os.getpid(),
+            "resumed_at": resumed_at,
+            "up_to_date": bool(ds.encoding.get("up_to_date")),
+            "seconds": time.perf_counter() - t0,
+        }
+
+
+# --- the client side --------------------------------------------------------------------
+def run(scene: Scene, *, client=None, task_samples: int | None = None, **kwargs):
+    """Run a scene and return its observables as an xarray Dataset: ``jaxshear.run``.
+
+    Without ``client``, in this process: :func:`jaxshear.runs.runner.run`, which documents
+    every other keyword. With ``client`` (a ``dask.distributed.Client``), the scene's parts
+    (one size and a range of at most ``task_samples`` of its samples each) run as tasks on
+    its workers and are merged into the output (:func:`run_on_dask`): the same data and
+    coordinates. ``memory_budget`` is then per worker, ``checkpoint`` (a Checkpointing)
+    applies to every part; ``samples``, ``keep_state``, ``stop``, ``write=False`` and
+    ``checkpoint=False`` do not apply and are refused.
+    """
+    from jaxshear.runs import runner
+
+    if client is None:
+        if task_samples is not None:
+            raise RunError("task_samples applies to runs on a Dask cluster (client=) only")
+        return runner.run(scene, **kwargs)
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a jaxshear.Scene, got {type(scene).__name__}")
+    known = set(inspect.signature(runner.run).parameters) - {"scene"}
+    unknown = sorted(set(kwargs) - known)
+    if unknown:
+        raise TypeError(f"run() got unexpected keyword argument(s) {', '.join(unknown)}")
+    for name, why in (
+        ("samples", "a cluster run splits the samples itself"),
+        ("keep_state", "a cluster run keeps no final state"),
+        ("stop", "a cluster run is stopped by stopping its client"),
+        ("resume", "a cluster run always continues its parts"),
+    ):
+        if kwargs.get(name) not in (None, False):
+            raise RunError(f"{name} does not apply to a run on a Dask cluster ({why})")
+    if kwargs.get("write") is False:
+        raise RunError("a run on a Dask cluster writes its output (write=False does not apply)")
+    ckpt = kwargs.get("checkpoint")
+    if ckpt is False:
+        raise RunError(
+            "a run on a Dask cluster checkpoints its parts (checkpoint=False does not apply)"
+        )
+    ckpt = ckpt if isinstance(ckpt, runner.Checkpointing) else runner.Checkpointing()
+    return run_on_dask(
+        scene,
+        client,
+        output=kwargs.get("output"),
+        task_samples=task_samples,
+        batch_size=kwargs.get("batch_size"),
+        chunk=kwargs.get("chunk", 256),
+        checkpoint_minutes=ckpt.every_minutes,
+        checkpoint_chunks=ckpt.every_chunks,
+        memory_budget=kwargs.get("memory_budget"),
+        progress=kwargs.get("progress"),
+        log=kwargs.get("log"),
+        force=kwargs.get("force", False),
+    )
+
+
+def _signature():
+    """run's signature: runner.run's, with client and task_samples."""
+    from jaxshear.runs import runner
+
+    sig = inspect.signature(runner.run)
+    extra = [
+        inspect.Parameter("client", inspect.Parameter.KEYWORD_ONLY, default=None),
+        inspect.Parameter("task_samples", inspect.Parameter.KEYWORD_ONLY, default=None),
+    ]
+    return sig.replace(parameters=[*sig.parameters.values(), *extra])
+
+
+run.__signature__ = _signature()
+
+
+def connect(scheduler: str):
+    """A Client of the scheduler at ``scheduler``; RunError (one line) if it cannot be
+    reached within CONNECT_SECONDS."""
+    from distributed import Client
+
+    try:
+        return Client(scheduler, timeout=CONNECT_SECONDS, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as e:
+        raise RunError(
+            f"cannot reach the Dask scheduler at {scheduler!r} within {CONNECT_SECONDS:g} s "
+            f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else 'no answer'})"
+        ) from None
+
+
+def local_cluster(workers: int, memory_limit="auto", env: dict | None = None):
+    """A LocalCluster of ``workers`` worker processes (spawned, one task thread each, its
+    HTTP server on a free port; ``env``: environment variables set in every worker before
+    it starts) and its Client."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise RunError(f"workers must be an integer >= 1, got {workers!r}")
+    with dask.config.set({"distributed.worker.multiprocessing-method": "spawn"}):
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",  # its HTTP server on a free port: a second cluster's
+            memory_limit=memory_limit,  # default port would be taken (a warning)
+            **({} if env is None else {"env": env}),
+        )
+    return cluster, Client(cluster, set_as_default=False)
+
+
+class _Bar:
+    """One progress bar for the whole run, fed by the workers' reports (sample-steps)."""
+
+    def __init__(self, parts: list[Part], enabled):
+        self.work = {p.name: p.work for p in parts}
+        self.done: dict[str, float] = {}
+        self.finished = 0
+        self.lock = threading.Lock()
+        self.bar = None
+        if enabled is None:
+            enabled = sys.stderr.isatty()
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=sum(self.work.values()),
+                unit="sample-step",
+                unit_scale=True,
+                file=sys.stderr,
+                dynamic_ncols=True,
+                smoothing=0.1,
+            )
+            self._post()
+
+    def _post(self):
+        self.bar.set_postfix_str(f"parts {self.finished}/{len(self.work)}", refresh=False)
+
+    def report(self, event):
+        msg = event[1] if isinstance(event, tuple) else event
+        if not isinstance(msg, dict) or msg.get("part") not in self.work:
+            return
+        frac = msg["done"] / max(1, msg["total"])
+        self.set(msg["part"], frac)
+
+    def set(self, name: str, frac: float):
+        with self.lock:
+            self.done[name] = max(self.done.get(name, 0.0), frac)
+            if self.bar is not None:
+                n = sum(self.work[k] * f for k, f in self.done.items())
+                self.bar.update(n - self.bar.n)
+
+    def part_done(self, name: str):
+        self.set(name, 1.0)
+        with self.lock:
+            self.finished += 1
+            if self.bar is not None:
+                self._post()
+                self.bar.refresh()
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _check_parts_folder(folder: Path, scene: Scene, force: bool) -> None:
+    """The parts folder belongs to this scene (its scene.toml), or is made for it."""
+    from jaxshear.runs.reruns import _differences, _scene_key
+
+    marker = folder / "scene.toml"
+    if force:
+        return
+    if marker.exists():
+        old = Scene.from_toml_string(marker.read_text())
+        if _scene_key(old) != _scene_key(scene) or old.steps_per_size != scene.steps_per_size:
+            raise RunError(
+                f"{folder} holds the parts of another scene (it differs in "
+                f"{', '.join(_differences(old, scene)) or 'steps'}): finish that run, or "
+                "--force to discard them"
+            )
+
+
+def _make_parts_folder(folder: Path, scene: Scene, force: bool) -> None:
+    from jaxshear.files.checkpoint import atomic_write
+
+    if force and folder.exists():
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    marker = folder / "scene.toml"
+    if not marker.exists():
+        atomic_write(marker, scene.to_toml().encode())
+
+
+def _cause(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0] if text else ''}".rstrip(": ")
+
+
+def run_on_dask(
+    scene: Scene,
+    client,
+    *,
+    output=None,
+    task_samples: int | None = None,
+    batch_size: int | None = None,
+    chunk: int = 256,
+    checkpoint_minutes: float = 5.0,
+    checkpoint_chunks: int | None = None,
+    memory_budget: float | None = None,
+    devices: int | None = None,
+    local_workers: int | None = None,
+    workers: int | None = None,
+    progress=None,
+    log=None,
+    force: bool = False,
+    stop=None,
+):
+    """Run a scene's parts as tasks on ``client`` (a ``dask.distributed.Client``) and merge
+    them into ``output`` (default: the scene's output path). See the module docstring;
+    :func:`jaxshear.run` with ``client=`` calls this.
+
+    memory_budget: bytes per worker (default: 80% of each worker's memory limit, or of the
+        memory available where it has none). devices: CPU devices per worker (default: one
+        per core it may use). local_workers: the workers of a local cluster made for this
+        run (then each is pinned to its share of the cores). workers: how many workers to
+        split the samples for (default: local_workers, else those the scheduler has now).
+    stop: a callable polled while the parts run; True asks every running part to
+        checkpoint and stop (then Stopped is raised).
+    Raises RunError before anything runs (bad settings, another run writing the output, no
+    worker can import jaxshear), TaskError when a part fails (the finished parts are kept).
+    """
+    from jaxshear.runs.reruns import (
+        check_output_path,
+        refuse_existing_output,
+        remove_stale_temporaries,
+        up_to_date,
+    )
+    from jaxshear.runs.runner import merge
+
+    out = Path(output if output is not None else scene.output_path)
+    check_output_path(out)
+    if local_workers is not None and devices is None:
+        devices = max(1, _cores() // local_workers)
+    n_workers = workers or local_workers
+    if n_workers is None:
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+    parts = split(scene, n_workers, task_samples)
+    folder = parts_folder(out)
+    with output_lock(out):
+        remove_stale_temporaries(out)
+        if force:
+            Store(out).remove()
+        else:
+            current = up_to_date(out, scene, None, Store(out), False)
+            if current is not None:
+                if log is not None:
+                    log(f"{out} is up to date (the finished result of this scene): nothing to run")
+                return current
+            refuse_existing_output(out, scene, None, False)
+        _check_parts_folder(folder, scene, force)
+        base = {
+            "scene": scene.to_toml(),
+            "batch_size": batch_size,
+            "chunk": chunk,
+            "checkpoint_minutes": checkpoint_minutes,
+            "checkpoint_chunks": checkpoint_chunks,
+            "memory_budget": memory_budget,
+            "devices": devices,
+            "local_workers": local_workers,
+            "compile_cache": str(folder / "jax-cache"),
+        }
+        # First, whether the workers can import jaxshear at all: a task whose function
+        # cannot be unpickled breaks the worker's connection (it dies, and without a nanny
+        # the task waits forever), so the first task is a builtin given the import to do.
+        first = client.submit(eval, IMPORT_CHECK, pure=False)
+        try:
+            first.result()
+        except ImportError as e:
+            raise RunError(
+                f"a Dask worker cannot import jaxshear ({_cause(e)}): install jaxshear in "
+                "the workers' Python environment"
+            ) from None
+        finally:
+            first.release()
+        first = client.submit(
+            probe, {**base, "parts": [(p.size, p.start, p.stop) for p in parts]}, pure=False
+        )
+        try:
+            about = first.result()
+        except RunError:
+            raise
+        except Exception as e:
+            raise RunError(f"the first task on the cluster failed ({_cause(e)})") from None
+        finally:
+            first.release()
+        import jaxshear
+
+        if about["jaxshear"] != jaxshear.__version__:
+            raise RunError(
+                f"the workers run jaxshear {about['jaxshear']}, this process "
+                f"{jaxshear.__version__}: install the same version on both"
+            )
+        _make_parts_folder(folder, scene, force)
+        if log is not None:
+            limit = about["memory_limit"]
+            log(
+                f"Dask: {len(parts)} parts on {n_workers} worker(s) (jaxshear {about['jaxshear']}"
+                f", JAX {about['jax']}, {about['devices']} CPU device(s) per worker, memory "
+                f"limit {human_bytes(limit) if limit else 'none'} per worker, budget "
+                f"{human_bytes(about['budget']) if about['budget'] else 'none'}); parts in {folder}"
+            )
+            for p in parts:
+                q = about["plans"][p.name]
+                log(
+                    f"  part {p.name}: {p.stop - p.start} samples in batches of {q['batch']}, a "
+                    f"worker holds about {human_bytes(q['bytes_per_batch'] + q['host_bytes'])}"
+                )
+        from distributed import Event
+
+        event_name = f"jaxshear-stop-{os.getpid()}-{time.time_ns()}"
+        event = Event(event_name, client=client)
+        base["stop_event"] = event_name
+        bar = _Bar(parts, progress)
+        client.subscribe_topic(PROGRESS_TOPIC, bar.report)
+        futures = {}
+        for rank, p in enumerate(parts):
+            spec = {**base, "size": p.size, "start": p.start, "stop": p.stop}
+            spec["path"] = str(folder / f"{p.name}.nc")
+            fut = client.submit(
+                run_part,
+                spec,
+                key=f"jaxshear-{p.name}-{os.getpid()}-{time.time_ns()}",
+                pure=False,
+                retries=0,
+                priority=len(parts) - rank,
+            )
+            futures[fut] = p
+        reports = []
+        try:
+            reports = _gather(client, futures, bar, folder, stop, event)
+        finally:
+            bar.close()
+            with contextlib.suppress(Exception):
+                client.unsubscribe_topic(PROGRESS_TOPIC)
+        paths = [folder / f"{p.name}.nc" for p in parts]
+        ds = merge(
+            paths,
+            output=out,
+            scene=scene,
+            attrs={"dask_parts": len(parts), "dask_workers": n_workers},
+        )
+        ds.encoding["dask_reports"] = reports
+        shutil.rmtree(folder, ignore_errors=True)
+        return ds
+
+
+class Stopped(Exception):
+    """The run was asked to stop: its parts checkpointed (the message says where)."""
+
+
+def _gather(client, futures: dict, bar: _Bar, folder: Path, stop, event) -> list[dict]:
+    """Wait for every part, in whatever order they finish; TaskError at the first that
+    fails (the others are cancelled); when ``stop()`` says so, ask the parts to checkpoint
+    and stop (``event``), wait for them, and raise Stopped."""
+    from distributed.scheduler import KilledWorker
+
+    reports, pending = [], dict(futures)
+    stopping = None
+    while pending:
+        finished = [f for f in pending if f.done()]
+        for fut in finished:
+            p = pending.pop(fut)
+            try:
+                report = fut.result()
+            except KeyboardInterrupt:
+                raise
+            except BaseException as e:
+                for other in futures:
+                    other.cancel()
+                kept = (
+                    f"{len(list(folder.glob('N*.nc')))} part file(s) and "
+                    f"{len(list(folder.glob('N*.nc.ckpt')))} checkpoint(s) kept in {folder}"
+                )
+                if isinstance(e, KilledWorker):
+                    import dask
+
+                    allowed = dask.config.get("distributed.scheduler.allowed-failures")
+                    why = (
+                        f"part {p.name} killed every worker that ran it ({allowed + 1} times; "
+                        f"distributed.scheduler.allowed-failures = {allowed})"
+                    )
+                elif "connection-lost" in str(e) or client.status not in (
+                    "running",
+                    "newly-created",
+                ):
+                    why = f"the connection to the Dask scheduler was lost while part {p.name} ran"
+                else:
+                    why = f"part {p.name} failed ({_cause(e)})"
+                raise TaskError(f"{why}; {kept}: run the same command again to continue") from None
+            reports.append(report)
+            if not report.get("stopped"):
+                bar.part_done(p.name)
+        if not pending:
+            break
+        if stopping is None and stop is not None and stop():
+            stopping = time.monotonic()
+            event.set()
+            for fut in pending:  # parts not started yet: nothing to save
+                if not _started(client, fut):
+                    fut.cancel()
+            pending = {f: p for f, p in pending.items() if not f.cancelled()}
+        if not finished:
+            time.sleep(0.1)
+    if stopping is not None:
+        raise Stopped(
+            f"stopped: the parts checkpointed in {folder}; run the same command again to continue"
+        )
+    return reports
+
+
+def _started(client, fut) -> bool:
+    """Whether a task is running on (or was handed to) a worker."""
+    try:
+        processing = client.processing()
+    except Exception:
+        return True
+    return any(fut.key in keys for keys in processing.values())
+
+
+def _cores() -> int:
+    from jaxshear.core.devices import cores
+
+    return cores()

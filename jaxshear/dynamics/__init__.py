@@ -1,0 +1,75 @@
+"""The model and its time step: :class:`Model` (:mod:`.model`), a sample's state and how a
+lattice finds its band (:mod:`.finders`), the step defined once for a batch of samples
+(:mod:`.timestep`), the observables' registry (:mod:`.observables`), the refresh rule
+(:mod:`.refresh`) and the recording grid (:mod:`.recording`). The names below are the
+package's interface to the layers above it."""
+
+from jaxshear.dynamics.finders import (
+    GIBBS,
+    GIBBS_RECURSION,
+    RECURSION,
+    SWEEP,
+    Gibbs,
+    GibbsRecursion,
+    Recursion,
+    State,
+    Sweep,
+    finder,
+    refresh_field,
+)
+from jaxshear.dynamics.model import CHOICE, OBJECTIVES, Model
+from jaxshear.dynamics.timestep import (
+    FIELD_AXIS,
+    advance,
+    band_index,
+    band_levels,
+    band_sum_of,
+    batch_axes,
+    carries_reading_levels,
+    draw,
+    field_axis,
+    find,
+    initial_state,
+    measure,
+    records_of,
+    state_from_levels,
+    state_shape,
+    step,
+    step_batch,
+    with_pyramid,
+)
+
+__all__ = [
+    "CHOICE",
+    "FIELD_AXIS",
+    "GIBBS",
+    "GIBBS_RECURSION",
+    "OBJECTIVES",
+    "RECURSION",
+    "SWEEP",
+    "Gibbs",
+    "GibbsRecursion",
+    "Model",
+    "Recursion",
+    "State",
+    "Sweep",
+    "advance",
+    "band_index",
+    "band_levels",
+    "band_sum_of",
+    "batch_axes",
+    "carries_reading_levels",
+    "draw",
+    "field_axis",
+    "find",
+    "finder",
+    "initial_state",
+    "measure",
+    "records_of",
+    "refresh_field",
+    "state_from_levels",
+    "state_shape",
+    "step",
+    "step_batch",
+    "with_pyramid",
+]

@@ -1,0 +1,88 @@
+"""What to record and how to execute a run, as two frozen, validated objects beside the
+:class:`jaxshear.dynamics.Model` (which fixes the physics and the compiled step):
+:class:`Record` (the time grid, snapshots, the final field; in the spirit of diffrax's
+``SaveAt``) and :class:`Execution` (batch size, chunk, devices, memory budget, progress:
+never a result). Each is validated when made, before anything is traced; a refusal names
+the field, the value and the rule. The time grid: docs/model.md ("Time grid").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+from jaxshear.core.checks import check_int
+
+
+def _int_tuple(name: str, values) -> tuple[int, ...]:
+    arr = np.asarray(values).reshape(-1)
+    if arr.size and not np.issubdtype(arr.dtype, np.integer):
+        raise TypeError(f"{name} must hold integers, got {values!r}")
+    return tuple(int(v) for v in arr)
+
+
+@dataclasses.dataclass(frozen=True)
+class Record:
+    """What a run records besides its model's observables.
+
+    linear_until, points_per_decade: the time grid (:func:`jaxshear.time_grid`: every step
+    up to linear_until, then points_per_decade per decade, and the last step).
+    snapshot_steps: steps t at which the field (after t refreshes) is saved.
+    snapshot_samples: the sample indices whose snapshots are kept (None: all).
+    final: also return the final field's levels and level sums.
+    """
+
+    linear_until: int = 10
+    points_per_decade: int = 10
+    snapshot_steps: tuple[int, ...] = ()
+    snapshot_samples: tuple[int, ...] | None = None
+    final: bool = False
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "linear_until", check_int("linear_until", self.linear_until, 0))
+        set_(self, "points_per_decade", check_int("points_per_decade", self.points_per_decade, 1))
+        steps = _int_tuple("snapshot_steps", self.snapshot_steps)
+        set_(self, "snapshot_steps", tuple(sorted(set(steps))))
+        if self.snapshot_samples is not None:
+            set_(self, "snapshot_samples", _int_tuple("snapshot_samples", self.snapshot_samples))
+        if not isinstance(self.final, bool):
+            raise TypeError(f"final must be True or False, got {self.final!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Execution:
+    """How a run executes: none of it changes a result.
+
+    batch_size: samples per compiled batch (None: :func:`jaxshear.ensemble.memory.auto_batch`).
+    chunk: steps per compiled chunk of the time loop.
+    devices: the JAX devices to split the samples over (None: all of ``jax.devices()``).
+    memory_budget: device bytes per device a batch may use (None: no limit); the default
+    batch is cut to fit, and a run of which one sample does not fit is refused.
+    progress: a callable, called with the number of steps each chunk advanced (or None).
+    """
+
+    batch_size: int | None = None
+    chunk: int = 256
+    devices: tuple | None = None
+    memory_budget: float | None = None
+    progress: Callable | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        if self.batch_size is not None:
+            set_(self, "batch_size", check_int("batch_size", self.batch_size, 1))
+        set_(self, "chunk", check_int("chunk", self.chunk, 1))
+        if self.devices is not None:
+            set_(self, "devices", tuple(self.devices))
+            if not self.devices:
+                raise ValueError("devices must hold at least one device")
+        budget = self.memory_budget
+        if budget is not None and (
+            isinstance(budget, bool) or not isinstance(budget, int | float) or not budget > 0
+        ):
+            raise ValueError(f"memory_budget must be a positive number of bytes, got {budget!r}")
+        if self.progress is not None and not callable(self.progress):
+            raise TypeError(f"progress must be a callable or None, got {self.progress!r}")

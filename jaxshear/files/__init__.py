@@ -1,0 +1,1 @@
+"""Files: scenes (TOML), xarray Datasets and netCDF, provenance, checkpoints, figures."""

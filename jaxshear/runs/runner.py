@@ -1,0 +1,549 @@
+"""``run(scene)``: the one entry point that scripts, the CLI and the experiments call:
+checkpoints, reruns, resume and extension, split runs (:func:`merge`) and
+:func:`add_samples`. The memory plan is in :mod:`jaxshear.runs.planning`, the decisions about
+an existing output in :mod:`jaxshear.runs.reruns`. What a run does and refuses: docs/long-runs.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import xarray as xr
+
+from jaxshear.ensemble import memory
+from jaxshear.ensemble.hostloop import Ensemble
+from jaxshear.ensemble.options import Execution, Record
+from jaxshear.files.checkpoint import CheckpointError, Store, output_lock
+from jaxshear.files.io import to_dataset, write_netcdf
+from jaxshear.files.provenance import MACHINE_ATTRS
+from jaxshear.files.scene import Scene
+from jaxshear.runs.planning import PENDING_BYTES, RunError, autotuned, log_plan, plan
+from jaxshear.runs.planning import human_bytes as human_bytes
+from jaxshear.runs.reruns import (
+    check_output_path,
+    checkpoint_to_resume,
+    refuse_existing_output,
+    remove_stale_temporaries,
+    up_to_date,
+)
+
+
+class _Report:
+    """Progress handed to a callable: ``report(done, total)`` after every chunk, in steps
+    of batches (the bar's units), ``done`` counting from the start of the run."""
+
+    def __init__(self, report, total: int, initial: int):
+        self.report, self.total, self.done = report, total, initial
+        report(initial, total)
+
+    def update(self, n: int) -> None:
+        self.done += n
+        self.report(self.done, self.total)
+
+    def set_description(self, text: str) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress_bar(total: int, enabled, initial: int = 0):
+    """A tqdm bar on stderr (steps per second and ETA); quiet unless stderr is a terminal.
+    ``enabled`` may be a callable instead, given (done, total) after every chunk."""
+    if callable(enabled):
+        return _Report(enabled, total, initial)
+    if enabled is None:
+        enabled = sys.stderr.isatty()
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total,
+        initial=initial,
+        unit="step",
+        file=sys.stderr,
+        dynamic_ncols=True,
+        smoothing=0.1,
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class Checkpointing:
+    """When to checkpoint: every ``every_minutes`` minutes (checked after every chunk and
+    batch, so at most that much work plus one chunk is lost to a kill), or every
+    ``every_chunks`` chunks and every finished batch when that is given; always when a stop
+    is asked (a signal, Ctrl-C, ``stop()``)."""
+
+    every_chunks: int | None = None
+    every_minutes: float | None = 5.0
+
+
+def run(
+    scene: Scene,
+    *,
+    write: bool = True,
+    output=None,
+    batch_size: int | None = None,
+    chunk: int = 256,
+    progress: bool | None = None,
+    checkpoint: Checkpointing | bool | None = None,
+    resume: bool = False,
+    samples: tuple[int, int] | None = None,
+    memory_budget: float | None = None,
+    stop=None,
+    log=None,
+    keep_state: bool = False,
+    force: bool = False,
+) -> xr.Dataset:
+    """Run a scene and return its observables as an xarray Dataset (see :mod:`jaxshear.files.io`).
+
+    write: write the Dataset to netCDF (atomically) at ``output`` or ``scene.output_path``.
+    batch_size, chunk: execution settings (they do not change any result).
+    progress: show a progress bar on stderr (default: when stderr is a terminal); or a
+        callable, given (steps done, steps in all) after every chunk (steps of batches).
+    checkpoint: when to save the run's state beside the output (:class:`Checkpointing`;
+        default ``Checkpointing()`` when writing: every few minutes, and on Ctrl-C), with a
+        partial output each time; ``False``: never (a killed run starts over).
+    resume: continue from the checkpoint beside the output (a longer scene extends it).
+    samples: (start, stop), run only these samples of every size (a part, see merge).
+    memory_budget: bytes a run may use; batches are sized to fit it.
+    stop: a callable polled after every chunk; True checkpoints and stops the run (the
+        returned Dataset is then partial: ``ds.attrs["partial"] == 1``).
+    log: a callable for one-line messages (the CLI prints them on stderr).
+    keep_state: keep the final state of a finished run beside its output (``OUT.ckpt/``),
+        so that a longer scene can extend it later with ``resume=True``; by default a
+        finished run leaves only its result.
+    force: recompute, replacing an existing output and checkpoint.
+    An output that already holds the finished result of the same scene is up to date: it
+    is returned as it is (``ds.encoding["up_to_date"]`` is True) and nothing runs. An
+    output or checkpoint of another scene is refused (:class:`RunError`) unless ``force``.
+    """
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a jaxshear.Scene, got {type(scene).__name__}")
+    if checkpoint is None or checkpoint is True:
+        checkpoint = Checkpointing() if write else False
+    if (checkpoint or resume or keep_state) and not write:
+        raise RunError(
+            "checkpoints, keep_state and resume need write=True (they live beside the output)"
+        )
+    if keep_state and not checkpoint:
+        raise RunError("keep_state needs checkpoints (the final state is a checkpoint)")
+    if resume and force:
+        raise RunError("resume and force exclude each other: resume continues, force starts afresh")
+    out = Path(output if output is not None else scene.output_path)
+    if write:
+        check_output_path(output if output is not None else scene.output_path)
+    sizes = plan(
+        scene, batch_size=batch_size, chunk=chunk, samples=samples, memory_budget=memory_budget
+    )
+    tuning = {"batch_size": batch_size, "chunk": chunk, "samples": samples}
+    tuning |= {"memory_budget": memory_budget, "log": log}
+    if not write:
+        sizes = autotuned(scene, sizes, **tuning)
+        log_plan(log, sizes)
+        return _Run(scene, sizes, chunk, None, None, progress, stop, None, samples).go()
+    with output_lock(out):
+        remove_stale_temporaries(out)
+        store = Store(out)
+        manifest = None
+        if force:
+            store.remove()
+        else:
+            current = up_to_date(out, scene, samples, store, keep_state)
+            if current is not None:
+                if log is not None:
+                    log(
+                        f"{out} is up to date (the finished result of this scene): nothing to "
+                        "run; --force recomputes it"
+                    )
+                return current
+            if store.exists():
+                manifest = checkpoint_to_resume(store, out, scene, samples, resume)
+            else:
+                refuse_existing_output(out, scene, samples, resume)
+        sizes = autotuned(scene, sizes, **tuning)
+        log_plan(log, sizes)
+        return _Run(
+            scene,
+            sizes,
+            chunk,
+            store if checkpoint else None,
+            manifest,
+            progress,
+            stop,
+            out,
+            samples,
+            checkpoint or Checkpointing(),
+            log,
+            keep_state,
+        ).go()
+
+
+class _Interrupt:
+    """Ctrl-C in the Python API: the first SIGINT asks the run to checkpoint and stop at
+    the next chunk boundary (then KeyboardInterrupt is raised); a second one stops at once.
+    Installed only in the main thread over Python's default handler (the CLI has its own)."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = (
+            enabled
+            and threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        )
+        self.asked = False
+
+    def __enter__(self):
+        if self.enabled:
+            signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        if self.asked:
+            raise KeyboardInterrupt
+        self.asked = True
+        print("jaxshear: interrupted: checkpointing and stopping...", file=sys.stderr)
+
+    def __exit__(self, *exc):
+        if self.enabled:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+class _Run:
+    def __init__(
+        self,
+        scene,
+        sizes,
+        chunk,
+        store,
+        manifest,
+        progress,
+        stop,
+        out,
+        samples,
+        checkpointing=None,
+        log=None,
+        keep_state=False,
+    ):
+        self.scene, self.sizes, self.chunk = scene, sizes, chunk
+        self.store, self.manifest, self.out = store, manifest, out
+        self.progress, self.user_stop, self.samples = progress, stop, samples
+        self.ckpt, self.log = checkpointing or Checkpointing(), log
+        self.keep_state = keep_state
+        self.results: dict[int, object] = {}
+        self.stopped = False
+        self.pending: dict[tuple[int, int], Ensemble] = {}  # finished batches not yet saved
+        self.interrupt = _Interrupt(store is not None)
+
+    def stop(self) -> bool:
+        return self.interrupt.asked or (self.user_stop is not None and bool(self.user_stop()))
+
+    def _ensemble(self, p) -> Ensemble:
+        s = self.scene
+        batch = p["batch"]
+        if self.manifest is not None:
+            batch = self.manifest["batch_sizes"].get(str(p["size"]), batch)
+        first, count = p["first_sample"], p["samples"]
+        record = Record(
+            linear_until=s.grid.linear_until,
+            points_per_decade=s.grid.points_per_decade,
+            snapshot_steps=s.snapshots.steps_for(p["size"]),
+            snapshot_samples=[i for i in s.snapshots.samples if first <= i < first + count],
+        )
+        return Ensemble(
+            s.model(p["size"]),
+            samples=count,
+            steps=p["steps"],
+            seed=s.seed,
+            record=record,
+            execution=Execution(batch_size=batch, chunk=self.chunk),
+            first_sample=first,
+            keep_states=self.store is not None,  # until saved (then freed), for checkpoints
+        )
+
+    def go(self) -> xr.Dataset:
+        with self.interrupt:
+            ds = self._go()
+        if self.interrupt.asked:
+            raise KeyboardInterrupt(
+                f"interrupted: checkpointed; partial results in {self.out}; resume=True continues"
+            )
+        return ds
+
+    def _go(self) -> xr.Dataset:
+        ensembles = [self._ensemble(p) for p in self.sizes]
+        if self.store is not None and self.manifest is None:
+            self.manifest = self.store.new_manifest(
+                self.scene.to_toml(),
+                self.samples,
+                {p["size"]: e.batch for p, e in zip(self.sizes, ensembles, strict=True)},
+            )
+        done = 0
+        if self.manifest is not None and self.manifest["batches"]:  # restore the checkpoint
+            for p, ens in zip(self.sizes, ensembles, strict=True):
+                for i in range(len(ens.ranges)):
+                    if f"{p['size']}/{i}" in self.manifest["batches"]:
+                        try:
+                            ens.import_batch(i, self.store.load_batch(self.manifest, p["size"], i))
+                        except (CheckpointError, ValueError) as e:
+                            raise RunError(str(e)) from None
+                        done += ens.runs[i].t
+                if ens.runs:  # partial outputs keep showing every size restored
+                    self.results[p["size"]] = ens.result(partial=True)
+        total = sum(len(e.ranges) * p["steps"] for p, e in zip(self.sizes, ensembles, strict=True))
+        bar = _progress_bar(total, self.progress, initial=done)
+        self._last_save, self._chunks = time.monotonic(), 0
+        try:
+            for p, ens in zip(self.sizes, ensembles, strict=True):
+                if bar is not None:
+                    bar.set_description(f"N={p['size']}")
+                finished = ens.run(
+                    progress=None if bar is None else bar.update,
+                    after_chunk=lambda i, p=p, ens=ens: self._after_chunk(p, ens, i),
+                    after_batch=lambda i, p=p, ens=ens: self._after_batch(p, ens, i),
+                    stop=self.stop,
+                )
+                if not finished:
+                    self.stopped = True
+                    if self.store is not None:
+                        self._save(p, ens, running=max(ens.runs))
+                    self.results[p["size"]] = ens.result(partial=True)
+                    return self._write(partial=True, reached=ens)
+                self.results[p["size"]] = ens.result()
+        finally:
+            if bar is not None:
+                bar.close()
+        if self.store is not None and self.keep_state:
+            self._save_pending()
+            self.manifest["finished"] = True
+            self.store.save_manifest(self.manifest)
+        ds = self._write(partial=False)
+        if self.store is not None and not self.keep_state:
+            self.store.remove()  # a finished run leaves only its result
+        return ds
+
+    def _due(self) -> bool:
+        due = self.ckpt.every_chunks is not None and self._chunks >= self.ckpt.every_chunks
+        minutes = self.ckpt.every_minutes
+        return due or (minutes is not None and time.monotonic() - self._last_save >= 60 * minutes)
+
+    def _after_chunk(self, p, ens, i) -> None:
+        if self.store is None:
+            return
+        self._chunks += 1
+        if self._due():
+            self._save(p, ens, running=i)
+
+    def _after_batch(self, p, ens, i) -> None:
+        """A finished batch is saved with the next checkpoint (at once if one is due, or
+        when checkpoints are counted in chunks)."""
+        if self.store is None:
+            return
+        self.pending[(p["size"], i)] = ens
+        waiting = sum(memory.state_bytes(e.model) * e.batch for e in self.pending.values())
+        if self.ckpt.every_chunks is not None or self._due() or waiting > PENDING_BYTES:
+            self._save(p, ens)
+
+    def _save_pending(self) -> None:
+        """Save the finished batches not saved yet, then free their states (their records
+        and snapshots are all the result needs)."""
+        for (n, i), ens in sorted(self.pending.items()):
+            self.store.save_batch(self.manifest, n, i, ens.export_batch(i), True)
+            ens.runs[i].state = None
+        self.pending.clear()
+
+    def _save(self, p, ens, running: int | None = None) -> None:
+        """Checkpoint: the finished batches not saved yet and the running batch (if any),
+        then the partial output."""
+        self._save_pending()
+        if running is not None and not ens.runs[running].finished:
+            self.store.save_batch(
+                self.manifest, p["size"], running, ens.export_batch(running), False
+            )
+        self._last_save, self._chunks = time.monotonic(), 0
+        self.results[p["size"]] = ens.result(partial=True)
+        self._write(partial=True, reached=ens)
+
+    def _write(self, partial: bool, reached=None) -> xr.Dataset:
+        results = {n: self.results[n] for n in self.scene.sizes if n in self.results}
+        extra = {"partial": int(partial)}
+        if partial and reached is not None:
+            extra["step_reached"] = int(min(r.t for r in reached.runs.values()))
+            extra["size_reached"] = int(reached.model.lattice.length)
+        if self.samples is not None:
+            extra["sample_range"] = f"{self.samples[0]}:{self.samples[1]}"
+        ds = to_dataset(self.scene, results, extra_attrs=extra)
+        if self.out is not None:  # None: the caller asked for no file
+            write_netcdf(ds, self.out)
+        return ds
+
+
+# What parts of one experiment may differ in: their sizes, sample counts and lengths (a
+# part split by size is a scene of its own sizes), and their names and outputs.
+PART_FIELDS = ("sizes", "samples", "steps", "t_over_N", "name", "output")
+
+
+def _physics(scene: Scene) -> dict:
+    d = scene.to_dict()
+    for f in PART_FIELDS:
+        d.pop(f, None)
+    return d
+
+
+def _per_size(scene: Scene) -> dict:
+    """{size: (samples, steps)} of a scene."""
+    return {
+        n: (c, s) for n, c, s in zip(scene.sizes, scene.samples, scene.steps_per_size, strict=True)
+    }
+
+
+def _differs(a: dict, b: dict) -> str:
+    return ", ".join(sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k)))
+
+
+def _merged_scene(paths, scenes, target: Scene | None) -> Scene:
+    """The scene of the merged result: ``target``, or the parts' common scene, or (parts
+    split by size: scenes that differ in their sizes only) the scene of all their sizes,
+    in increasing order. RunError naming the part and the difference otherwise."""
+    ref_path, ref = (paths[0], scenes[0]) if target is None else ("the scene", target)
+    sizes = {} if target is None else _per_size(target)
+    for path, s in zip(paths, scenes, strict=True):
+        if _physics(s) != _physics(ref):
+            raise RunError(
+                f"{path} was made by another scene than {ref_path} (it differs in "
+                f"{_differs(_physics(s), _physics(ref))})"
+            )
+        for n, (count, steps) in _per_size(s).items():
+            if target is not None and n not in sizes:
+                raise RunError(f"{path} holds size {n}, which the scene has not ({list(sizes)})")
+            if n in sizes and sizes[n] != (count, steps):
+                raise RunError(
+                    f"{path} runs size {n} with {count} samples to step {steps}, "
+                    f"{ref_path if target is not None else 'another part'} with "
+                    f"{sizes[n][0]} samples to step {sizes[n][1]}"
+                )
+            sizes[n] = (count, steps)
+    if target is not None:
+        return target
+    if all(s == scenes[0] for s in scenes):
+        return scenes[0]
+    order = sorted(sizes)
+    by_t_over_n = all(s.steps is None for s in scenes) and len({s.t_over_N for s in scenes}) == 1
+    return ref.replace(
+        sizes=tuple(order),
+        samples=tuple(sizes[n][0] for n in order),
+        steps=None if by_t_over_n else tuple(sizes[n][1] for n in order),
+        t_over_N=ref.t_over_N if by_t_over_n else None,
+    )
+
+
+def merge(paths, output=None, scene: Scene | None = None, attrs: dict | None = None):
+    """Join part files into one Dataset, identical (data and coordinates) to a single run
+    of all their samples and sizes.
+
+    Parts are runs of a scene with ``samples=(start, stop)``, or runs of scenes that differ
+    from each other in their sizes only (a scene split by size, each part a scene of its own
+    sizes, itself split by samples or not), in any mix. The merged scene is ``scene`` when
+    given, else the parts' common scene, else the one with all the parts' sizes in
+    increasing order. Every sample of every size must be held exactly once. The attributes
+    are rebuilt (provenance of this merge, ``merged_from``; ``attrs`` adds more); the
+    files are read and joined by jaxshear itself, not by xarray's combine functions."""
+    from jaxshear.files.io import from_dataset, open_result, scene_of
+
+    paths = [str(p) for p in paths]
+    if not paths:
+        raise RunError("merge needs at least one part file")
+    if scene is not None and not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a jaxshear.Scene, got {type(scene).__name__}")
+    parts = [open_result(p) for p in paths]
+    scenes = [scene_of(ds) for ds in parts]
+    for path, ds in zip(paths, parts, strict=True):
+        if ds.attrs.get("partial"):
+            raise RunError(f"{path} is a partial result (step {ds.attrs.get('step_reached')})")
+    target = _merged_scene(paths, scenes, scene)
+    results = {}
+    for n, total in zip(target.sizes, target.samples, strict=True):
+        pieces = sorted(
+            (
+                r
+                for ds, s in zip(parts, scenes, strict=True)
+                if n in s.sizes and (r := from_dataset(ds, s, n)) is not None
+            ),
+            key=lambda r: r.samples[0],
+        )
+        ids = [int(i) for r in pieces for i in r.samples]
+        if ids != list(range(total)):
+            held = f"samples {ids[:3]}..." if ids else "no sample"
+            raise RunError(
+                f"the parts hold {held} of size {n}, not each of 0..{total - 1} exactly once"
+            )
+        results[n] = pieces[0].concatenate(pieces[1:])
+    # where the parts were made (their bits may depend on it: docs/randomness.md)
+    made = {
+        key: ", ".join(dict.fromkeys(str(ds.attrs.get(key, "unknown")) for ds in parts))
+        for key in MACHINE_ATTRS
+    }
+    extra = {"partial": 0, "merged_from": len(paths), **made, **(attrs or {})}
+    ds = to_dataset(target, results, extra_attrs=extra)
+    if output is not None:
+        write_netcdf(ds, output)
+    return ds
+
+
+def add_samples(path, size: int, total: int, *, part=None, log=None, **run_kw) -> xr.Dataset:
+    """Give one size of a finished result file more samples, in place.
+
+    Runs samples [n, total) of that size alone (n: the samples it has) as a part file
+    beside it (``part``, default ``STEM.N{size}.{n}-{total}.nc``; checkpointed and
+    resumable like any run, keyword arguments as for :func:`run`), then rewrites ``path``
+    (atomically) as the result of the scene with ``total`` samples for that size. Since
+    sample i depends on (seed, i) only, that file is identical to a single run of the new
+    scene. Scenes with snapshots are refused (their samples are fixed by the scene)."""
+    from jaxshear.files.io import from_dataset, open_result, scene_of
+
+    path = Path(path)
+    ds = open_result(path)
+    scene = scene_of(ds)
+    if ds.attrs.get("partial"):
+        raise RunError(f"{path} is a partial result: finish it first (--resume)")
+    if "sample_range" in ds.attrs:
+        raise RunError(f"{path} is a part of a split run: merge the parts first")
+    if size not in scene.sizes:
+        raise RunError(f"size must be one of the scene's sizes {list(scene.sizes)}, got {size}")
+    if scene.snapshots.steps or scene.snapshots.t_over_N:
+        raise RunError("add_samples does not extend scenes with snapshots")
+    i = scene.sizes.index(size)
+    have = scene.samples[i]
+    if total <= have:
+        raise RunError(f"total must be > the {have} samples of size {size}, got {total}")
+    counts = list(scene.samples)
+    counts[i] = total
+    new_scene = scene.replace(samples=tuple(counts))
+    part_scene = new_scene.replace(
+        sizes=(size,),
+        samples=(total,),
+        steps=None if scene.steps is None else (scene.steps[i],),
+    )
+    part = (
+        Path(part) if part is not None else path.with_name(f"{path.stem}.N{size}.{have}-{total}.nc")
+    )
+    done = None
+    if part.exists():
+        p = open_result(part)
+        if not p.attrs.get("partial") and scene_of(p) == part_scene:
+            done = p
+    if done is None:
+        resume = part.with_name(part.name + ".ckpt").joinpath("manifest.json").exists()
+        done = run(part_scene, output=part, samples=(have, total), resume=resume, log=log, **run_kw)
+        if done.attrs.get("partial"):
+            return done  # stopped early: run again to resume
+    results = {n: from_dataset(ds, scene, n) for n in scene.sizes}
+    results[size] = results[size].concatenate([from_dataset(done, part_scene, size)])
+    out = to_dataset(new_scene, results, extra_attrs={"partial": 0})
+    write_netcdf(out, path)
+    return out
