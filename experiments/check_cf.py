@@ -29,7 +29,7 @@ import tempfile
 from pathlib import Path
 
 import jaxshear
-from jaxshear.files.io import write_netcdf
+from jaxshear.files.netcdf import write_netcdf
 
 HERE = Path(__file__).resolve().parent
 COMMITTED = sorted([*HERE.glob("paper/results/*.nc"), *HERE.glob("hierarchical/results/*.nc")])

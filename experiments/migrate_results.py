@@ -3,7 +3,7 @@
     python experiments/migrate_results.py                 # the committed results
     python experiments/migrate_results.py FILE.nc ...
 
-Each file is converted by :func:`jaxshear.files.io.migrate_file`: every value and coordinate is
+Each file is converted by :func:`jaxshear.files.netcdf.migrate_file`: every value and coordinate is
 checked to equal the old one at the same (size, t, sample), bit for bit (NaN where NaN),
 every old value off a size's own grid is checked to be NaN (so nothing is lost), and the
 file written is read back and checked again. The original provenance attributes are kept
@@ -16,7 +16,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from jaxshear.files.io import FORMAT_VERSION, migrate_file
+from jaxshear.files.io import FORMAT_VERSION
+from jaxshear.files.netcdf import migrate_file
 
 ROOT = Path(__file__).resolve().parent
 COMMITTED = sorted([*ROOT.glob("paper/results/*.nc"), *ROOT.glob("hierarchical/results/*.nc")])

@@ -37,16 +37,17 @@ from jaxshear.dynamics.recording import time_grid
 from jaxshear.ensemble.keywords import make_model as model
 from jaxshear.ensemble.options import Execution, Record
 from jaxshear.ensemble.simulation import EnsembleResult, GroundStates, ground_states, simulate
-from jaxshear.files.scene import Distribution, Grid, Scene, SceneError, Snapshots, default_scene
+from jaxshear.files.scene import Scene, default_scene
+from jaxshear.files.tables import Distribution, Grid, SceneError, Snapshots
 
 set_default_xla_flags()  # before JAX starts its backends (docs/speed.md)
 
 # The xarray/netCDF layer loads on first use, so that the numerical core (and a GPU
 # benchmark) works without xarray or netCDF4 installed.
 _LAZY = {
-    "open_result": "jaxshear.files.io",
+    "open_result": "jaxshear.files.netcdf",
     "scene_of": "jaxshear.files.io",
-    "write_netcdf": "jaxshear.files.io",
+    "write_netcdf": "jaxshear.files.netcdf",
     "run": "jaxshear.dask.cluster",  # in this process (jaxshear.runs.runner.run) or on Dask
 }
 

@@ -16,8 +16,9 @@ from conftest import StopAfter, assert_same_dataset, assert_same_simulation
 import jaxshear
 from jaxshear.dynamics import observables
 from jaxshear.ensemble import kernels, memory
-from jaxshear.files.scene import SceneError, default_waiting
-from jaxshear.runs.runner import Checkpointing, RunError, merge, run
+from jaxshear.files.tables import SceneError, default_waiting
+from jaxshear.runs.merging import merge
+from jaxshear.runs.runner import Checkpointing, RunError, run
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENE = """\

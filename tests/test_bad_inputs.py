@@ -11,7 +11,7 @@ import pytest
 
 import jaxshear
 from jaxshear.dynamics.recording import time_grid
-from jaxshear.files.scene import SceneError
+from jaxshear.files.tables import SceneError
 from jaxshear.runs import planning
 
 BUDGET = 4 * 2**30  # the plan's memory budget here: the same refusals on every machine

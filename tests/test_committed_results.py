@@ -85,7 +85,7 @@ def rerun(scene, n: int, steps: int, start: int, stop: int):
         steps=(steps,),
         t_over_N=None,
         snapshots=snapshots,
-        aging=jaxshear.files.scene.Aging(steps=waiting_within(scene, n, steps)),
+        aging=jaxshear.files.tables.Aging(steps=waiting_within(scene, n, steps)),
     )
     return jaxshear.run(short, write=False, progress=False, samples=(start, stop))
 

@@ -19,7 +19,8 @@ from conftest import assert_same_dataset, jaxshear_process, subprocess_env
 
 import jaxshear
 from jaxshear import cli
-from jaxshear.dask import cluster
+from jaxshear.dask import cluster, worker
+from jaxshear.dask import parts as dask_parts
 from jaxshear.dask.jobqueue import ClusterFileError, ClusterSpec
 from jaxshear.files.checkpoint import CheckpointError, Store
 from jaxshear.runs.planning import RunError
@@ -77,15 +78,15 @@ def long_reference(tmp_path_factory):
 
 
 def test_split_runs_the_costly_parts_first_and_covers_every_sample():
-    parts = cluster.split(scene(), 2)
+    parts = dask_parts.split(scene(), 2)
     assert [p.name for p in parts] == ["N12.0-2", "N8.0-3", "N12.2-3", "N8.3-5"]
-    assert [p.name for p in cluster.split(scene(), 2, task_samples=4)] == [
+    assert [p.name for p in dask_parts.split(scene(), 2, task_samples=4)] == [
         "N12.0-3",  # 144 cells x 3 samples
         "N8.0-4",  # 64 x 4
         "N8.4-5",
     ]
     with pytest.raises(RunError, match="task_samples must be an integer >= 1, got 0"):
-        cluster.split(scene(), 2, task_samples=0)
+        dask_parts.split(scene(), 2, task_samples=0)
 
 
 def test_two_workers_give_the_single_process_result(tmp_path, client, reference, capsys):
@@ -141,7 +142,7 @@ def _long_run_checkpointed(client, out):
     thread.start()
     store = Store(out.with_name(out.name + ".parts") / "N16.0-2.nc")
     deadline = time.monotonic() + 120
-    while not (store.exists() and cluster._steps_done(store)):
+    while not (store.exists() and worker._steps_done(store)):
         assert time.monotonic() < deadline, box
         assert thread.is_alive(), box
         time.sleep(0.02)
@@ -156,7 +157,7 @@ def test_a_killed_worker_is_replaced_and_its_part_resumes(tmp_path, client, long
         jaxshear.run(scene(LONG), output=out, client=client, progress=False)
     pid = _pid_running(client, "jaxshear-N16.0-2")
     assert pid is not None
-    done_before = cluster._steps_done(store)
+    done_before = worker._steps_done(store)
     os.kill(pid, signal.SIGKILL)
     thread.join(180)
     assert "error" not in box, box.get("error")
@@ -196,9 +197,9 @@ def test_a_stopped_run_checkpoints_its_parts_and_the_same_run_continues(
     store = Store(tmp_path / "dl.nc.parts" / "N16.0-2.nc")
     kw = {"output": out, "chunk": 16, "checkpoint_chunks": 1, "task_samples": 2}
     with pytest.raises(cluster.Stopped, match="stopped: the parts checkpointed in"):
-        cluster.run_on_dask(scene(LONG), client, stop=lambda: cluster._steps_done(store) > 0, **kw)
+        cluster.run_on_dask(scene(LONG), client, stop=lambda: worker._steps_done(store) > 0, **kw)
     assert not out.exists()
-    stopped_at = cluster._steps_done(store)
+    stopped_at = worker._steps_done(store)
     assert 0 < stopped_at < 1500
     ds = cluster.run_on_dask(scene(LONG), client, **kw)
     (report,) = ds.encoding["dask_reports"]
@@ -225,7 +226,7 @@ def test_the_command_line_stops_on_ctrl_c_and_the_same_command_continues(tmp_pat
     proc = jaxshear_process(*args, cwd=tmp_path)
     store = Store(tmp_path / "dl.nc.parts" / "N16.0-2.nc")
     deadline = time.monotonic() + 120
-    while not (store.exists() and cluster._steps_done(store)):
+    while not (store.exists() and worker._steps_done(store)):
         assert time.monotonic() < deadline
         assert proc.poll() is None, proc.communicate()
         time.sleep(0.02)
@@ -234,7 +235,7 @@ def test_the_command_line_stops_on_ctrl_c_and_the_same_command_continues(tmp_pat
     assert proc.returncode == 130, err
     assert "jaxshear: stopped: the parts checkpointed in" in err
     assert not (tmp_path / "dl.nc").exists()
-    stopped_at = cluster._steps_done(store)
+    stopped_at = worker._steps_done(store)
     assert 0 < stopped_at < 1500
     again = jaxshear_process(*args, cwd=tmp_path)
     out, err = again.communicate(timeout=180)
@@ -253,7 +254,7 @@ def test_a_part_that_kills_every_worker_ends_the_run_and_keeps_the_others(
     with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
         c, bad = cluster.local_cluster(2, env=env)
         try:
-            with pytest.raises(cluster.TaskError) as err:
+            with pytest.raises(dask_parts.TaskError) as err:
                 jaxshear.run(scene(), output=out, client=bad, progress=False, task_samples=5)
         finally:
             bad.close()
@@ -280,7 +281,7 @@ def test_a_part_that_raises_ends_the_run_in_one_line(tmp_path, client):
     way): the run ends at once, naming the part and the cause; exceptions are not retried."""
     out = tmp_path / "dk.nc"
     (tmp_path / "dk.nc.parts" / "N8.0-5.nc").mkdir(parents=True)
-    with pytest.raises(cluster.TaskError) as err:
+    with pytest.raises(dask_parts.TaskError) as err:
         jaxshear.run(scene(), output=out, client=client, progress=False, task_samples=5)
     text = str(err.value)
     assert text.startswith("part N8.0-5 failed (RunError: output ")

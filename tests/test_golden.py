@@ -13,7 +13,8 @@ import pytest
 from conftest import StopAfter
 
 import jaxshear
-from jaxshear.runs.runner import Checkpointing, merge, run
+from jaxshear.runs.merging import merge
+from jaxshear.runs.runner import Checkpointing, run
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 sys.path.insert(0, str(GOLDEN))

@@ -14,7 +14,7 @@ import xarray as xr
 import jaxshear
 import jaxshear.files.io
 from jaxshear.files import provenance
-from jaxshear.files.io import write_netcdf
+from jaxshear.files.netcdf import write_netcdf
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -18,7 +18,8 @@ from conftest import assert_same_dataset as assert_same_result
 import jaxshear
 from jaxshear.files import checkpoint
 from jaxshear.files.checkpoint import CheckpointError, Store, output_lock
-from jaxshear.runs.runner import Checkpointing, RunError, merge, plan, run
+from jaxshear.runs.merging import merge
+from jaxshear.runs.runner import Checkpointing, RunError, plan, run
 
 SCENE = """\
 name = "long"
@@ -228,7 +229,7 @@ def test_parts_split_by_size_merge_into_the_whole(tmp_path, reference, capsys):
     """Parts that are scenes of one size each (one of them split by samples too), as a job
     array by size would make them, joined by the command line, with and without --scene."""
     from jaxshear import cli
-    from jaxshear.dask.cluster import part_scene
+    from jaxshear.dask.parts import part_scene
 
     whole = scene()
     parts = []
@@ -415,7 +416,7 @@ def test_store_round_trip_and_atomic_write(tmp_path):
 def test_add_samples_gives_the_file_of_a_run_with_more_samples(tmp_path):
     """One size of a finished file gets more samples (run as a checkpointed part, then
     joined in place): the file equals a single run of the scene with those samples."""
-    from jaxshear.runs.runner import add_samples
+    from jaxshear.runs.merging import add_samples
 
     base = scene(snapshots=jaxshear.Snapshots(), samples=[5, 2])
     path = tmp_path / "base.nc"

@@ -8,7 +8,7 @@ import pytest
 from conftest import StopAfter, assert_same_simulation
 
 import jaxshear
-from jaxshear.files.scene import SceneError
+from jaxshear.files.tables import SceneError
 from jaxshear.runs.runner import Checkpointing
 
 SCENE = """\

@@ -17,7 +17,8 @@ from conftest import assert_same_dataset as assert_same
 import jaxshear
 from jaxshear import cli
 from jaxshear.runs import runner
-from jaxshear.runs.runner import Checkpointing, RunError, add_samples, run
+from jaxshear.runs.merging import add_samples
+from jaxshear.runs.runner import Checkpointing, RunError, run
 
 SCENE = """\
 name = "re"

@@ -5,7 +5,7 @@ import pytest
 
 import jaxshear
 from jaxshear import Scene, SceneError, Snapshots
-from jaxshear.files.scene import steps_of
+from jaxshear.files.tables import steps_of
 
 BASE = 'name = "x"\nsizes = [8, 16]\nsamples = [4, 2]\nsteps = 50\n'
 

@@ -15,7 +15,7 @@ from conftest import python
 
 import jaxshear
 from jaxshear.dynamics.observables import NAMES, OBSERVABLES
-from jaxshear.files import io, plots, provenance
+from jaxshear.files import io, netcdf, plots, provenance, upgrade
 
 FORMAT1 = Path(__file__).resolve().parent / "data" / "format1_partial.nc"
 # The format-1 fixture is the tiny scene of conftest.py stopped early by jaxshear 0.1.0
@@ -48,9 +48,9 @@ def files(tiny_result, tmp_path_factory):
     """Result files of every lattice and disorder (all observables where defined), as
     written and read back."""
     folder = tmp_path_factory.mktemp("schema")
-    out = {"tilted site": io.write_netcdf(tiny_result, folder / "tiny.nc")}
+    out = {"tilted site": netcdf.write_netcdf(tiny_result, folder / "tiny.nc")}
     for scene in (SQUARE_BOND, HIERARCHICAL):
-        out[f"{scene.lattice} {scene.disorder}"] = io.write_netcdf(
+        out[f"{scene.lattice} {scene.disorder}"] = netcdf.write_netcdf(
             jaxshear.run(scene, write=False, progress=False), folder / f"{scene.name}.nc"
         )
     return {k: jaxshear.open_result(p) for k, p in out.items()}
@@ -134,7 +134,7 @@ def tiny_points(ds):
 
 
 def test_t_is_written_as_int64_with_its_fill_value(tiny_result, tmp_path):
-    path = io.write_netcdf(tiny_result, tmp_path / "r.nc")
+    path = netcdf.write_netcdf(tiny_result, tmp_path / "r.nc")
     with netCDF4.Dataset(path) as nc:
         t = nc.variables["t"]
         assert t.dtype == np.int64
@@ -205,31 +205,31 @@ def test_a_format1_file_is_read_with_every_value_at_its_size_and_step():
 
 
 def test_check_upgrade_finds_a_changed_or_a_lost_value():
-    old = io._read(FORMAT1)
-    new = io.upgrade(old)
-    assert io.check_upgrade(old, new) > 1000
+    old = netcdf._read(FORMAT1)
+    new = upgrade.upgrade(old)
+    assert upgrade.check_upgrade(old, new) > 1000
     changed = new.copy(deep=True)
     v = changed["band_density_per_sample"].values
     v[1, 0, 4] = np.nextafter(v[1, 0, 4], 1.0)  # one bit
     with pytest.raises(ValueError, match="band_density_per_sample of size 12 must equal"):
-        io.check_upgrade(old, changed)
+        upgrade.check_upgrade(old, changed)
     lost = old.copy(deep=True)
     lost["mean_density"].loc[{"size": 12, "t": 32}] = 0.5  # a value off size 12's grid
     with pytest.raises(ValueError, match="mean_density of size 12 holds values at steps off"):
-        io.upgrade(lost)
+        upgrade.upgrade(lost)
 
 
 def test_migrate_file_rewrites_a_format1_file_in_place(tmp_path):
     path = tmp_path / "old.nc"
     shutil.copy(FORMAT1, path)
-    done = io.migrate_file(path)
+    done = netcdf.migrate_file(path)
     assert (done["from"], done["to"]) == (1, 2)
     assert done["values"] > 1000
     with xr.open_dataset(path, engine="netcdf4") as ds:
         assert ds.attrs["jaxshear_format_version"] == 2
         assert "point" in ds.dims
         assert "t" not in ds.dims
-    again = io.migrate_file(path)
+    again = netcdf.migrate_file(path)
     assert (again["from"], again["values"]) == (2, 0)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["old.nc"]
 

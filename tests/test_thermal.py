@@ -13,7 +13,8 @@ from scipy import stats
 
 import jaxshear
 from jaxshear.core.lattice import Lattice
-from jaxshear.runs.runner import Checkpointing, merge, run
+from jaxshear.runs.merging import merge
+from jaxshear.runs.runner import Checkpointing, run
 
 ALPHA = 1e-3  # significance level of the chi-square tests (fixed seeds: deterministic)
 

@@ -4,7 +4,7 @@
 
 runs samples 8..15 of N = 512 as a checkpointed part beside results/fig2_fig3.nc and
 rewrites that file as a single run with 16 samples at N = 512 would have written it (see
-jaxshear.runs.runner.add_samples); then set that size's count in the scene file to match, so
+jaxshear.runs.merging.add_samples); then set that size's count in the scene file to match, so
 that run_all.py finds the scene done.
 """
 
@@ -18,7 +18,8 @@ import jaxshear
 
 jaxshear.use_cpu_cores()
 
-from jaxshear.runs.runner import Checkpointing, add_samples  # noqa: E402
+from jaxshear.runs.merging import add_samples  # noqa: E402
+from jaxshear.runs.runner import Checkpointing  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 

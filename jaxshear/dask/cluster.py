@@ -7,7 +7,7 @@ Every part is an ordinary run (:func:`jaxshear.run` with ``samples=(start, stop)
 scene restricted to its size, written with its own checkpoint folder into ``OUT.parts/``
 beside the output: a task that is run again after its worker died resumes from the part's
 last checkpoint. Sample i of size N depends on (seed, i) only, so the merged result
-(:func:`jaxshear.runs.runner.merge`) equals a run of the whole scene in one process, bit for
+(:func:`jaxshear.runs.merging.merge`) equals a run of the whole scene in one process, bit for
 bit. What runs where, what is known to go wrong with JAX under Dask and how it is handled:
 docs/distributed.md.
 """
@@ -15,7 +15,6 @@ docs/distributed.md.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import inspect
 import os
 import shutil
@@ -24,285 +23,19 @@ import threading
 import time
 from pathlib import Path
 
-from jaxshear.files.checkpoint import LockHeld, Store, fault_point, output_lock
+from jaxshear.dask.parts import (
+    CONNECT_SECONDS,
+    IMPORT_CHECK,
+    PROGRESS_TOPIC,
+    Part,
+    TaskError,
+    parts_folder,
+    split,
+)
+from jaxshear.dask.worker import probe, run_part
+from jaxshear.files.checkpoint import Store, output_lock
 from jaxshear.files.scene import Scene
 from jaxshear.runs.planning import RunError, human_bytes
-
-PROGRESS_TOPIC = "jaxshear-progress"
-REPORT_SECONDS = 0.5  # a worker reports a part's progress at most this often
-CONNECT_SECONDS = 10.0  # how long to try to reach a scheduler
-# Dask's nanny kills a worker at 95% of its memory limit (distributed.worker.memory
-# .terminate); a part plans with this fraction of the limit.
-WORKER_BUDGET_FRACTION = 0.8
-# A part rescheduled while its previous attempt still runs on a retiring worker (its
-# lifetime, a walltime) finds the part's lock held: it waits, up to this long, for that
-# attempt to checkpoint and let go.
-LOCK_WAIT_SECONDS = 600.0
-IMPORT_CHECK = "__import__('jaxshear.dask.cluster').__version__"
-
-
-class TaskError(Exception):
-    """A part failed on the cluster (its worker died too often, or it raised); the
-    finished parts are kept, and running the same command again continues."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Part:
-    """One task: samples [start, stop) of one size."""
-
-    size: int
-    start: int
-    stop: int
-    steps: int
-
-    @property
-    def name(self) -> str:
-        return f"N{self.size}.{self.start}-{self.stop}"
-
-    @property
-    def work(self) -> int:
-        """Sample-steps (what the progress bar counts)."""
-        return (self.stop - self.start) * self.steps
-
-
-def part_scene(scene: Scene, size: int) -> Scene:
-    """The scene of one of ``scene``'s sizes alone (what a part of that size runs)."""
-    i = scene.sizes.index(size)
-    return scene.replace(
-        sizes=(size,),
-        samples=(scene.samples[i],),
-        steps=None if scene.steps is None else (scene.steps_per_size[i],),
-    )
-
-
-def split(scene: Scene, workers: int, task_samples: int | None = None) -> list[Part]:
-    """The parts of a scene, the most costly first (cells x steps x samples): per size,
-    ranges of ``task_samples`` samples (default: the size's samples shared evenly by the
-    workers, so that every size keeps them all busy)."""
-    if task_samples is not None and (isinstance(task_samples, bool) or task_samples < 1):
-        raise RunError(f"task_samples must be an integer >= 1, got {task_samples!r}")
-    parts = []
-    for n, count, steps in zip(scene.sizes, scene.samples, scene.steps_per_size, strict=True):
-        per = task_samples or -(-count // max(1, min(workers, count)))
-        for a in range(0, count, per):
-            parts.append(Part(n, a, min(a + per, count), steps))
-    cells = {n: scene.model(n).lattice.length * scene.model(n).lattice.width for n in scene.sizes}
-    return sorted(parts, key=lambda p: (-cells[p.size] * p.work, p.size, p.start))
-
-
-def parts_folder(output: Path) -> Path:
-    return output.with_name(output.name + ".parts")
-
-
-# --- the worker side --------------------------------------------------------------------
-_TASK_LOCK = threading.Lock()  # one part at a time per process, whatever its threads
-_CONFIGURED: dict = {}
-
-
-def _configure_process(spec: dict) -> None:
-    """Before JAX starts in this worker process: its cores (a local cluster pins each
-    worker to its own), its CPU device count and the persistent compilation cache."""
-    if _CONFIGURED:
-        if _CONFIGURED["devices"] != spec["devices"] and spec["devices"] is not None:
-            raise RunError(
-                f"this worker's JAX runs {_CONFIGURED['devices']} CPU devices, the task asks "
-                f"for {spec['devices']}"
-            )
-        return
-    from jaxshear.core import devices
-
-    _one_gpu_each(spec)
-    cores = spec.get("cores")
-    if cores is not None and hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, cores)
-    n = spec["devices"] or devices.cores()
-    try:
-        devices.use_cpu_cores(n)
-    except RuntimeError as e:
-        raise RunError(f"worker: {e}") from None
-    import jax
-
-    cache = spec.get("compile_cache")
-    if cache is not None and not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
-        with contextlib.suppress(AttributeError, ValueError):
-            jax.config.update("jax_compilation_cache_dir", cache)
-            jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    _CONFIGURED["devices"] = n
-
-
-def _nvidia_gpus() -> int:
-    """NVIDIA GPUs on this machine, as the driver lists them (0 without the driver)."""
-    try:
-        return len(list(Path("/proc/driver/nvidia/gpus").iterdir()))
-    except OSError:
-        return 0
-
-
-def _one_gpu_each(spec: dict) -> None:
-    """Worker i of a local cluster on a machine with at least as many NVIDIA GPUs as
-    workers sees GPU i alone, and JAX does not take most of its memory at start; a
-    CUDA_VISIBLE_DEVICES of the user's is kept. (Not run here: no GPU machine.)"""
-    workers = spec.get("local_workers")
-    if not workers or "CUDA_VISIBLE_DEVICES" in os.environ or _nvidia_gpus() < workers:
-        return
-    from distributed import get_worker
-
-    try:
-        index = int(get_worker().name)
-    except (TypeError, ValueError):
-        return
-    os.environ["CUDA_VISIBLE_DEVICES"] = str(index)
-    os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
-
-
-def _worker_cores(worker, workers: int | None) -> list[int] | None:
-    """The cores of worker ``worker.name`` (0..workers-1) of a local cluster: the machine's
-    cores shared in contiguous, equal groups (None where that cannot be said)."""
-    if workers is None or not hasattr(os, "sched_getaffinity"):
-        return None
-    try:
-        index = int(worker.name)
-    except (TypeError, ValueError):
-        return None
-    cores = sorted(os.sched_getaffinity(0))
-    per = len(cores) // workers
-    if per < 1 or not 0 <= index < workers:
-        return None
-    return cores[index * per : (index + 1) * per]
-
-
-def _budget(spec: dict, worker) -> float | None:
-    if spec.get("memory_budget") is not None:
-        return spec["memory_budget"]
-    limit = getattr(getattr(worker, "memory_manager", None), "memory_limit", None)
-    return None if not limit else WORKER_BUDGET_FRACTION * limit
-
-
-def _steps_done(store: Store) -> int:
-    """Steps of batches the part's checkpoint holds (0 without one)."""
-    if not store.exists():
-        return 0
-    try:
-        manifest = store.load_manifest()
-    except Exception:  # a broken checkpoint: the run says so
-        return 0
-    return sum(int(e["t"]) for e in manifest["batches"].values())
-
-
-def probe(spec: dict) -> dict:
-    """Run first on a worker: what it is (versions, cores, memory limit) and the plan of
-    every part on it, so that the client can print it before anything runs."""
-    from distributed import get_worker
-
-    import jaxshear
-    from jaxshear.runs.planning import plan
-
-    worker = get_worker()
-    with _TASK_LOCK:
-        spec = {**spec, "cores": _worker_cores(worker, spec.get("local_workers"))}
-        _configure_process(spec)
-        import jax
-
-        scene = Scene.from_toml_string(spec["scene"])
-        budget = _budget(spec, worker)
-        plans = {}
-        for size, start, stop in spec["parts"]:
-            p = plan(
-                part_scene(scene, size),
-                batch_size=spec["batch_size"],
-                chunk=spec["chunk"],
-                samples=(start, stop),
-                memory_budget=budget,
-            )[0]
-            plans[f"N{size}.{start}-{stop}"] = {
-                k: p[k] for k in ("batch", "bytes_per_batch", "host_bytes")
-            }
-        return {
-            "jaxshear": jaxshear.__version__,
-            "jax": jax.__version__,
-            "devices": len(jax.devices()),
-            "memory_limit": getattr(getattr(worker, "memory_manager", None), "memory_limit", None),
-            "budget": budget,
-            "plans": plans,
-        }
-
-
-def run_part(spec: dict) -> dict:
-    """A Dask task: run one part (resuming its checkpoint if it has one) and say how."""
-    from distributed import Reschedule, get_worker
-    from distributed.core import Status
-
-    worker = get_worker()
-    with _TASK_LOCK:
-        fault_point(f"part_N{spec['size']}")  # test hook (kills this process)
-        spec = {**spec, "cores": _worker_cores(worker, spec.get("local_workers"))}
-        _configure_process(spec)
-        from jaxshear.runs.runner import Checkpointing
-        from jaxshear.runs.runner import run as run_here
-
-        scene = part_scene(Scene.from_toml_string(spec["scene"]), spec["size"])
-        out = Path(spec["path"])
-        store = Store(out)
-        name = Path(out).stem
-        last = [0.0]
-
-        def report(done, total):
-            now = time.monotonic()
-            if done == total or now - last[0] >= REPORT_SECONDS:
-                last[0] = now
-                worker.log_event(PROGRESS_TOPIC, {"part": name, "done": done, "total": total})
-
-        asked = {"at": 0.0, "set": False}
-
-        def stop():
-            """The worker is leaving (its lifetime or the job's walltime), or the client
-            asks the run to stop (its stop event, looked at once a second)."""
-            if worker.status in (Status.closing_gracefully, Status.closing, Status.closed):
-                return True
-            now = time.monotonic()
-            if spec.get("stop_event") and not asked["set"] and now - asked["at"] >= 1.0:
-                from distributed import Event
-
-                asked["at"] = now
-                with contextlib.suppress(Exception):
-                    asked["set"] = Event(spec["stop_event"]).is_set()
-            return asked["set"]
-
-        t0 = time.perf_counter()
-        while True:
-            resumed_at = _steps_done(store)  # what this attempt starts from
-            try:
-                ds = run_here(
-                    scene,
-                    output=out,
-                    samples=(spec["start"], spec["stop"]),
-                    resume=store.exists(),
-                    batch_size=spec["batch_size"],
-                    chunk=spec["chunk"],
-                    checkpoint=Checkpointing(
-                        every_chunks=spec["checkpoint_chunks"],
-                        every_minutes=spec["checkpoint_minutes"],
-                    ),
-                    memory_budget=_budget(spec, worker),
-                    progress=report,
-                    stop=stop,
-                )
-                break
-            except LockHeld:  # the previous attempt is still leaving (a retiring worker)
-                if time.perf_counter() - t0 > LOCK_WAIT_SECONDS:
-                    raise
-                time.sleep(0.5)
-        if ds.attrs.get("partial") and not asked["set"]:
-            raise Reschedule()  # checkpointed: run it again elsewhere
-        return {
-            "stopped": bool(ds.attrs.get("partial")),
-            "part": name,
-            "worker": worker.address,
-            "pid": os.getpid(),
-            "resumed_at": resumed_at,
-            "up_to_date": bool(ds.encoding.get("up_to_date")),
-            "seconds": time.perf_counter() - t0,
-        }
 
 
 # --- the client side --------------------------------------------------------------------
@@ -531,13 +264,13 @@ def run_on_dask(
     Raises RunError before anything runs (bad settings, another run writing the output, no
     worker can import jaxshear), TaskError when a part fails (the finished parts are kept).
     """
+    from jaxshear.runs.merging import merge
     from jaxshear.runs.reruns import (
         check_output_path,
         refuse_existing_output,
         remove_stale_temporaries,
         up_to_date,
     )
-    from jaxshear.runs.runner import merge
 
     out = Path(output if output is not None else scene.output_path)
     check_output_path(out)

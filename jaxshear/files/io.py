@@ -1,31 +1,20 @@
-"""xarray Datasets and netCDF files: a scene's results as one Dataset
-(:func:`to_dataset`) and back (:func:`from_dataset`), the format-1 conversion
-(:func:`upgrade`, :func:`migrate_file`), atomic writes (:func:`write_netcdf`) and
-reading back (:func:`open_result`, :func:`scene_of`). The schema (every dimension,
+"""xarray Datasets: a scene's results as one Dataset (:func:`to_dataset`) and back
+(:func:`from_dataset`), and the scene of a Dataset (:func:`scene_of`); the files:
+:mod:`jaxshear.files.netcdf` (atomic writes, reading back), the format-1 conversion:
+:mod:`jaxshear.files.upgrade`. The schema (every dimension,
 variable and attribute, format 2 and format 1): docs/output-format.md; the global
 attributes and provenance: :mod:`jaxshear.files.provenance`.
 """
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
-import tempfile
-from pathlib import Path
-
 import numpy as np
 import xarray as xr
 
-from jaxshear._version import __version__
 from jaxshear.core.lattice import STEPS
 from jaxshear.dynamics.observables import OBSERVABLES
 from jaxshear.files.provenance import (
-    CONVENTIONS,
-    FORMAT_VERSION,
-    _now,
     _short,
-    description,
     provenance,
 )
 from jaxshear.files.scene import Scene
@@ -289,227 +278,6 @@ def _result(ds, n, grid, values, window, ids, steps):
         snapshots=None if snaps is None else snaps.values.astype(np.float64),
         info={"steps": steps},
     )
-
-
-# --- format 1 -----------------------------------------------------------------------
-
-
-def _from_format1(ds: xr.Dataset, scene: Scene, n: int):
-    """The EnsembleResult of size n of a format-1 Dataset (one union ``t`` dimension)."""
-    sel = ds.sel(size=n)
-    first, count = int(sel["first_sample"]), int(sel["n_samples"])
-    ids = np.arange(first, first + count)
-    grid = scene.time_grid(n)
-    missing = np.setdiff1d(grid, ds["t"].values)
-    if missing.size:
-        raise ValueError(
-            f"t of the format-1 file must hold size {n}'s time grid, but lacks "
-            f"{_short(missing.tolist())}"
-        )
-    values, window = {}, {}
-    for name in scene.observables:
-        values[name] = sel[f"{name}_per_sample"].sel(sample=ids, t=grid).values
-        window[name] = sel[f"{name}_window_per_sample"].sel(sample=ids, t=grid).values
-    return _result(ds, n, grid, values, window, ids, int(sel["steps"]))
-
-
-def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
-    """Equal shapes, dtypes and values bit for bit, NaN where NaN (any NaN payload)."""
-    a, b = np.asarray(a), np.asarray(b)
-    if a.shape != b.shape or a.dtype != b.dtype:
-        return False
-    if np.issubdtype(a.dtype, np.floating):
-        nan = np.isnan(a)
-        if not np.array_equal(nan, np.isnan(b)):
-            return False
-        return a[~nan].tobytes() == b[~nan].tobytes()
-    return np.array_equal(a, b)
-
-
-def check_upgrade(old: xr.Dataset, new: xr.Dataset) -> int:
-    """Check that the format-2 Dataset ``new`` holds every value of the format-1 Dataset
-    ``old`` at the same (size, t, sample), bit for bit, and that everything of ``old`` left
-    out (a size's entries at the other sizes' steps) is NaN (``t_over_N`` apart: format 1
-    held t / N there); its padding must be NaN.
-    Variables without ``t`` must be equal as they are. Returns the number of values
-    compared; raises ValueError naming the first variable that differs."""
-
-    def fail(var, rule):
-        raise ValueError(f"format-1 conversion: {var} {rule}")
-
-    for dim in ("size", "sample"):
-        if not _same_bits(old[dim].values, new[dim].values):
-            fail(dim, f"must be kept, got {_short(new[dim].values.tolist())}")
-    t_old, t_new = old["t"].values, new["t"].values
-    checked = 0
-    for name in old.variables:
-        if name == "t":
-            continue
-        if name not in new.variables:
-            fail(name, "is missing from the converted Dataset")
-        a, b = old[name], new[name]
-        if "t" not in a.dims:
-            if a.dims != b.dims or not _same_bits(a.values, b.values):
-                fail(name, "must be kept unchanged")
-            checked += a.size
-            continue
-        if b.dims != tuple("point" if d == "t" else d for d in a.dims):
-            fail(name, f"must have dimensions {a.dims} with t as point, got {b.dims}")
-        for i, n in enumerate(old["size"].values):
-            keep = t_new[i] >= 0
-            if not np.all(keep[: keep.sum()]):
-                fail("t", f"of size {n} must be padded after its last point only")
-            steps = t_new[i][keep]
-            where = np.searchsorted(t_old, steps)
-            if not (np.all(where < t_old.size) and np.array_equal(t_old[where], steps)):
-                fail("t", f"of size {n} must be a subset of the format-1 t")
-            off = np.setdiff1d(np.arange(t_old.size), where)
-            x = a.isel(size=i).transpose(..., "t").values
-            y = b.isel(size=i).transpose(..., "point").values
-            if not _same_bits(x[..., where], y[..., keep]):
-                fail(name, f"of size {n} must equal the format-1 values at the same t")
-            # format 1's t_over_N is t / N at every step of the union: not data
-            if name != "t_over_N" and not np.all(np.isnan(x[..., off])):
-                fail(name, f"of size {n} holds values at steps off its grid: they would be lost")
-            if not np.all(np.isnan(y[..., ~keep])):
-                fail(name, f"of size {n} must be NaN in the padding")
-            checked += x.size
-    return checked
-
-
-def upgrade(old: xr.Dataset) -> xr.Dataset:
-    """A format-1 Dataset in the format-2 schema (see the module docstring): the same
-    variables (format 1's units and long names brought to the current ones), the same
-    values at the same (size, t, sample), checked with :func:`check_upgrade`; the original
-    provenance is kept, with a line in ``history``."""
-    version = old.attrs.get("jaxshear_format_version")
-    if version != 1 or "t" not in old.dims:
-        raise ValueError(
-            f"jaxshear_format_version must be 1 (with a t dimension) to upgrade, got "
-            f"{_short(version)}"
-        )
-    scene = scene_of(old)
-    results = {int(n): _from_format1(old, scene, int(n)) for n in old["size"].values}
-    new = to_dataset(scene, results)
-    new = new.drop_vars([v for v in new.data_vars if v not in old.data_vars])
-    attrs = dict(old.attrs)
-    attrs["Conventions"] = CONVENTIONS
-    attrs["jaxshear_format_version"] = FORMAT_VERSION
-    attrs.update(description(scene))
-    created = old.attrs.get("created", "")
-    if created:
-        attrs.setdefault("date_created", created)
-    attrs.setdefault("product_version", old.attrs.get("jaxshear_version", __version__))
-    now = _now()
-    attrs["date_modified"] = now
-    line = (
-        f"{now}: converted from jaxshear format 1 to {FORMAT_VERSION} by jaxshear "
-        f"{__version__} (dimensions (size, point); values unchanged)"
-    )
-    attrs["history"] = f"{old.attrs['history']}\n{line}" if old.attrs.get("history") else line
-    first = ("Conventions", "title", "summary", "keywords", "date_created", "date_modified")
-    new.attrs = {k: attrs[k] for k in first if k in attrs} | {
-        k: v for k, v in attrs.items() if k not in first
-    }
-    check_upgrade(old, new)
-    return new
-
-
-# --- files --------------------------------------------------------------------------
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def _local_locks():
-    """Inside a Dask worker, xarray guards every netCDF write with a lock of the Dask
-    scheduler (a round trip to it per variable written: 64 checkpoints of a small part took
-    17 s instead of 3.9 s); the file is this process's own, so its writes take local locks
-    (xarray chooses them by dask's ``scheduler`` setting)."""
-    if "distributed" not in sys.modules:
-        return contextlib.nullcontext()
-    import dask
-
-    return dask.config.set(scheduler="synchronous")
-
-
-def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
-    """Write atomically: a temporary file in the same folder, fsync, then rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    encoding = {
-        v: {"zlib": True, "complevel": 4, "shuffle": True}
-        for v in ds.data_vars
-        if np.issubdtype(ds[v].dtype, np.floating)
-    }
-    try:
-        with _local_locks():
-            ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    try:  # make the rename durable
-        dir_fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-    except OSError:
-        pass
-    return path
-
-
-def _read(path: Path) -> xr.Dataset:
-    """The file as stored (format 1 or 2), in memory; t keeps its integer fill."""
-    if not path.is_file():
-        raise FileNotFoundError(f"result file {str(path)!r} does not exist")
-    with xr.open_dataset(path, engine="netcdf4", mask_and_scale={"t": False}) as ds:
-        ds = ds.load()
-    if "scene" not in ds.attrs:
-        raise ValueError(f"{str(path)!r} is not a jaxshear result (no 'scene' attribute)")
-    version = ds.attrs.get("jaxshear_format_version")
-    if version not in (1, FORMAT_VERSION):
-        raise ValueError(
-            f"{str(path)!r}: jaxshear_format_version must be 1 or {FORMAT_VERSION} for this "
-            f"jaxshear {__version__}, got {_short(version)}"
-        )
-    return ds
-
-
-def open_result(path: str | Path) -> xr.Dataset:
-    """Read a jaxshear netCDF file into memory (the file is closed afterwards); a
-    format-1 file is converted to the current schema (:func:`upgrade`)."""
-    ds = _read(Path(path))
-    if ds.attrs.get("jaxshear_format_version") == 1:
-        return upgrade(ds)
-    return ds
-
-
-def migrate_file(path: str | Path) -> dict:
-    """Rewrite a format-1 result file in place in the current format (atomically), after
-    checking the conversion (:func:`check_upgrade`), then read the new file back and check
-    it again against the old one. A current file is left as it is. Returns what was done:
-    ``{"path", "from", "to", "values"}`` (values: the number of values compared)."""
-    path = Path(path)
-    old = _read(path)
-    version = int(old.attrs["jaxshear_format_version"])
-    if version == FORMAT_VERSION:
-        return {"path": str(path), "from": version, "to": version, "values": 0}
-    new = upgrade(old)
-    write_netcdf(new, path)
-    back = _read(path)
-    xr.testing.assert_identical(back, new)
-    checked = check_upgrade(old, back)
-    return {"path": str(path), "from": version, "to": FORMAT_VERSION, "values": checked}
 
 
 def scene_of(ds: xr.Dataset) -> Scene:

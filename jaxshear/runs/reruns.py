@@ -8,8 +8,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from jaxshear.core.checks import short_repr
 from jaxshear.files.checkpoint import CheckpointError, Store
-from jaxshear.files.scene import Scene, short_repr
+from jaxshear.files.scene import Scene
 from jaxshear.runs.planning import RunError
 
 LENGTH_FIELDS = ("steps", "t_over_N")
@@ -55,7 +56,7 @@ def check_output_path(path) -> None:
 
 def _read_existing(out: Path):
     """The Dataset at ``out`` (None if there is none); RunError if it is not a result."""
-    from jaxshear.files.io import open_result
+    from jaxshear.files.netcdf import open_result
 
     if not out.exists():
         return None
