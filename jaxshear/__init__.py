@@ -15,7 +15,7 @@ Public API (everything else may change):
 - :func:`find_band`: the band (minimal directed path) of one density field.
 - :func:`ground_states`: the bands of many independent fields, no dynamics (statics).
 - :func:`partition_function`, :func:`sample_bands`: log Z of one field at a temperature
-  T > 0 and paths drawn from its Gibbs measure (:mod:`jaxshear.bands.thermal`).
+  T > 0 and paths drawn from its Gibbs measure (:mod:`jaxshear.ensemble.fields`).
 - :func:`time_grid`: the recording grid.
 - :func:`use_cpu_cores`: one JAX CPU device per core (call before JAX starts).
 - constants ``LATTICES``, ``DISORDERS``, ``STEPS``, ``MIN_LENGTH``, ``MIN_WIDTH``,
@@ -25,8 +25,6 @@ Documentation: README.md and docs/ (docs/api.md for this API).
 """
 
 from jaxshear._version import __version__
-from jaxshear.bands.thermal import GibbsBands, partition_function, sample_bands
-from jaxshear.bands.transfer import PublicBand, find_band
 from jaxshear.core.arithmetic import DEFAULT_BITS, MODES
 from jaxshear.core.devices import set_default_xla_flags, use_cpu_cores
 from jaxshear.core.lattice import DISORDERS, LATTICES, MIN_LENGTH, MIN_WIDTH, STEPS
@@ -34,6 +32,13 @@ from jaxshear.dynamics import Model
 from jaxshear.dynamics.observables import DEFAULT as DEFAULT_OBSERVABLES
 from jaxshear.dynamics.observables import OBSERVABLES
 from jaxshear.dynamics.recording import time_grid
+from jaxshear.ensemble.fields import (
+    GibbsBands,
+    PublicBand,
+    find_band,
+    partition_function,
+    sample_bands,
+)
 from jaxshear.ensemble.keywords import make_model as model
 from jaxshear.ensemble.options import Execution, Record
 from jaxshear.ensemble.simulation import EnsembleResult, GroundStates, ground_states, simulate

@@ -125,7 +125,7 @@ def test_the_extraction_sees_the_imports():
     g = internal()
     assert "bands.transfer" in g["dynamics.model"]
     assert "core.lattice" in g["bands.transfer"]
-    assert {"bands.transfer", "ensemble.simulation"} <= g["analysis"]  # all its files
+    assert {"ensemble.fields", "ensemble.simulation"} <= g["analysis"]  # all its files
     assert "dynamics.__init__" in g["ensemble.kernels"]  # from jaxshear import dynamics
     assert "dynamics.observables" in g["dynamics.model"]  # a nested package: one unit
 

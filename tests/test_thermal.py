@@ -189,12 +189,12 @@ def test_a_large_lattice_in_float32():
 @pytest.mark.parametrize(
     ("kw", "message"),
     [
-        ({"temperature": 0}, "temperature must be finite and > 0 (T = 0 is the minimal path"),
-        ({"temperature": -1.0}, "temperature must be finite and > 0"),
-        ({"temperature": float("nan")}, "temperature must be finite and > 0"),
-        ({"temperature": True}, "temperature must be a real number > 0"),
+        ({"temperature": 0}, "temperature must be > 0 for a Gibbs measure (T = 0 is the"),
+        ({"temperature": -1.0}, "temperature must be finite and >= 0"),  # the Model's rule
+        ({"temperature": float("nan")}, "temperature must be finite and >= 0"),
+        ({"temperature": True}, "temperature must be a real number >= 0"),
         ({"temperature": 1.0, "dtype": "float16"}, "dtype must be one of"),
-        ({"temperature": 1.0, "objective": "mean"}, "objective must be 'min' or 'max'"),
+        ({"temperature": 1.0, "objective": "mean"}, "objective must be one of"),
     ],
 )
 def test_bad_input_is_one_line(kw, message):

@@ -112,7 +112,7 @@ def shuffled_field_null(
     the structure the dynamics built."""
     if disorder != "site":
         raise ValueError(f"disorder: {disorder!r}; the shuffled-field null takes site fields")
-    from jaxshear.bands.transfer import find_band
+    from jaxshear.ensemble.fields import find_band
 
     fields = np.asarray(fields, dtype=float)
     rng = np.random.default_rng(seed)

@@ -39,15 +39,21 @@ def generations(size: int, base: int) -> int | None:
 
 class Geometry:
     """What one lattice kind is: its steps and their compact offsets, its smallest width,
-    how compact sites map to rows, and its own rules on sizes and end rows. Square and
-    tilted bands are found by the transfer-matrix sweep (:mod:`jaxshear.bands.transfer`); the
-    hierarchical lattice's by its block recursion (``recursive``)."""
+    how compact sites map to rows, its own rules on sizes and end rows, and the solver that
+    finds its bands (``solver``, a name in :data:`jaxshear.bands.solvers.SOLVERS`): the
+    transfer-matrix sweep for the square and tilted lattices, the block recursion for the
+    hierarchical one."""
 
     name = ""
     steps: tuple[int, ...] = ()  # y-increments of a band's steps
     offsets: tuple[int, ...] = ()  # compact predecessor offsets, one per step
     min_width = 3
-    recursive = False
+    solver = "sweep"
+
+    @property
+    def recursive(self) -> bool:
+        """Bands from the block recursion (a lattice of blocks, not of columns of sites)."""
+        return self.solver == "recursion"
 
     def compact_width(self, width: int) -> int:
         """Wc: lattice sites per column."""
@@ -110,7 +116,7 @@ class Hierarchical(Geometry):
     s**n bonds on a band (its columns), W = b**n rows; bands by the block recursion
     (:mod:`jaxshear.bands.hierarchical`), given by their rows; bonds only, fixed ends already."""
 
-    name, min_width, recursive = "hierarchical", 2, True
+    name, min_width, solver = "hierarchical", 2, "recursion"
 
     def check(self, disorder, length, width, branches, segments):
         if disorder != "bond":

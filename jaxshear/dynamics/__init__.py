@@ -5,17 +5,19 @@ lattice finds its band (:mod:`.finders`), the step defined once for a batch of s
 package's interface to the layers above it."""
 
 from jaxshear.dynamics.finders import (
+    BANDS,
     GIBBS,
     GIBBS_RECURSION,
     RECURSION,
     SWEEP,
     Gibbs,
-    GibbsRecursion,
-    Recursion,
+    Minimal,
+    RecursionBands,
     State,
-    Sweep,
+    SweepBands,
     finder,
     refresh_field,
+    rule,
 )
 from jaxshear.dynamics.model import CHOICE, OBJECTIVES, Model
 from jaxshear.dynamics.timestep import (
@@ -40,6 +42,7 @@ from jaxshear.dynamics.timestep import (
 )
 
 __all__ = [
+    "BANDS",
     "CHOICE",
     "FIELD_AXIS",
     "GIBBS",
@@ -48,11 +51,11 @@ __all__ = [
     "RECURSION",
     "SWEEP",
     "Gibbs",
-    "GibbsRecursion",
+    "Minimal",
     "Model",
-    "Recursion",
+    "RecursionBands",
     "State",
-    "Sweep",
+    "SweepBands",
     "advance",
     "band_index",
     "band_levels",
@@ -67,6 +70,7 @@ __all__ = [
     "measure",
     "records_of",
     "refresh_field",
+    "rule",
     "state_from_levels",
     "state_shape",
     "step",

@@ -13,8 +13,7 @@ import itertools
 import jax.numpy as jnp
 import numpy as np
 
-from jaxshear.bands import thermal, transfer
-from jaxshear.core import rng
+from jaxshear.bands import solvers, transfer
 from jaxshear.core.arithmetic import Arithmetic
 from jaxshear.core.distributions import UNIFORM, Family
 from jaxshear.core.lattice import Lattice, check_ends
@@ -79,8 +78,8 @@ class Model:
 
     def _checked_temperature(self) -> float:
         """T >= 0: 0 is the minimal band (the exact min-plus engine, the exact recursion
-        on the hierarchical lattice), T > 0 the Gibbs band (:mod:`jaxshear.bands.thermal`,
-        :class:`GibbsRecursion`)."""
+        on the hierarchical lattice), T > 0 the Gibbs band (the rules of
+        :mod:`jaxshear.dynamics.finders`)."""
         t = self.temperature
         if isinstance(t, bool) or not isinstance(t, int | float | np.integer | np.floating):
             raise ValueError(f"temperature must be a real number >= 0, got {t!r}")
@@ -199,18 +198,26 @@ class Model:
         v = np.asarray(values, dtype=np.float64) * 2.0**k
         return (np.floor(v) if c2 else np.rint(v)).astype(np.int64)
 
+    @property
+    def ends(self) -> tuple[int | None, int | None]:
+        """The compact sites of the fixed start (column 0) and end (column L - 1), None
+        where free."""
+        lat = self.lattice
+        start = None if self.start_row is None else lat.compact_site(0, self.start_row)
+        end = None if self.end_row is None else lat.compact_site(lat.length - 1, self.end_row)
+        return start, end
+
     def solve(self, field, cells: bool = False):
-        """The band of one stored field under the model's end conditions (``cells``: with
+        """The minimal band of one stored field under the model's end conditions, by the
+        solver of the lattice's geometry (:mod:`jaxshear.bands.solvers`; ``cells``: with
         the band's stored numbers, ``Band.cells``)."""
         lat = self.lattice
-        start = end = inf = None
-        if self.start_row is not None:
-            start = lat.compact_site(0, self.start_row)
-            exact = self.arithmetic.exact  # stored numbers in [0, max_level]
+        start, end = self.ends
+        inf = None
+        if start is not None:  # stored numbers in [0, max_level]
+            exact = self.arithmetic.exact
             inf = transfer.start_sentinel(lat.band_cells, 0, self.max_level, exact)
-        if self.end_row is not None:
-            end = lat.compact_site(lat.length - 1, self.end_row)
-        return transfer.solve(lat, field, start, end, inf, cells)
+        return solvers.solver(lat).ground(lat, field, start, end, inf, cells)
 
     @property
     def transcendentals(self) -> tuple[str, ...]:
@@ -251,26 +258,6 @@ class Model:
         dt = self.thermal_dtype
         value = (self.decode(field).astype(dt) * 2 + c2) * jnp.asarray(2.0 ** -(k + 1), dt)
         return -value if self.objective == "max" else value
-
-    def sample(self, field, key, t):
-        """The Gibbs band (T > 0) of one stored field at step t: the forward scan of free
-        energies and a backward sampling with the words of (key, t)
-        (:func:`jaxshear.core.rng.thermal_words`). Its ``energy`` and ``cells`` are those of
-        the stored numbers (as :meth:`solve` gives them), so every observable reads it as
-        it reads the minimal band."""
-        lat = self.lattice
-        start = None if self.start_row is None else lat.compact_site(0, self.start_row)
-        end = None if self.end_row is None else lat.compact_site(lat.length - 1, self.end_row)
-        cost = self.thermal_cost(field)
-        fronts = thermal.free_energy_fronts(lat, cost, self.temperature, start)
-        words = rng.thermal_words(key, t, lat.length)
-        u = thermal.uniforms_of(words, cost.dtype)
-        band = thermal.sample_band(lat, cost, fronts, self.temperature, u, end)
-        stored = field[lat.band_index(band.j, band.k)]
-        energy = jnp.sum(stored.astype(self.dtype))
-        log_z = thermal.log_partition(fronts, self.temperature, end)
-        k = band.k.astype(CHOICE)
-        return transfer.Band(j=band.j, k=k, energy=energy, cells=stored, log_z=log_z)
 
     @property
     def zone(self) -> refresh.Zone:

@@ -18,7 +18,7 @@ from jaxshear.core import rng
 from jaxshear.core.lattice import Lattice
 from jaxshear.dynamics.finders import (
     State,
-    Sweep,
+    SweepBands,
     finder,
 )
 from jaxshear.dynamics.model import Model
@@ -154,11 +154,11 @@ def advance(
 
 # --- the time step, defined once for a batch of samples -----------------------------
 # Every leaf of a batched state has the sample axis first, except the field, whose sample
-# axis is the lattice's (Sweep.field_axis, Recursion.field_axis). The refresh is written
+# axis is the lattice's (SweepBands.field_axis, RecursionBands.field_axis). The refresh is written
 # at batch level with explicit sample indices: vmap of a per-sample scatter moved the
 # sample axis first and transposed the whole field every step (measured: about 2x slower
 # per step at N = 256, 64 samples); it is a loop of one-cell updates (refresh_field).
-FIELD_AXIS = Sweep.field_axis
+FIELD_AXIS = SweepBands.field_axis
 
 
 def field_axis(model: Model) -> int:
@@ -218,7 +218,7 @@ def step_batch(model: Model, state: State, keys, t) -> tuple[State, dict]:
             carry.update(c.write(model, carry, at, t, new_levels))
         new = new._replace(carry=carry)
     # the refreshed cells get their fresh levels, and what the lattice derives from the
-    # field (the hierarchical pyramid) follows them (at batch level: Recursion)
+    # field (the hierarchical pyramid) follows them (at batch level: RecursionBands)
     new = how.refresh(model, new, found, index, new_levels)
     return new, records
 

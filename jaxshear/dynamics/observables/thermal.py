@@ -14,19 +14,11 @@ from jaxshear.dynamics.observables.base import Step
 
 def _ground_sum(step: Step):
     """Level sum of the minimal band (the ground state) of the step's field: the T = 0
-    sweep, run only for the observable that asks for it."""
-    model = step.model
-    lat = model.lattice
-    if lat.is_hierarchical:  # the exact recursion of the whole field (O(b**n N))
-        from jaxshear.bands import hierarchical
-
-        geometry = (lat.generations, lat.segments, lat.branches)
-        pyramid = hierarchical.full_recursion(step.field, *geometry)
-        ground = hierarchical.band_blocks(pyramid, step.field, *geometry)
-        band_cells = hierarchical.band_cells(ground, lat.segments, lat.branches)
-    else:
-        ground = model.solve(step.field, cells=not model.arithmetic.exact)
-        band_cells = ground.cells
+    solver (:meth:`jaxshear.dynamics.Model.solve`), run only for the observable that asks
+    for it."""
+    model = step.model  # the solver of the lattice: the sweep, or the exact recursion of
+    ground = model.solve(step.field, cells=not model.arithmetic.exact)  # the whole field
+    band_cells = ground.cells
     if model.arithmetic.exact:
         energy = ground.energy.astype(jnp.int64)
         if model.objective == "max":  # the sweep summed max_level - m
