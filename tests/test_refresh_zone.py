@@ -103,8 +103,8 @@ def test_the_scene_key_is_checked_and_left_out_at_its_default():
     plain = base.replace(refresh_width=0)
     assert "refresh_width" not in plain.to_toml()
     for bad, rule in (
-        ("-1", r"refresh_width must be >= 0, got -1"),
-        ("1.5", r"refresh_width must be an integer, got 1.5"),
+        ("-1", r"refresh_width must be an integer >= 0, got -1 \(at size 8\)"),
+        ("1.5", r"refresh_width must be an integer >= 0, got 1.5"),
         ("4", r"refresh_width = 4: the zone's 2w \+ 1 sites must be distinct .* at most 3"),
     ):
         with pytest.raises(SceneError, match=rule):

@@ -122,6 +122,34 @@ class Model:
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
 
+    def describe(self) -> dict:
+        """Every parameter of the model by name, in plain values (lists, dicts, numbers,
+        strings), from its fields: the one description of a model that results and files
+        give, so that a new parameter is described without another edit. The lattice gives
+        its kind, disorder, length and width (and b, s on the hierarchical lattice), the
+        arithmetic its mode and bits, the observables their names; ``path_dtype`` is the
+        dtype of the sweep's sums."""
+        out: dict = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, Lattice):
+                out |= {"lattice": v.kind, "disorder": v.disorder}
+                out |= {"length": v.length, "width": v.width}
+                if v.is_hierarchical:
+                    out |= {"branches": v.branches, "segments": v.segments}
+            elif isinstance(v, Arithmetic):
+                out |= {"arithmetic": v.mode, "bits": v.bits}
+            elif f.name == "observables":
+                out[f.name] = list(self.names)
+            elif isinstance(v, Family):
+                out[f.name] = v.to_dict()
+            elif isinstance(v, tuple):
+                out[f.name] = list(v)
+            else:
+                out[f.name] = v
+        out["path_dtype"] = np.dtype(self.dtype).name
+        return out
+
     # --- the value map: stored numbers <-> levels <-> densities ---------------------------
     @functools.cached_property
     def grid(self) -> tuple[int, int]:

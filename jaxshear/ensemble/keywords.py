@@ -51,8 +51,20 @@ def make_model(
     temperature=0.0,
     refresh_width=0,
 ) -> Model:
-    """The validated Model of the keyword form of :func:`jaxshear.simulate` (the refresh
-    law defaults to the initial one)."""
+    """``jaxshear.model``: the validated :class:`~jaxshear.dynamics.Model` from keywords
+    (also the model of the keyword form of :func:`jaxshear.simulate`).
+
+    lattice, disorder, size: the lattice (size N: L = W = N; the hierarchical lattice:
+    N = s**n), or ``length`` and ``width``; ``branches``, ``segments``: b and s of the
+    hierarchical lattice. ``arithmetic``, ``bits``: the mode and the density bit depth
+    (:mod:`jaxshear.core.arithmetic`). ``observables``: names in ``jaxshear.OBSERVABLES``
+    or Observable definitions (only these are computed). ``initial``, ``refresh``: the
+    laws (a name, a dict {"family": name, **parameters} or a Family; refresh defaults to
+    initial, both to uniform on [0, 1)). ``objective``: "min" (the model) or "max".
+    ``start_row``, ``end_row``: fixed ends (point-to-line, point-to-point).
+    ``waiting_times``: the t_w of the two-time observables, in steps. ``temperature``:
+    T >= 0 (T > 0: the Gibbs band). ``refresh_width``: the refresh zone's w
+    (:mod:`jaxshear.dynamics.refresh`). Every rule is checked by the Model."""
     return Model(
         lattice_of(lattice, disorder, size, length, width, branches, segments),
         Arithmetic(arithmetic, bits),

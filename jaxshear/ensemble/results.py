@@ -24,7 +24,8 @@ class EnsembleResult:
     (Q, P, *public_shape) float64 densities of the Q samples ``snapshot_samples``, NaN off
     the lattice (None if none were asked). final_levels / final_total: the final field as
     integer levels in the public layout (-1 off the lattice) and its level sum, if asked.
-    info: what produced the result.
+    info: what produced the result: the model's description (:meth:`Model.describe`:
+    every parameter), the seed and steps, and where it ran.
     """
 
     t: np.ndarray
@@ -82,7 +83,7 @@ def assemble(ens, runs, return_final) -> EnsembleResult:
     """The result of an ensemble (a :class:`jaxshear.ensemble.hostloop.Ensemble`) from its batches'
     runs (None for batches not started)."""
     model, grid, ids = ens.model, ens.grid, ens.ids
-    lat, arith = model.lattice, model.arithmetic
+    lat = model.lattice
     lengths = np.diff(grid, prepend=-1)
     n = ids.size
     values = {
@@ -138,18 +139,7 @@ def assemble(ens, runs, return_final) -> EnsembleResult:
                 [np.asarray(r.state.carry["total"])[: r.keep] for r in runs]
             )
     info = {
-        "lattice": lat.kind,
-        "disorder": lat.disorder,
-        "length": lat.length,
-        "width": lat.width,
-        "arithmetic": arith.mode,
-        "bits": arith.bits,
-        "initial": model.initial.to_dict(),
-        "refresh": model.refresh.to_dict(),
-        "objective": model.objective,
-        "start_row": model.start_row,
-        "end_row": model.end_row,
-        "path_dtype": np.dtype(model.dtype).name,
+        **model.describe(),
         "seed": ens.seed,
         "steps": ens.steps,
         "jax_version": jax.__version__,

@@ -85,14 +85,9 @@ def simulate(
 
     Keywords of the keyword form (instead of a Model, a Record and an Execution):
 
-    - the model (:func:`jaxshear.ensemble.hostloop.make_model`): ``length``, ``width`` (instead of
-      size), ``arithmetic``, ``bits`` (:mod:`jaxshear.core.arithmetic`; default exact, 20
-      bits), ``observables`` (a subset of ``jaxshear.OBSERVABLES``; only these are
-      computed), ``branches``, ``segments`` (b and s of the hierarchical lattice, size
-      N = s**n), ``initial``, ``refresh`` (distributions: a name, a dict
-      {"family": name, **parameters} or a Family; refresh defaults to initial, both to
-      uniform on [0, 1)), ``objective`` ("min", the model, or "max"), ``start_row``,
-      ``end_row`` (fixed ends: point-to-line with start_row, point-to-point with both);
+    - the model: every keyword of :func:`jaxshear.model` after the size (``length``,
+      ``width``, ``arithmetic``, ``bits``, ``observables``, ... ``temperature``,
+      ``refresh_width``: the list is its signature, ``MODEL_KEYS``);
     - the record: ``linear_until``, ``points_per_decade``, ``snapshot_steps``,
       ``snapshot_samples``, ``return_final`` (the Record's ``final``);
     - the execution: ``batch_size``, ``chunk``, ``devices``, ``progress``,

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import math
 import tomllib
 from pathlib import Path
 
@@ -160,13 +159,6 @@ class Scene:
             arith = Arithmetic(self.arithmetic, self.bits)
         except (TypeError, ValueError) as e:
             raise SceneError(str(e)) from None
-        t = self.temperature
-        if isinstance(t, bool) or not isinstance(t, int | float):
-            _fail("temperature", "must be a real number >= 0", t)
-        if not (math.isfinite(t) and t >= 0):
-            _fail("temperature", "must be finite and >= 0", t)
-        set_(self, "temperature", float(t))
-        set_(self, "refresh_width", _int("refresh_width", self.refresh_width, 0))
         aging = any(registry.OBSERVABLES[o].waiting_times for o in self.observables)
         shortest = min(s / n for n, s in zip(self.sizes, self.steps_per_size, strict=True))
         models = {}
@@ -208,6 +200,11 @@ class Scene:
             except ValueError as e:
                 raise SceneError(f"{e} (at size {n})") from None
         set_(self, "_models", models)
+        # the model's rules, checked once there (the messages name the key), give the
+        # scene its validated values
+        first = models[self.sizes[0]]
+        set_(self, "temperature", first.temperature)
+        set_(self, "refresh_width", first.refresh_width)
         for n, s in zip(self.sizes, self.steps_per_size, strict=True):
             for t in self.snapshots.steps_for(n):
                 if t > s:
