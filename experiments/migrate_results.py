@@ -16,7 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from jaxshear.files.io import FORMAT_VERSION
+from jaxshear.files.provenance import FORMAT_VERSION
 from jaxshear.files.netcdf import migrate_file
 
 ROOT = Path(__file__).resolve().parent

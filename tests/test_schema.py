@@ -79,7 +79,7 @@ def test_global_attributes_follow_cf_and_acdd(files):
         assert a["product_version"] == jaxshear.__version__
         assert a["date_created"] == a["created"]
         datetime.datetime.strptime(a["date_created"], "%Y-%m-%dT%H:%M:%SZ")
-        assert a["jaxshear_format_version"] == io.FORMAT_VERSION == 2
+        assert a["jaxshear_format_version"] == provenance.FORMAT_VERSION == 2
     summary = files["hierarchical bond"].attrs["summary"]
     assert "hierarchical (diamond) lattice with 2 branches of 2 bonds" in summary
     assert "mean_density, hamming_distance, band_density" in summary

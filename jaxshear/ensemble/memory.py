@@ -457,7 +457,7 @@ def auto_batch(
     512, batches of 2, 4, 8, 16 0.37-0.39, 0.38-0.39, 0.40-0.42, 0.50-0.52 ns (docs/speed.md).
     ``cache_bytes=None`` (accelerators): every sample in one batch. With ``memory_budget``
     (device bytes, per device), at most the largest batch that fits it
-    (:func:`jaxshear.largest_batch`; at least one).
+    (:func:`largest_batch`; at least one).
     """
     batch = samples
     if cache_bytes is not None:
