@@ -54,7 +54,7 @@ def scenes():
         ("tilted", "bond", (8, 12)),
         ("hierarchical", "bond", (4, 8)),
     ):
-        names = [n for n, o in all_obs.items() if lattice in o.lattices]
+        names = [n for n, o in all_obs.items() if o.lattices is None or lattice in o.lattices]
         yield jaxshear.Scene(
             name=f"cf_{lattice}_{disorder}",
             lattice=lattice,
@@ -102,7 +102,9 @@ def main(argv=None) -> int:
         paths = []
         for scene in scenes():
             path = tmp / f"{scene.name}.nc"
-            write_netcdf(jaxshear.run(scene, write=False, progress=False), path)
+            write_netcdf(
+                jaxshear.run(scene, write=False, execution=jaxshear.Execution(progress=False)), path
+            )
             paths.append(path)
         paths += args.files or COMMITTED
         print(f"cfchecker {cfchecker_version()}, offline (empty name tables)")

@@ -16,8 +16,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from jaxshear.files.provenance import FORMAT_VERSION
 from jaxshear.files.netcdf import migrate_file
+from jaxshear.files.provenance import FORMAT_VERSION
 
 ROOT = Path(__file__).resolve().parent
 COMMITTED = sorted([*ROOT.glob("paper/results/*.nc"), *ROOT.glob("hierarchical/results/*.nc")])

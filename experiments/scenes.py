@@ -130,7 +130,6 @@ def run_scenes(folder: Path, names, out: Path, smoke=None, checkpoint_minutes=5.
                 scene,
                 output=path,
                 resume=resume,
-                progress=None,
                 checkpoint=Checkpointing(every_minutes=checkpoint_minutes),
                 log=lambda m: print(f"  {m}", flush=True),
             )

@@ -40,7 +40,7 @@ from jaxshear.ensemble.fields import (
     sample_bands,
 )
 from jaxshear.ensemble.keywords import make_model as model
-from jaxshear.ensemble.options import Execution, Record
+from jaxshear.ensemble.options import Checkpointing, Execution, Record
 from jaxshear.ensemble.simulation import EnsembleResult, GroundStates, ground_states, simulate
 from jaxshear.files.scene import Scene, default_scene
 from jaxshear.files.tables import Distribution, Grid, SceneError, Snapshots
@@ -75,6 +75,7 @@ __all__ = [
     "MODES",
     "OBSERVABLES",
     "STEPS",
+    "Checkpointing",
     "Distribution",
     "EnsembleResult",
     "Execution",

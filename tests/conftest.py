@@ -78,7 +78,7 @@ def tiny_scene():
 
 @pytest.fixture(scope="session")
 def tiny_result(tiny_scene):
-    return jaxshear.run(tiny_scene, write=False, progress=False)
+    return jaxshear.run(tiny_scene, write=False)
 
 
 def seed_of(*names) -> int:

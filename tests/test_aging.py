@@ -85,7 +85,7 @@ def test_bad_waiting_times_are_refused_in_one_line(aging, message):
 
 def test_overlap_is_one_at_its_waiting_time_missing_before_and_windows_only_after():
     s = scene(aging={"steps": [0, 3, 10]})  # on the grid
-    ds = run(s, write=False, progress=False)
+    ds = run(s, write=False)
     for n in s.sizes:
         one = ds.sel(size=n)
         t = one["t"].values
@@ -131,31 +131,33 @@ def test_split_runs_and_resume_give_the_whole(tmp_path):
         aging={"steps": [0, 3, 20]},
         observables=("band_overlap", "age_distribution", "density_correlation"),
     )
-    whole = run(s, output=tmp_path / "whole.nc", progress=False, chunk=16)
+    whole = run(s, output=tmp_path / "whole.nc", execution=jaxshear.Execution(chunk=16))
     parts = []
     for a, b in [(0, 1), (1, 3)]:
         path = tmp_path / f"p{a}.nc"
-        run(s, output=path, progress=False, samples=(a, b), chunk=16)
+        run(s, output=path, samples=(a, b), execution=jaxshear.Execution(chunk=16))
         parts.append(path)
     assert_same_dataset(merge(parts), whole, attrs=False)
     out = tmp_path / "resumed.nc"
     ck = Checkpointing(every_chunks=2, every_minutes=None)
-    partial = run(s, output=out, progress=False, chunk=16, checkpoint=ck, stop=StopAfter(3))
+    partial = run(
+        s, output=out, checkpoint=ck, stop=StopAfter(3), execution=jaxshear.Execution(chunk=16)
+    )
     assert partial.attrs["partial"] == 1
-    done = run(s, output=out, progress=False, chunk=16, checkpoint=ck, resume=True)
+    done = run(s, output=out, checkpoint=ck, resume=True, execution=jaxshear.Execution(chunk=16))
     assert_same_dataset(done, whole, attrs=False)
 
 
 def test_extending_a_run_with_default_waiting_times_is_refused(tmp_path):
     out = tmp_path / "ag.nc"
-    run(scene(), output=out, progress=False, keep_state=True)
+    run(scene(), output=out, keep_state=True)
     longer = scene(steps=400)  # the default waiting times follow the run's length
     assert longer.model(12).waiting_times != scene().model(12).waiting_times
     with pytest.raises(RunError, match=r"give \[aging\] t_over_N or steps to extend a run"):
-        run(longer, output=out, progress=False, resume=True)
+        run(longer, output=out, resume=True)
     fixed = {"t_over_N": [0.1, 1.0]}
-    run(scene(aging=fixed), output=tmp_path / "f.nc", progress=False, keep_state=True)
-    run(scene(steps=400, aging=fixed), output=tmp_path / "f.nc", progress=False, resume=True)
+    run(scene(aging=fixed), output=tmp_path / "f.nc", keep_state=True)
+    run(scene(steps=400, aging=fixed), output=tmp_path / "f.nc", resume=True)
 
 
 def test_a_scene_without_it_carries_nothing_for_it():
@@ -220,17 +222,17 @@ def test_the_two_time_panels_are_plotted_when_present(tmp_path, capsys):
     from jaxshear import cli
 
     out = tmp_path / "ag.nc"
-    run(scene(), output=out, progress=False)
+    run(scene(), output=out)
     assert cli.main(["plot", str(out)]) == 0
     printed = capsys.readouterr().out.split()
     assert str(tmp_path / "ag-aging.png") in printed
     assert (tmp_path / "ag-aging.png").stat().st_size > 10_000
     dc = tmp_path / "dc.nc"
-    run(scene(observables=("density_correlation",)), output=dc, progress=False)
+    run(scene(observables=("density_correlation",)), output=dc)
     assert cli.main(["plot", str(dc)]) == 0
     assert (tmp_path / "dc-aging.png").stat().st_size > 10_000
     plain = tmp_path / "plain.nc"
-    run(scene(observables=("hamming_distance",)), output=plain, progress=False)
+    run(scene(observables=("hamming_distance",)), output=plain)
     assert cli.main(["plot", str(plain)]) == 0
     assert not (tmp_path / "plain-aging.png").exists()
 
@@ -387,11 +389,15 @@ def test_density_correlation_memory_is_counted_and_a_scene_beyond_it_refused(tmp
     with pytest.raises(
         RunError, match=r"size 256 needs about .* per sample, more than .*" + note
     ) as err:
-        run(many, output=tmp_path / "many.nc", memory_budget=budget)
+        run(many, output=tmp_path / "many.nc", execution=jaxshear.Execution(memory_budget=budget))
     assert "\n" not in str(err.value)
     assert not compiled
     assert not list(tmp_path.iterdir())
-    run(many.replace(aging={"steps": [0, 1000]}), output=tmp_path / "ok.nc", memory_budget=budget)
+    run(
+        many.replace(aging={"steps": [0, 1000]}),
+        output=tmp_path / "ok.nc",
+        execution=jaxshear.Execution(memory_budget=budget),
+    )
     assert compiled == [1]  # two waiting times fit
     with pytest.raises(ValueError, match=r"less than one sample needs .*" + note[:40]):
         jaxshear.simulate(many.model(256), steps=10, memory_budget=budget)

@@ -203,12 +203,12 @@ def test_the_host_loop_timer_and_a_run_that_says_where_its_batch_came_from(tunin
     monkeypatch.setattr(autotune, "MIN_WORK", 0)  # this tiny run is worth measuring here
     scene = jaxshear.Scene(sizes=[8], samples=12, steps=40, seed=3)
     lines = []
-    ds = jaxshear.run(scene, write=False, progress=False, chunk=16, log=lines.append)
+    ds = jaxshear.run(scene, write=False, log=lines.append, execution=jaxshear.Execution(chunk=16))
     plan_line = next(line for line in lines if line.startswith("size 8: 12 samples"))
     assert "(autotuned, measured now" in plan_line, plan_line
     assert "cut to" not in plan_line  # evened, not cut for memory
     assert len(autotune.read_cache()) == 1
-    one = jaxshear.run(scene, write=False, progress=False, chunk=16, batch_size=1)
+    one = jaxshear.run(scene, write=False, execution=jaxshear.Execution(chunk=16, batch_size=1))
     for name in ds.data_vars:
         np.testing.assert_array_equal(ds[name].values, one[name].values, err_msg=name)
 

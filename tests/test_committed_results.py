@@ -87,7 +87,7 @@ def rerun(scene, n: int, steps: int, start: int, stop: int):
         snapshots=snapshots,
         aging=jaxshear.files.tables.Aging(steps=waiting_within(scene, n, steps)),
     )
-    return jaxshear.run(short, write=False, progress=False, samples=(start, stop))
+    return jaxshear.run(short, write=False, samples=(start, stop))
 
 
 def waiting_within(scene, n: int, steps: int) -> tuple[int, ...]:

@@ -68,13 +68,13 @@ def client():
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    return jaxshear.run(scene(), output=tmp_path_factory.mktemp("ref") / "dk.nc", progress=False)
+    return jaxshear.run(scene(), output=tmp_path_factory.mktemp("ref") / "dk.nc")
 
 
 @pytest.fixture(scope="module")
 def long_reference(tmp_path_factory):
     path = tmp_path_factory.mktemp("ref") / "dl.nc"
-    return jaxshear.run(scene(LONG), output=path, progress=False, chunk=16)
+    return jaxshear.run(scene(LONG), output=path, execution=jaxshear.Execution(chunk=16))
 
 
 def test_split_runs_the_costly_parts_first_and_covers_every_sample():
@@ -92,7 +92,13 @@ def test_split_runs_the_costly_parts_first_and_covers_every_sample():
 def test_two_workers_give_the_single_process_result(tmp_path, client, reference, capsys):
     out = tmp_path / "dk.nc"
     lines = []
-    ds = jaxshear.run(scene(), output=out, client=client, progress=True, log=lines.append)
+    ds = jaxshear.run(
+        scene(),
+        output=out,
+        client=client,
+        log=lines.append,
+        execution=jaxshear.Execution(progress=True),
+    )
     bar = capsys.readouterr().err.replace("\r", "\n").strip().splitlines()[-1]
     assert "parts 4/4" in bar  # one bar for the whole run, fed by the workers
     assert "100%" in bar
@@ -106,7 +112,7 @@ def test_two_workers_give_the_single_process_result(tmp_path, client, reference,
     reports = ds.encoding["dask_reports"]
     assert {r["part"] for r in reports} == {"N12.0-2", "N8.0-3", "N12.2-3", "N8.3-5"}
     assert all(r["resumed_at"] == 0 for r in reports)
-    again = jaxshear.run(scene(), output=out, client=client, progress=False)
+    again = jaxshear.run(scene(), output=out, client=client)
     assert again.encoding.get("up_to_date")
 
 
@@ -130,10 +136,9 @@ def _long_run_checkpointed(client, out):
                 scene(LONG),
                 output=out,
                 client=client,
-                progress=False,
-                chunk=16,
                 checkpoint=jaxshear.runs.runner.Checkpointing(every_chunks=1),
                 task_samples=2,
+                execution=jaxshear.Execution(chunk=16),
             )
         except BaseException as e:
             box["error"] = e
@@ -154,7 +159,7 @@ def test_a_killed_worker_is_replaced_and_its_part_resumes(tmp_path, client, long
     thread, box, store = _long_run_checkpointed(client, out)
     # the same output, at once: refused while the first run holds it
     with pytest.raises(CheckpointError, match="another jaxshear run"):
-        jaxshear.run(scene(LONG), output=out, client=client, progress=False)
+        jaxshear.run(scene(LONG), output=out, client=client)
     pid = _pid_running(client, "jaxshear-N16.0-2")
     assert pid is not None
     done_before = worker._steps_done(store)
@@ -195,7 +200,12 @@ def test_a_stopped_run_checkpoints_its_parts_and_the_same_run_continues(
 ):
     out = tmp_path / "dl.nc"
     store = Store(tmp_path / "dl.nc.parts" / "N16.0-2.nc")
-    kw = {"output": out, "chunk": 16, "checkpoint_chunks": 1, "task_samples": 2}
+    kw = {
+        "output": out,
+        "execution": jaxshear.Execution(chunk=16),
+        "checkpoint": jaxshear.Checkpointing(every_chunks=1),
+        "task_samples": 2,
+    }
     with pytest.raises(cluster.Stopped, match="stopped: the parts checkpointed in"):
         cluster.run_on_dask(scene(LONG), client, stop=lambda: worker._steps_done(store) > 0, **kw)
     assert not out.exists()
@@ -255,7 +265,7 @@ def test_a_part_that_kills_every_worker_ends_the_run_and_keeps_the_others(
         c, bad = cluster.local_cluster(2, env=env)
         try:
             with pytest.raises(dask_parts.TaskError) as err:
-                jaxshear.run(scene(), output=out, client=bad, progress=False, task_samples=5)
+                jaxshear.run(scene(), output=out, client=bad, task_samples=5)
         finally:
             bad.close()
             c.close()
@@ -270,7 +280,7 @@ def test_a_part_that_kills_every_worker_ends_the_run_and_keeps_the_others(
     n8 = parts / "N8.0-5.nc"
     finished = n8.exists() and not jaxshear.open_result(n8).attrs["partial"]
     # the same run again, on healthy workers: the finished part is not run again
-    ds = jaxshear.run(scene(), output=out, client=client, progress=False, task_samples=5)
+    ds = jaxshear.run(scene(), output=out, client=client, task_samples=5)
     assert_same_dataset(ds, reference, attrs=False)
     done = {r["part"]: r["up_to_date"] for r in ds.encoding["dask_reports"]}
     assert done == {"N12.0-3": False, "N8.0-5": finished}
@@ -282,7 +292,7 @@ def test_a_part_that_raises_ends_the_run_in_one_line(tmp_path, client):
     out = tmp_path / "dk.nc"
     (tmp_path / "dk.nc.parts" / "N8.0-5.nc").mkdir(parents=True)
     with pytest.raises(dask_parts.TaskError) as err:
-        jaxshear.run(scene(), output=out, client=client, progress=False, task_samples=5)
+        jaxshear.run(scene(), output=out, client=client, task_samples=5)
     text = str(err.value)
     assert text.startswith("part N8.0-5 failed (RunError: output ")
     assert "is a folder" in text
@@ -384,7 +394,7 @@ def test_a_worker_that_cannot_import_jaxshear_is_one_line(tmp_path):
     try:
         c.wait_for_workers(1, timeout=60)
         with pytest.raises(RunError) as err:
-            jaxshear.run(scene(), output=tmp_path / "dk.nc", client=c, progress=False)
+            jaxshear.run(scene(), output=tmp_path / "dk.nc", client=c)
     finally:
         worker.terminate()
         worker.wait(30)

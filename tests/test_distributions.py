@@ -160,7 +160,7 @@ def test_scenes_with_distributions_round_trip_and_refuse_bad_parameters():
     )
     assert jaxshear.Scene.from_toml_string(s.to_toml()) == s
     assert s.initial.p["rate"] == 2.0
-    ds = jaxshear.run(s, write=False, progress=False)
+    ds = jaxshear.run(s, write=False)
     assert "mean_density_deficit" in ds
     for text, match in [
         (

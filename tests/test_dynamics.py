@@ -173,7 +173,9 @@ def test_identical_for_any_batch_size_and_chunk_length(lattice, disorder):
     kw = {"lattice": lattice, "disorder": disorder, "width": 8}
     ref_run = run(**kw)
     for batch, chunk in [(1, 256), (3, 7), (8, 64)]:
-        assert_same_simulation(ref_run, run(batch_size=batch, chunk=chunk, **kw))
+        assert_same_simulation(
+            ref_run, run(execution=jaxshear.Execution(batch_size=batch, chunk=chunk), **kw)
+        )
 
 
 def test_vmapped_ensemble_equals_a_loop_over_samples():

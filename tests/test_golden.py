@@ -57,7 +57,7 @@ def assert_golden(ds, name: str):
 
 @pytest.mark.parametrize("name", sorted(SCENES))
 def test_a_run_equals_its_golden_file(name):
-    assert_golden(run(scene(name), write=False, progress=False), name)
+    assert_golden(run(scene(name), write=False), name)
 
 
 @pytest.mark.parametrize(
@@ -65,13 +65,15 @@ def test_a_run_equals_its_golden_file(name):
     ["square_site_exact", pytest.param("tilted_bond_fixed_ends", marks=pytest.mark.extended)],
 )
 def test_other_batches_and_chunks_equal_the_golden_file(name):
-    assert_golden(run(scene(name), write=False, progress=False, batch_size=1, chunk=7), name)
+    assert_golden(
+        run(scene(name), write=False, execution=jaxshear.Execution(batch_size=1, chunk=7)), name
+    )
 
 
 @pytest.mark.parametrize("name", ["square_site_exact", "hierarchical_b2s2"])
 def test_a_stopped_and_resumed_run_equals_the_golden_file(tmp_path, name):
     out = tmp_path / f"{name}.nc"
-    kw = {"output": out, "progress": False}  # the kernels of the plain run: no compilation
+    kw = {"output": out}  # the kernels of the plain run: no compilation
     ck = Checkpointing(every_chunks=1)
     partial = run(scene(name), checkpoint=ck, stop=StopAfter(1), **kw)
     assert partial.attrs["partial"] == 1
@@ -86,6 +88,6 @@ def test_split_and_merged_parts_equal_the_golden_file(tmp_path):
         path = tmp_path / f"part{a}.nc"
         # chunks of 7 steps: the part of one sample runs the kernels compiled for the
         # other batches and chunks above
-        run(scene(name), output=path, progress=False, samples=(a, b), chunk=7)
+        run(scene(name), output=path, samples=(a, b), execution=jaxshear.Execution(chunk=7))
         parts.append(path)
     assert_golden(merge(parts), name)

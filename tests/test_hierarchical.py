@@ -137,13 +137,23 @@ def test_a_hierarchical_scene_runs_checkpoints_and_resumes(tmp_path):
         t_over_N=40.0,
         snapshots={"steps": [50]},
     )
-    whole = run(scene, output=tmp_path / "whole.nc", progress=False, batch_size=2)
+    whole = run(scene, output=tmp_path / "whole.nc", execution=jaxshear.Execution(batch_size=2))
     out = tmp_path / "h.nc"
 
     ck = Checkpointing(every_chunks=1, every_minutes=None)
-    run(scene, output=out, progress=False, batch_size=2, chunk=64, checkpoint=ck, stop=StopAfter(4))
+    run(
+        scene,
+        output=out,
+        checkpoint=ck,
+        stop=StopAfter(4),
+        execution=jaxshear.Execution(batch_size=2, chunk=64),
+    )
     done = run(
-        scene, output=out, progress=False, batch_size=2, chunk=64, checkpoint=ck, resume=True
+        scene,
+        output=out,
+        checkpoint=ck,
+        resume=True,
+        execution=jaxshear.Execution(batch_size=2, chunk=64),
     )
     assert_same_dataset(done, whole)
     assert done["snapshots_N16"].dims == ("snapshot_sample_N16", "snapshot_t_N16", "x_N16", "y_N16")

@@ -108,7 +108,7 @@ def test_failed_write_leaves_the_old_file_and_no_temporary(tiny_result, tmp_path
 
 def test_run_writes_to_the_scene_output(tiny_scene, tmp_path):
     s = tiny_scene.replace(output=str(tmp_path / "x.nc"), sizes=(8,), samples=1, snapshots={})
-    ds = jaxshear.run(s, progress=False)
+    ds = jaxshear.run(s)
     xr.testing.assert_identical(jaxshear.open_result(tmp_path / "x.nc"), ds)
 
 

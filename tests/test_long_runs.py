@@ -44,25 +44,25 @@ def scene(**changes):
     return jaxshear.Scene.from_toml_string(SCENE).replace(**changes)
 
 
-KW = {"batch_size": 2, "chunk": 32}
+KW = {"execution": jaxshear.Execution(batch_size=2, chunk=32)}
 
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     path = tmp_path_factory.mktemp("ref") / "long.nc"
-    return run(scene(), output=path, progress=False, **KW)
+    return run(scene(), output=path, **KW)
 
 
 @pytest.mark.parametrize("stop_after", [1, 9, 23])
 def test_stop_and_resume_is_bitwise_equal(tmp_path, reference, stop_after):
     out = tmp_path / "long.nc"
     ck = Checkpointing(every_chunks=3, every_minutes=None)
-    part = run(scene(), output=out, progress=False, checkpoint=ck, stop=StopAfter(stop_after), **KW)
+    part = run(scene(), output=out, checkpoint=ck, stop=StopAfter(stop_after), **KW)
     assert part.attrs["partial"] == 1
     on_disk = jaxshear.open_result(out)  # the partial result is readable
     assert on_disk.attrs["partial"] == 1
     assert on_disk.attrs["step_reached"] == part.attrs["step_reached"]
-    done = run(scene(), output=out, progress=False, checkpoint=ck, resume=True, **KW)
+    done = run(scene(), output=out, checkpoint=ck, resume=True, **KW)
     assert done.attrs["partial"] == 0
     assert_same_result(done, reference)
     assert_same_result(jaxshear.open_result(out), reference)
@@ -71,10 +71,10 @@ def test_stop_and_resume_is_bitwise_equal(tmp_path, reference, stop_after):
 def test_a_finished_run_extends_to_a_longer_scene(tmp_path):
     out = tmp_path / "long.nc"
     ck = Checkpointing(every_chunks=4, every_minutes=None)
-    run(scene(steps=263), output=out, progress=False, checkpoint=ck, keep_state=True, **KW)
-    extended = run(scene(), output=out, progress=False, checkpoint=ck, resume=True, **KW)
+    run(scene(steps=263), output=out, checkpoint=ck, keep_state=True, **KW)
+    extended = run(scene(), output=out, checkpoint=ck, resume=True, **KW)
     assert not out.with_name(out.name + ".ckpt").exists()  # extended without keep_state
-    whole = run(scene(), output=tmp_path / "whole.nc", progress=False, **KW)
+    whole = run(scene(), output=tmp_path / "whole.nc", **KW)
     assert_same_result(extended, whole)
 
 
@@ -83,7 +83,6 @@ def test_partial_results_have_statistics_over_the_samples_recorded(tmp_path):
     ds = run(
         scene(),
         output=out,
-        progress=False,
         stop=StopAfter(12),
         checkpoint=Checkpointing(every_chunks=1, every_minutes=None),
         **KW,
@@ -110,7 +109,6 @@ def refused(tmp_path, **kw):
     run(
         scene(),
         output=out,
-        progress=False,
         stop=StopAfter(5),
         checkpoint=Checkpointing(every_chunks=2, every_minutes=None),
         **KW,
@@ -121,17 +119,11 @@ def refused(tmp_path, **kw):
 def test_resume_refuses_another_scene(tmp_path):
     out = refused(tmp_path)
     with pytest.raises(RunError, match=r"differs in seed; only the length"):
-        run(scene(seed=12), output=out, progress=False, resume=True, **KW)
+        run(scene(seed=12), output=out, resume=True, **KW)
     with pytest.raises(RunError, match=r"differs in observables, snapshots"):
-        run(
-            scene(observables=("band_density",), snapshots={}),
-            output=out,
-            progress=False,
-            resume=True,
-            **KW,
-        )
+        run(scene(observables=("band_density",), snapshots={}), output=out, resume=True, **KW)
     with pytest.raises(RunError, match=r"covers samples None, this run asks for \[0, 2\]"):
-        run(scene(), output=out, progress=False, resume=True, samples=(0, 2), **KW)
+        run(scene(), output=out, resume=True, samples=(0, 2), **KW)
 
 
 def test_resume_refuses_a_shorter_scene_than_run(tmp_path):
@@ -139,20 +131,19 @@ def test_resume_refuses_a_shorter_scene_than_run(tmp_path):
     run(
         scene(steps=280),
         output=out,
-        progress=False,
         checkpoint=Checkpointing(every_minutes=None),
         keep_state=True,
         **KW,
     )
     with pytest.raises(RunError, match=r"to step 280, beyond this scene's 260 steps"):
-        run(scene(steps=260), output=out, progress=False, resume=True, **KW)
+        run(scene(steps=260), output=out, resume=True, **KW)
 
 
 def test_resume_refuses_another_state_format(tmp_path, monkeypatch):
     out = refused(tmp_path)
     monkeypatch.setattr(checkpoint, "FORMAT", checkpoint.FORMAT + 1)
     with pytest.raises(RunError, match=r"has state format 1 .*reads format 2 only"):
-        run(scene(), output=out, progress=False, resume=True, **KW)
+        run(scene(), output=out, resume=True, **KW)
 
 
 @pytest.mark.parametrize("damage", ["flip", "truncate"])
@@ -167,7 +158,7 @@ def test_resume_refuses_a_corrupted_or_truncated_checkpoint(tmp_path, damage):
         data = data[: len(data) // 3]
     batch.write_bytes(bytes(data))
     with pytest.raises(RunError, match=r"is corrupted or truncated \(checksum mismatch\)"):
-        run(scene(), output=out, progress=False, resume=True, **KW)
+        run(scene(), output=out, resume=True, **KW)
 
 
 def test_resume_refuses_a_corrupted_manifest_and_a_missing_checkpoint(tmp_path):
@@ -177,9 +168,9 @@ def test_resume_refuses_a_corrupted_manifest_and_a_missing_checkpoint(tmp_path):
     text["batches"]["8/0"]["t"] += 1
     manifest.write_text(json.dumps(text))
     with pytest.raises(RunError, match=r"manifest .* is corrupted \(checksum mismatch\)"):
-        run(scene(), output=out, progress=False, resume=True, **KW)
+        run(scene(), output=out, resume=True, **KW)
     with pytest.raises(RunError, match=r"no checkpoint to resume"):
-        run(scene(), output=tmp_path / "other.nc", progress=False, resume=True, **KW)
+        run(scene(), output=tmp_path / "other.nc", resume=True, **KW)
 
 
 def test_a_fresh_run_does_not_overwrite_a_checkpoint(tmp_path):
@@ -187,13 +178,13 @@ def test_a_fresh_run_does_not_overwrite_a_checkpoint(tmp_path):
     with pytest.raises(
         RunError, match=r"a checkpoint of this scene is kept at .*--resume, or --force"
     ):
-        run(scene(), output=out, progress=False, checkpoint=Checkpointing(), **KW)
+        run(scene(), output=out, checkpoint=Checkpointing(), **KW)
 
 
 def test_a_second_writer_is_refused_and_a_killed_holder_releases(tmp_path):
     out = tmp_path / "long.nc"
     with output_lock(out), pytest.raises(CheckpointError, match=r"another jaxshear run"):
-        run(scene(steps=5, snapshots={}), output=out, progress=False, **KW)
+        run(scene(steps=5, snapshots={}), output=out, **KW)
     # a process that holds the lock and is killed releases it
     holder = subprocess.Popen(
         [
@@ -207,17 +198,17 @@ def test_a_second_writer_is_refused_and_a_killed_holder_releases(tmp_path):
     )
     assert holder.stdout.readline().strip() == "held"
     with pytest.raises(CheckpointError, match=rf"pid {holder.pid}\) is writing"):
-        run(scene(steps=5, snapshots={}), output=out, progress=False, **KW)
+        run(scene(steps=5, snapshots={}), output=out, **KW)
     holder.kill()
     holder.communicate()
-    run(scene(steps=5, snapshots={}), output=out, progress=False, **KW)
+    run(scene(steps=5, snapshots={}), output=out, **KW)
 
 
 def test_split_runs_merge_into_the_whole(tmp_path, reference):
     parts = []
     for a, b in [(0, 2), (2, 4), (4, 9)]:
         path = tmp_path / f"part{a}.nc"
-        run(scene(), output=path, progress=False, samples=(a, b), **KW)
+        run(scene(), output=path, samples=(a, b), **KW)
         parts.append(path)
     merged = merge(parts[::-1], output=tmp_path / "merged.nc")
     assert_same_result(merged, reference, attrs=False)
@@ -238,7 +229,7 @@ def test_parts_split_by_size_merge_into_the_whole(tmp_path, reference, capsys):
         ranges = [(0, 2), (2, count)] if n == 8 else [(0, count)]
         for a, b in ranges:
             path = tmp_path / f"N{n}.{a}.nc"
-            run(one, output=path, progress=False, samples=(a, b), **KW)
+            run(one, output=path, samples=(a, b), **KW)
             parts.append(str(path))
     (tmp_path / "long.toml").write_text(SCENE)
     out = tmp_path / "merged.nc"
@@ -253,7 +244,7 @@ def test_parts_split_by_size_merge_into_the_whole(tmp_path, reference, capsys):
     assert jaxshear.scene_of(merge(parts)) == whole.replace(name="long8")
     capsys.readouterr()
     other = tmp_path / "other.nc"
-    run(part_scene(whole, 12).replace(seed=12), output=other, progress=False, **KW)
+    run(part_scene(whole, 12).replace(seed=12), output=other, **KW)
     assert cli.main(["merge", parts[0], parts[1], str(other), "-o", str(tmp_path / "x.nc")]) == 2
     err = capsys.readouterr().err.strip()
     assert err == (
@@ -295,7 +286,7 @@ def test_disk_faults_lose_nothing(tmp_path, monkeypatch, reference, where, code)
     output stay valid and a later resume completes the run exactly."""
     out = tmp_path / "long.nc"
     ck = Checkpointing(every_chunks=2, every_minutes=None)
-    run(scene(), output=out, progress=False, checkpoint=ck, stop=StopAfter(6), **KW)
+    run(scene(), output=out, checkpoint=ck, stop=StopAfter(6), **KW)
     before = {p.name: p.read_bytes() for p in out.parent.rglob("*") if p.is_file()}
     real_replace = os.replace
 
@@ -306,7 +297,7 @@ def test_disk_faults_lose_nothing(tmp_path, monkeypatch, reference, where, code)
 
     monkeypatch.setattr(os, "replace", failing_replace)
     with pytest.raises(OSError, match=os.strerror(code)) as exc:
-        run(scene(), output=out, progress=False, checkpoint=ck, resume=True, **KW)
+        run(scene(), output=out, checkpoint=ck, resume=True, **KW)
     assert exc.value.errno == code
     after = {p.name: p.read_bytes() for p in out.parent.rglob("*") if p.is_file()}
     assert not [n for n in after if n.endswith(".tmp")]  # no temporary file left behind
@@ -314,7 +305,7 @@ def test_disk_faults_lose_nothing(tmp_path, monkeypatch, reference, where, code)
     if where == "checkpoint":
         assert after == before  # nor any checkpoint file changed
     monkeypatch.setattr(os, "replace", real_replace)
-    done = run(scene(), output=out, progress=False, checkpoint=ck, resume=True, **KW)
+    done = run(scene(), output=out, checkpoint=ck, resume=True, **KW)
     assert_same_result(done, reference)
 
 
@@ -389,12 +380,7 @@ def test_sigterm_checkpoints_and_exits_then_resume_completes(tmp_path):
     done = cli(tmp_path, "--resume")
     _, err = done.communicate(timeout=300)
     assert done.returncode == 0, err
-    whole = run(
-        jaxshear.Scene.from_toml_string(long_scene),
-        output=tmp_path / "whole.nc",
-        progress=False,
-        **KW,
-    )
+    whole = run(jaxshear.Scene.from_toml_string(long_scene), output=tmp_path / "whole.nc", **KW)
     assert_same_result(jaxshear.open_result(tmp_path / "long.nc"), whole)
 
 
@@ -420,17 +406,17 @@ def test_add_samples_gives_the_file_of_a_run_with_more_samples(tmp_path):
 
     base = scene(snapshots=jaxshear.Snapshots(), samples=[5, 2])
     path = tmp_path / "base.nc"
-    run(base, output=path, progress=False, **KW)
+    run(base, output=path, **KW)
     bigger = base.replace(samples=(5, 4))
-    want = run(bigger, output=tmp_path / "want.nc", progress=False, **KW)
+    want = run(bigger, output=tmp_path / "want.nc", **KW)
     part = tmp_path / "extra.nc"
     # stopped once after a chunk, then resumed: still the same file
     stopped = add_samples(
-        path, 12, 4, part=part, progress=False, checkpoint=Checkpointing(), stop=StopAfter(1), **KW
+        path, 12, 4, part=part, checkpoint=Checkpointing(), stop=StopAfter(1), **KW
     )
     assert stopped.attrs["partial"] == 1
     assert jaxshear.scene_of(jaxshear.open_result(path)) == base  # untouched so far
-    got = add_samples(path, 12, 4, part=part, progress=False, checkpoint=Checkpointing(), **KW)
+    got = add_samples(path, 12, 4, part=part, checkpoint=Checkpointing(), **KW)
     assert_same_result(got, want)
     assert_same_result(jaxshear.open_result(path), want)
     with pytest.raises(RunError, match=r"total must be > the 4 samples of size 12, got 3"):
@@ -438,6 +424,6 @@ def test_add_samples_gives_the_file_of_a_run_with_more_samples(tmp_path):
     with pytest.raises(RunError, match=r"size must be one of the scene's sizes \[8, 12\], got 9"):
         add_samples(path, 9, 6)
     snap = tmp_path / "snap.nc"
-    run(scene(), output=snap, progress=False, **KW)
+    run(scene(), output=snap, **KW)
     with pytest.raises(RunError, match="does not extend scenes with snapshots"):
         add_samples(snap, 12, 6)

@@ -40,7 +40,16 @@ def test_a_scene_model_runs_in_simulate_as_the_keywords_do():
             ValueError,
             r"^memory_budget must be a positive number of bytes, got 0$",
         ),
-        (lambda: jaxshear.Execution(progress=3), TypeError, r"^progress must be a callable"),
+        (
+            lambda: jaxshear.Execution(progress=3),
+            TypeError,
+            r"^progress must be True, False, None or a callable, got 3$",
+        ),
+        (
+            lambda: jaxshear.Checkpointing(every_chunks=0),
+            ValueError,
+            r"^every_chunks must be >= 1, got 0$",
+        ),
         (lambda: jaxshear.Record(linear_until=-1), ValueError, r"^linear_until must be >= 0"),
         (lambda: jaxshear.Record(points_per_decade=0), ValueError, r"^points_per_decade must be"),
         (
@@ -62,7 +71,9 @@ def test_simulate_takes_a_model_a_record_and_an_execution():
         linear_until=4, snapshot_steps=[0, 6], snapshot_samples=[1], final=True
     )
     calls = []
-    execution = jaxshear.Execution(batch_size=2, chunk=3, progress=calls.append)
+    execution = jaxshear.Execution(
+        batch_size=2, chunk=3, progress=lambda done, total: calls.append((done, total))
+    )
     a = jaxshear.simulate(model, samples=3, steps=12, seed=7, record=record, execution=execution)
     b = jaxshear.simulate(
         "square",
@@ -78,7 +89,10 @@ def test_simulate_takes_a_model_a_record_and_an_execution():
         return_final=True,
     )
     assert_same_simulation(a, b)
-    assert sum(calls) == 2 * 12  # two batches of 12 steps
+    # (steps done, steps in all) after every chunk: two batches of 12 steps, chunks of 3
+    assert calls == [(3 * i, 2 * 12) for i in range(1, 9)]
+    with pytest.raises(ValueError, match=r"progress=True asks for a bar, which jaxshear.run draws"):
+        jaxshear.simulate(model, samples=1, execution=jaxshear.Execution(progress=True))
     with pytest.raises(TypeError, match=r"takes the record's parameters from the record: remove"):
         jaxshear.simulate(model, record=record, linear_until=3)
     with pytest.raises(TypeError, match=r"unexpected keyword arguments: batch"):

@@ -95,7 +95,7 @@ def numpy_overlaps(length, seed, sample, steps):
 
 
 # the scene's model, record and execution (one set of compiled kernels for every test)
-EXECUTION = {"chunk": 4}
+EXECUTION = {"execution": jaxshear.Execution(chunk=4)}
 
 
 def test_a_toy_observable_runs_through_simulate(registered):
@@ -125,7 +125,7 @@ def test_a_toy_carry_needs_no_memory_formula():
 def test_a_toy_observable_runs_through_the_runner_and_the_file(registered, tmp_path):
     scene = jaxshear.Scene.from_toml_string(SCENE)
     out = tmp_path / "overlap.nc"
-    ds = jaxshear.run(scene, output=out, progress=False, **EXECUTION)
+    ds = jaxshear.run(scene, output=out, **EXECUTION)
     back = jaxshear.open_result(out)
     for d in (ds, back):
         assert d["lag_overlap"].dims == ("size", "point", "lag")
@@ -143,9 +143,9 @@ def test_a_toy_observable_runs_through_the_runner_and_the_file(registered, tmp_p
 
 def test_a_toy_observable_survives_checkpoint_and_resume(registered, tmp_path):
     scene = jaxshear.Scene.from_toml_string(SCENE)
-    whole = jaxshear.run(scene, write=False, progress=False, **EXECUTION)
+    whole = jaxshear.run(scene, write=False, **EXECUTION)
     out = tmp_path / "overlap.nc"
-    kw = {"output": out, "progress": False, "checkpoint": Checkpointing(1), **EXECUTION}
+    kw = {"output": out, "checkpoint": Checkpointing(1), **EXECUTION}
     partial = jaxshear.run(scene, stop=StopAfter(1), keep_state=True, **kw)
     assert partial.attrs["partial"] == 1
     assert _saved_arrays(tmp_path / "overlap.nc.ckpt") >= {"state.history", "rec.value.lag_overlap"}

@@ -64,7 +64,7 @@ def test_carry_holds_only_what_the_observables_need():
 
 def test_unrequested_observables_are_absent_from_the_output(tiny_scene):
     s = tiny_scene.replace(observables=("hamming_distance",), snapshots={})
-    ds = jaxshear.run(s, write=False, progress=False)
+    ds = jaxshear.run(s, write=False)
     names = set(ds.data_vars)
     assert any(n.startswith("hamming_distance") for n in names)
     assert not any(n.startswith(("mean_density", "band_density", "snapshots")) for n in names)

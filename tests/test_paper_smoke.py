@@ -70,10 +70,9 @@ def test_checkpoint_of_another_scene_is_one_line_error(tmp_path, tiny_scene):
     jaxshear.run(
         tiny_scene.replace(sizes=(8,), samples=(1,), snapshots={}, t_over_N=1.0),
         output=out / "fig4.nc",
-        progress=False,
-        chunk=4,
         checkpoint=Checkpointing(every_chunks=1, every_minutes=None),
         stop=lambda: True,
+        execution=jaxshear.Execution(chunk=4),
     )
     manifest = out / "fig4.nc.ckpt" / "manifest.json"
     assert manifest.exists()

@@ -81,9 +81,9 @@ def test_the_mean_density_is_monotone_at_width_0_only():
 
 def test_a_zone_survives_checkpoint_and_resume(tmp_path):
     scene = jaxshear.Scene.from_toml_string(SCENE)
-    whole = jaxshear.run(scene, write=False, progress=False, chunk=4)
+    whole = jaxshear.run(scene, write=False, execution=jaxshear.Execution(chunk=4))
     out = tmp_path / "zone.nc"
-    kw = {"output": out, "progress": False, "checkpoint": Checkpointing(1), "chunk": 4}
+    kw = {"output": out, "checkpoint": Checkpointing(1), "execution": jaxshear.Execution(chunk=4)}
     partial = jaxshear.run(scene, stop=StopAfter(1), keep_state=True, **kw)
     assert partial.attrs["partial"] == 1
     resumed = jaxshear.run(scene, resume=True, **kw)

@@ -31,7 +31,7 @@ steps = 120
 linear_until = 4
 points_per_decade = 5
 """
-KW = {"batch_size": 2, "chunk": 16, "progress": False}
+KW = {"execution": jaxshear.Execution(batch_size=2, chunk=16)}
 
 
 def scene(**changes):
@@ -240,7 +240,7 @@ def test_periodic_checkpoints_by_time_also_within_a_single_batch(tmp_path, monke
         return len(seen) == 3
 
     one = scene(sizes=[8], samples=[3], steps=120)
-    ds = run(one, output=out, stop=look, batch_size=3, chunk=16, progress=False)
+    ds = run(one, output=out, stop=look, execution=jaxshear.Execution(batch_size=3, chunk=16))
     assert seen == [16, 32, 48]
     assert ds.attrs["step_reached"] == 48
 

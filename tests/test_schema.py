@@ -51,7 +51,7 @@ def files(tiny_result, tmp_path_factory):
     out = {"tilted site": netcdf.write_netcdf(tiny_result, folder / "tiny.nc")}
     for scene in (SQUARE_BOND, HIERARCHICAL):
         out[f"{scene.lattice} {scene.disorder}"] = netcdf.write_netcdf(
-            jaxshear.run(scene, write=False, progress=False), folder / f"{scene.name}.nc"
+            jaxshear.run(scene, write=False), folder / f"{scene.name}.nc"
         )
     return {k: jaxshear.open_result(p) for k, p in out.items()}
 

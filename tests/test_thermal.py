@@ -427,15 +427,17 @@ def test_a_warm_run_resumes_and_splits_into_the_whole(tmp_path):
         temperature=0.05,
         observables=("mean_density", "hamming_distance", "band_energy_excess", "free_energy"),
     )
-    whole = run(s, output=tmp_path / "whole.nc", progress=False, chunk=16)
+    whole = run(s, output=tmp_path / "whole.nc", execution=jaxshear.Execution(chunk=16))
     parts = [tmp_path / "p0.nc", tmp_path / "p1.nc"]
-    run(s, output=parts[0], progress=False, samples=(0, 1), chunk=16)
-    run(s, output=parts[1], progress=False, samples=(1, 3), chunk=16)
+    run(s, output=parts[0], samples=(0, 1), execution=jaxshear.Execution(chunk=16))
+    run(s, output=parts[1], samples=(1, 3), execution=jaxshear.Execution(chunk=16))
     assert_same_dataset(merge(parts), whole, attrs=False)
     out = tmp_path / "resumed.nc"
     ck = Checkpointing(every_chunks=2, every_minutes=None)
-    partial = run(s, output=out, progress=False, chunk=16, checkpoint=ck, stop=StopAfter(3))
+    partial = run(
+        s, output=out, checkpoint=ck, stop=StopAfter(3), execution=jaxshear.Execution(chunk=16)
+    )
     assert partial.attrs["partial"] == 1
-    done = run(s, output=out, progress=False, chunk=16, checkpoint=ck, resume=True)
+    done = run(s, output=out, checkpoint=ck, resume=True, execution=jaxshear.Execution(chunk=16))
     assert_same_dataset(done, whole, attrs=False)
     assert jaxshear.scene_of(done).temperature == 0.05

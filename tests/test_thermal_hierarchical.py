@@ -122,14 +122,16 @@ def test_the_draws_depend_on_the_field_alone(tmp_path):
         arithmetic="float32",
         observables=("band_density", "band_hash", "free_energy"),
     )
-    whole = run(s, output=tmp_path / "whole.nc", progress=False, chunk=16)
-    ones = run(s, write=False, progress=False, chunk=16, batch_size=1)
+    whole = run(s, output=tmp_path / "whole.nc", execution=jaxshear.Execution(chunk=16))
+    ones = run(s, write=False, execution=jaxshear.Execution(chunk=16, batch_size=1))
     assert_same_dataset(ones, whole, attrs=False)
     out = tmp_path / "resumed.nc"
     ck = Checkpointing(every_chunks=1, every_minutes=None)
-    partial = run(s, output=out, progress=False, chunk=16, checkpoint=ck, stop=StopAfter(2))
+    partial = run(
+        s, output=out, checkpoint=ck, stop=StopAfter(2), execution=jaxshear.Execution(chunk=16)
+    )
     assert partial.attrs["partial"] == 1
-    done = run(s, output=out, progress=False, chunk=16, checkpoint=ck, resume=True)
+    done = run(s, output=out, checkpoint=ck, resume=True, execution=jaxshear.Execution(chunk=16))
     assert_same_dataset(done, whole, attrs=False)
 
 

@@ -127,16 +127,12 @@ def _cmd_run_dask(args, scene, out) -> int:
                 scene,
                 client,
                 output=out,
+                execution=_execution(args),
+                checkpoint=_checkpointing(args),
                 task_samples=args.task_samples,
-                batch_size=args.batch_size,
-                chunk=args.chunk,
-                checkpoint_minutes=args.checkpoint_minutes,
-                checkpoint_chunks=args.checkpoint_chunks,
-                memory_budget=args.memory_budget,
                 devices=devices,
                 local_workers=local,
                 workers=workers,
-                progress=False if args.quiet else None,
                 log=None if args.quiet else lambda m: print(m, file=sys.stderr),
                 force=args.force,
                 stop=stop,
@@ -165,6 +161,24 @@ def _close_quietly(client, cluster) -> None:
                 thing.close()
 
 
+def _execution(args):
+    """The run's Execution from the command line (a bar on stderr unless --quiet)."""
+    from jaxshear.ensemble.options import Execution
+
+    return Execution(
+        batch_size=args.batch_size,
+        chunk=args.chunk if args.chunk is not None else Execution.chunk,
+        memory_budget=args.memory_budget,
+        progress=False if args.quiet else None,
+    )
+
+
+def _checkpointing(args):
+    from jaxshear.ensemble.options import Checkpointing
+
+    return Checkpointing(every_chunks=args.checkpoint_chunks, every_minutes=args.checkpoint_minutes)
+
+
 def cmd_run(args) -> int:
     scene = _load_scene(args.scene)
     for name in ("batch_size", "chunk", "checkpoint_chunks"):
@@ -178,30 +192,21 @@ def cmd_run(args) -> int:
     if args.task_samples is not None:
         raise BadInput("--task-samples applies with --workers, --scheduler or --cluster only")
     from jaxshear.files.checkpoint import CheckpointError
-    from jaxshear.runs.runner import Checkpointing, RunError, run
+    from jaxshear.runs.runner import RunError, run
 
     out = Path(args.output) if args.output else scene.output_path
     if args.no_checkpoint and (args.keep_state or args.resume):
         raise BadInput("--no-checkpoint excludes --keep-state and --resume (both need checkpoints)")
-    checkpoint = (
-        False
-        if args.no_checkpoint
-        else Checkpointing(
-            every_chunks=args.checkpoint_chunks, every_minutes=args.checkpoint_minutes
-        )
-    )
+    checkpoint = False if args.no_checkpoint else _checkpointing(args)
     with _StopOnSignal() as stop:
         try:
             ds = run(
                 scene,
                 output=out,
-                batch_size=args.batch_size,
-                chunk=args.chunk,
-                progress=False if args.quiet else None,
+                execution=_execution(args),
                 checkpoint=checkpoint,
                 resume=args.resume,
                 samples=args.samples,
-                memory_budget=args.memory_budget,
                 stop=stop,
                 log=None if args.quiet else lambda m: print(m, file=sys.stderr),
                 keep_state=args.keep_state,

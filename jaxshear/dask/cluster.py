@@ -15,7 +15,7 @@ docs/distributed.md.
 from __future__ import annotations
 
 import contextlib
-import inspect
+import dataclasses
 import os
 import shutil
 import sys
@@ -28,26 +28,47 @@ from jaxshear.dask.parts import (
     IMPORT_CHECK,
     PROGRESS_TOPIC,
     Part,
+    Probe,
+    Task,
     TaskError,
+    WorkerSetup,
     parts_folder,
     split,
 )
 from jaxshear.dask.worker import probe, run_part
+from jaxshear.ensemble.options import Checkpointing, Execution
 from jaxshear.files.checkpoint import Store, output_lock
 from jaxshear.files.scene import Scene
 from jaxshear.runs.planning import RunError, human_bytes
 
 
 # --- the client side --------------------------------------------------------------------
-def run(scene: Scene, *, client=None, task_samples: int | None = None, **kwargs):
+def run(
+    scene: Scene,
+    *,
+    output=None,
+    execution: Execution | None = None,
+    checkpoint: Checkpointing | bool | None = None,
+    client=None,
+    write: bool = True,
+    resume: bool = False,
+    samples: tuple[int, int] | None = None,
+    stop=None,
+    log=None,
+    keep_state: bool = False,
+    force: bool = False,
+    task_samples: int | None = None,
+):
     """Run a scene and return its observables as an xarray Dataset: ``jaxshear.run``.
 
-    Without ``client``, in this process: :func:`jaxshear.runs.runner.run`, which documents
-    every other keyword. With ``client`` (a ``dask.distributed.Client``), the scene's parts
-    (one size and a range of at most ``task_samples`` of its samples each) run as tasks on
-    its workers and are merged into the output (:func:`run_on_dask`): the same data and
-    coordinates. ``memory_budget`` is then per worker, ``checkpoint`` (a Checkpointing)
-    applies to every part; ``samples``, ``keep_state``, ``stop``, ``write=False`` and
+    How it executes is one :class:`jaxshear.Execution` (batch_size, chunk, memory_budget,
+    progress) and when it checkpoints one :class:`Checkpointing`; the other keywords are
+    the run's own. Without ``client``, in this process (:func:`jaxshear.runs.runner.run`
+    documents every keyword). With ``client`` (a ``dask.distributed.Client``), the scene's
+    parts (one size and a range of at most ``task_samples`` of its samples each) run as
+    tasks on its workers and are merged into the output (:func:`run_on_dask`): the same
+    data and coordinates. ``memory_budget`` is then per worker, ``checkpoint`` applies to
+    every part; ``samples``, ``keep_state``, ``stop``, ``resume``, ``write=False`` and
     ``checkpoint=False`` do not apply and are refused.
     """
     from jaxshear.runs import runner
@@ -55,58 +76,45 @@ def run(scene: Scene, *, client=None, task_samples: int | None = None, **kwargs)
     if client is None:
         if task_samples is not None:
             raise RunError("task_samples applies to runs on a Dask cluster (client=) only")
-        return runner.run(scene, **kwargs)
+        return runner.run(
+            scene,
+            output=output,
+            execution=execution,
+            checkpoint=checkpoint,
+            write=write,
+            resume=resume,
+            samples=samples,
+            stop=stop,
+            log=log,
+            keep_state=keep_state,
+            force=force,
+        )
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a jaxshear.Scene, got {type(scene).__name__}")
-    known = set(inspect.signature(runner.run).parameters) - {"scene"}
-    unknown = sorted(set(kwargs) - known)
-    if unknown:
-        raise TypeError(f"run() got unexpected keyword argument(s) {', '.join(unknown)}")
-    for name, why in (
-        ("samples", "a cluster run splits the samples itself"),
-        ("keep_state", "a cluster run keeps no final state"),
-        ("stop", "a cluster run is stopped by stopping its client"),
-        ("resume", "a cluster run always continues its parts"),
+    for name, value, why in (
+        ("samples", samples, "a cluster run splits the samples itself"),
+        ("keep_state", keep_state, "a cluster run keeps no final state"),
+        ("stop", stop, "a cluster run is stopped by stopping its client"),
+        ("resume", resume, "a cluster run always continues its parts"),
     ):
-        if kwargs.get(name) not in (None, False):
+        if value not in (None, False):
             raise RunError(f"{name} does not apply to a run on a Dask cluster ({why})")
-    if kwargs.get("write") is False:
+    if write is False:
         raise RunError("a run on a Dask cluster writes its output (write=False does not apply)")
-    ckpt = kwargs.get("checkpoint")
-    if ckpt is False:
+    if checkpoint is False:
         raise RunError(
             "a run on a Dask cluster checkpoints its parts (checkpoint=False does not apply)"
         )
-    ckpt = ckpt if isinstance(ckpt, runner.Checkpointing) else runner.Checkpointing()
     return run_on_dask(
         scene,
         client,
-        output=kwargs.get("output"),
+        output=output,
+        execution=execution,
+        checkpoint=checkpoint if isinstance(checkpoint, Checkpointing) else None,
         task_samples=task_samples,
-        batch_size=kwargs.get("batch_size"),
-        chunk=kwargs.get("chunk", 256),
-        checkpoint_minutes=ckpt.every_minutes,
-        checkpoint_chunks=ckpt.every_chunks,
-        memory_budget=kwargs.get("memory_budget"),
-        progress=kwargs.get("progress"),
-        log=kwargs.get("log"),
-        force=kwargs.get("force", False),
+        log=log,
+        force=force,
     )
-
-
-def _signature():
-    """run's signature: runner.run's, with client and task_samples."""
-    from jaxshear.runs import runner
-
-    sig = inspect.signature(runner.run)
-    extra = [
-        inspect.Parameter("client", inspect.Parameter.KEYWORD_ONLY, default=None),
-        inspect.Parameter("task_samples", inspect.Parameter.KEYWORD_ONLY, default=None),
-    ]
-    return sig.replace(parameters=[*sig.parameters.values(), *extra])
-
-
-run.__signature__ = _signature()
 
 
 def connect(scheduler: str):
@@ -145,7 +153,8 @@ def local_cluster(workers: int, memory_limit="auto", env: dict | None = None):
 
 
 class _Bar:
-    """One progress bar for the whole run, fed by the workers' reports (sample-steps)."""
+    """One progress bar for the whole run, fed by the workers' reports (sample-steps); or,
+    with a callable, (sample-steps done, sample-steps in all) handed to it."""
 
     def __init__(self, parts: list[Part], enabled):
         self.work = {p.name: p.work for p in parts}
@@ -153,9 +162,10 @@ class _Bar:
         self.finished = 0
         self.lock = threading.Lock()
         self.bar = None
+        self.report_to = enabled if callable(enabled) else None
         if enabled is None:
             enabled = sys.stderr.isatty()
-        if enabled:
+        if enabled and self.report_to is None:
             from tqdm import tqdm
 
             self.bar = tqdm(
@@ -181,9 +191,11 @@ class _Bar:
     def set(self, name: str, frac: float):
         with self.lock:
             self.done[name] = max(self.done.get(name, 0.0), frac)
+            n = sum(self.work[k] * f for k, f in self.done.items())
             if self.bar is not None:
-                n = sum(self.work[k] * f for k, f in self.done.items())
                 self.bar.update(n - self.bar.n)
+            if self.report_to is not None:
+                self.report_to(n, sum(self.work.values()))
 
     def part_done(self, name: str):
         self.set(name, 1.0)
@@ -236,16 +248,12 @@ def run_on_dask(
     client,
     *,
     output=None,
+    execution: Execution | None = None,
+    checkpoint: Checkpointing | None = None,
     task_samples: int | None = None,
-    batch_size: int | None = None,
-    chunk: int = 256,
-    checkpoint_minutes: float = 5.0,
-    checkpoint_chunks: int | None = None,
-    memory_budget: float | None = None,
     devices: int | None = None,
     local_workers: int | None = None,
     workers: int | None = None,
-    progress=None,
     log=None,
     force: bool = False,
     stop=None,
@@ -254,8 +262,11 @@ def run_on_dask(
     them into ``output`` (default: the scene's output path). See the module docstring;
     :func:`jaxshear.run` with ``client=`` calls this.
 
-    memory_budget: bytes per worker (default: 80% of each worker's memory limit, or of the
-        memory available where it has none). devices: CPU devices per worker (default: one
+    execution: batch_size, chunk, progress (a bar, or a callable given (steps done, steps
+        in all) over every part) and memory_budget, bytes per worker (default: 80% of each
+        worker's memory limit, or of the memory available where it has none); it travels
+        to the workers as it is (without its progress). checkpoint: when each part
+        checkpoints (default ``Checkpointing()``). devices: CPU devices per worker (default: one
         per core it may use). local_workers: the workers of a local cluster made for this
         run (then each is pinned to its share of the cores). workers: how many workers to
         split the samples for (default: local_workers, else those the scheduler has now).
@@ -272,6 +283,14 @@ def run_on_dask(
         up_to_date,
     )
 
+    execution = Execution() if execution is None else execution
+    if not isinstance(execution, Execution):
+        raise TypeError(f"execution must be a jaxshear.Execution, got {execution!r}")
+    if execution.devices is not None:
+        raise RunError("execution.devices does not apply to a run on a Dask cluster (devices=)")
+    checkpoint = Checkpointing() if checkpoint is None else checkpoint
+    progress = execution.progress
+    sent = dataclasses.replace(execution, progress=None)  # what the tasks carry
     out = Path(output if output is not None else scene.output_path)
     check_output_path(out)
     if local_workers is not None and devices is None:
@@ -293,17 +312,10 @@ def run_on_dask(
                 return current
             refuse_existing_output(out, scene, None, False)
         _check_parts_folder(folder, scene, force)
-        base = {
-            "scene": scene.to_toml(),
-            "batch_size": batch_size,
-            "chunk": chunk,
-            "checkpoint_minutes": checkpoint_minutes,
-            "checkpoint_chunks": checkpoint_chunks,
-            "memory_budget": memory_budget,
-            "devices": devices,
-            "local_workers": local_workers,
-            "compile_cache": str(folder / "jax-cache"),
-        }
+        setup = WorkerSetup(
+            devices=devices, local_workers=local_workers, compile_cache=str(folder / "jax-cache")
+        )
+        base = {"scene": scene.to_toml(), "execution": sent, "checkpoint": checkpoint}
         # First, whether the workers can import jaxshear at all: a task whose function
         # cannot be unpickled breaks the worker's connection (it dies, and without a nanny
         # the task waits forever), so the first task is a builtin given the import to do.
@@ -318,7 +330,9 @@ def run_on_dask(
         finally:
             first.release()
         first = client.submit(
-            probe, {**base, "parts": [(p.size, p.start, p.stop) for p in parts]}, pure=False
+            probe,
+            Probe(**base, setup=setup, parts=tuple((p.size, p.start, p.stop) for p in parts)),
+            pure=False,
         )
         try:
             about = first.result()
@@ -354,16 +368,22 @@ def run_on_dask(
 
         event_name = f"jaxshear-stop-{os.getpid()}-{time.time_ns()}"
         event = Event(event_name, client=client)
-        base["stop_event"] = event_name
+        setup = dataclasses.replace(setup, stop_event=event_name)
         bar = _Bar(parts, progress)
         client.subscribe_topic(PROGRESS_TOPIC, bar.report)
         futures = {}
         for rank, p in enumerate(parts):
-            spec = {**base, "size": p.size, "start": p.start, "stop": p.stop}
-            spec["path"] = str(folder / f"{p.name}.nc")
+            task = Task(
+                **base,
+                setup=setup,
+                size=p.size,
+                start=p.start,
+                stop=p.stop,
+                path=str(folder / f"{p.name}.nc"),
+            )
             fut = client.submit(
                 run_part,
-                spec,
+                task,
                 key=f"jaxshear-{p.name}-{os.getpid()}-{time.time_ns()}",
                 pure=False,
                 retries=0,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+from jaxshear.ensemble.options import Checkpointing, Execution
 from jaxshear.files.scene import Scene
 from jaxshear.runs.planning import RunError
 
@@ -73,3 +74,44 @@ def split(scene: Scene, workers: int, task_samples: int | None = None) -> list[P
 
 def parts_folder(output: Path) -> Path:
     return output.with_name(output.name + ".parts")
+
+
+@dataclasses.dataclass(frozen=True)
+class WorkerSetup:
+    """How a worker process is set up before JAX starts: its CPU device count (None: one
+    per core it may use), the workers of a local cluster made for the run (each is then
+    pinned to its share of the cores), the folder of the persistent compilation cache, and
+    the name of the run's stop event."""
+
+    devices: int | None = None
+    local_workers: int | None = None
+    compile_cache: str | None = None
+    stop_event: str | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """One part as a Dask task: the scene (TOML), the part (size, samples start..stop, its
+    file), how it executes and checkpoints (the run's own Execution, without its progress,
+    and Checkpointing), and the worker's setup."""
+
+    scene: str
+    execution: Execution
+    checkpoint: Checkpointing
+    setup: WorkerSetup
+    size: int
+    start: int
+    stop: int
+    path: str
+
+
+@dataclasses.dataclass(frozen=True)
+class Probe:
+    """The first task on a worker: the scene, its parts (size, start, stop) and the
+    settings they will run with, for the plan the client prints before anything runs."""
+
+    scene: str
+    execution: Execution
+    checkpoint: Checkpointing
+    setup: WorkerSetup
+    parts: tuple

@@ -5,6 +5,7 @@ progress (docs/distributed.md)."""
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import threading
 import time
@@ -15,8 +16,12 @@ from jaxshear.dask.parts import (
     PROGRESS_TOPIC,
     REPORT_SECONDS,
     WORKER_BUDGET_FRACTION,
+    Probe,
+    Task,
+    WorkerSetup,
     part_scene,
 )
+from jaxshear.ensemble.options import Execution
 from jaxshear.files.checkpoint import LockHeld, Store, fault_point
 from jaxshear.files.scene import Scene
 from jaxshear.runs.planning import RunError
@@ -26,30 +31,29 @@ _TASK_LOCK = threading.Lock()  # one part at a time per process, whatever its th
 _CONFIGURED: dict = {}
 
 
-def _configure_process(spec: dict) -> None:
+def _configure_process(setup: WorkerSetup, cores) -> None:
     """Before JAX starts in this worker process: its cores (a local cluster pins each
     worker to its own), its CPU device count and the persistent compilation cache."""
     if _CONFIGURED:
-        if _CONFIGURED["devices"] != spec["devices"] and spec["devices"] is not None:
+        if _CONFIGURED["devices"] != setup.devices and setup.devices is not None:
             raise RunError(
                 f"this worker's JAX runs {_CONFIGURED['devices']} CPU devices, the task asks "
-                f"for {spec['devices']}"
+                f"for {setup.devices}"
             )
         return
     from jaxshear.core import devices
 
-    _one_gpu_each(spec)
-    cores = spec.get("cores")
+    _one_gpu_each(setup)
     if cores is not None and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, cores)
-    n = spec["devices"] or devices.cores()
+    n = setup.devices or devices.cores()
     try:
         devices.use_cpu_cores(n)
     except RuntimeError as e:
         raise RunError(f"worker: {e}") from None
     import jax
 
-    cache = spec.get("compile_cache")
+    cache = setup.compile_cache
     if cache is not None and not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
         with contextlib.suppress(AttributeError, ValueError):
             jax.config.update("jax_compilation_cache_dir", cache)
@@ -65,11 +69,11 @@ def _nvidia_gpus() -> int:
         return 0
 
 
-def _one_gpu_each(spec: dict) -> None:
+def _one_gpu_each(setup: WorkerSetup) -> None:
     """Worker i of a local cluster on a machine with at least as many NVIDIA GPUs as
     workers sees GPU i alone, and JAX does not take most of its memory at start; a
     CUDA_VISIBLE_DEVICES of the user's is kept. (Not run here: no GPU machine.)"""
-    workers = spec.get("local_workers")
+    workers = setup.local_workers
     if not workers or "CUDA_VISIBLE_DEVICES" in os.environ or _nvidia_gpus() < workers:
         return
     from distributed import get_worker
@@ -98,9 +102,9 @@ def _worker_cores(worker, workers: int | None) -> list[int] | None:
     return cores[index * per : (index + 1) * per]
 
 
-def _budget(spec: dict, worker) -> float | None:
-    if spec.get("memory_budget") is not None:
-        return spec["memory_budget"]
+def _budget(execution: Execution, worker) -> float | None:
+    if execution.memory_budget is not None:
+        return execution.memory_budget
     limit = getattr(getattr(worker, "memory_manager", None), "memory_limit", None)
     return None if not limit else WORKER_BUDGET_FRACTION * limit
 
@@ -116,7 +120,7 @@ def _steps_done(store: Store) -> int:
     return sum(int(e["t"]) for e in manifest["batches"].values())
 
 
-def probe(spec: dict) -> dict:
+def probe(spec: Probe) -> dict:
     """Run first on a worker: what it is (versions, cores, memory limit) and the plan of
     every part on it, so that the client can print it before anything runs."""
     from distributed import get_worker
@@ -126,18 +130,17 @@ def probe(spec: dict) -> dict:
 
     worker = get_worker()
     with _TASK_LOCK:
-        spec = {**spec, "cores": _worker_cores(worker, spec.get("local_workers"))}
-        _configure_process(spec)
+        _configure_process(spec.setup, _worker_cores(worker, spec.setup.local_workers))
         import jax
 
-        scene = Scene.from_toml_string(spec["scene"])
-        budget = _budget(spec, worker)
+        scene = Scene.from_toml_string(spec.scene)
+        budget = _budget(spec.execution, worker)
         plans = {}
-        for size, start, stop in spec["parts"]:
+        for size, start, stop in spec.parts:
             p = plan(
                 part_scene(scene, size),
-                batch_size=spec["batch_size"],
-                chunk=spec["chunk"],
+                batch_size=spec.execution.batch_size,
+                chunk=spec.execution.chunk,
                 samples=(start, stop),
                 memory_budget=budget,
             )[0]
@@ -154,21 +157,19 @@ def probe(spec: dict) -> dict:
         }
 
 
-def run_part(spec: dict) -> dict:
+def run_part(spec: Task) -> dict:
     """A Dask task: run one part (resuming its checkpoint if it has one) and say how."""
     from distributed import Reschedule, get_worker
     from distributed.core import Status
 
     worker = get_worker()
     with _TASK_LOCK:
-        fault_point(f"part_N{spec['size']}")  # test hook (kills this process)
-        spec = {**spec, "cores": _worker_cores(worker, spec.get("local_workers"))}
-        _configure_process(spec)
-        from jaxshear.runs.runner import Checkpointing
+        fault_point(f"part_N{spec.size}")  # test hook (kills this process)
+        _configure_process(spec.setup, _worker_cores(worker, spec.setup.local_workers))
         from jaxshear.runs.runner import run as run_here
 
-        scene = part_scene(Scene.from_toml_string(spec["scene"]), spec["size"])
-        out = Path(spec["path"])
+        scene = part_scene(Scene.from_toml_string(spec.scene), spec.size)
+        out = Path(spec.path)
         store = Store(out)
         name = Path(out).stem
         last = [0.0]
@@ -187,31 +188,28 @@ def run_part(spec: dict) -> dict:
             if worker.status in (Status.closing_gracefully, Status.closing, Status.closed):
                 return True
             now = time.monotonic()
-            if spec.get("stop_event") and not asked["set"] and now - asked["at"] >= 1.0:
+            if spec.setup.stop_event and not asked["set"] and now - asked["at"] >= 1.0:
                 from distributed import Event
 
                 asked["at"] = now
                 with contextlib.suppress(Exception):
-                    asked["set"] = Event(spec["stop_event"]).is_set()
+                    asked["set"] = Event(spec.setup.stop_event).is_set()
             return asked["set"]
 
         t0 = time.perf_counter()
         while True:
             resumed_at = _steps_done(store)  # what this attempt starts from
             try:
+                execution = dataclasses.replace(
+                    spec.execution, memory_budget=_budget(spec.execution, worker), progress=report
+                )
                 ds = run_here(
                     scene,
                     output=out,
-                    samples=(spec["start"], spec["stop"]),
+                    execution=execution,
+                    checkpoint=spec.checkpoint,
+                    samples=(spec.start, spec.stop),
                     resume=store.exists(),
-                    batch_size=spec["batch_size"],
-                    chunk=spec["chunk"],
-                    checkpoint=Checkpointing(
-                        every_chunks=spec["checkpoint_chunks"],
-                        every_minutes=spec["checkpoint_minutes"],
-                    ),
-                    memory_budget=_budget(spec, worker),
-                    progress=report,
                     stop=stop,
                 )
                 break

@@ -96,6 +96,11 @@ class Ensemble:
             raise TypeError(
                 f"execution must be a jaxshear Execution, got {type(execution).__name__}"
             )
+        if isinstance(execution.progress, bool):
+            raise ValueError(
+                f"progress={execution.progress} asks for a bar, which jaxshear.run draws; "
+                "simulate and ground_states take a callable, given (steps done, steps in all)"
+            )
         self.model, self.record, self.execution = model, record, execution
         self.keep_states = keep_states
         samples = check_int("samples", samples, 1)
@@ -158,11 +163,19 @@ class Ensemble:
     def run(self, progress=None, after_chunk=None, after_batch=None, stop=None) -> bool:
         """Run every batch to the end; returns False if ``stop()`` asked to stop early.
 
-        progress(n): steps each chunk advanced. after_chunk(i): after each chunk of batch
-        i (a checkpoint hook). after_batch(i): when batch i is finished. stop(): polled
-        after each chunk; True ends the run at a chunk boundary.
+        progress(n): steps each chunk advanced (default: the execution's ``progress``
+        given (steps done, steps in all), in steps of batches). after_chunk(i): after
+        each chunk of batch i (a checkpoint hook). after_batch(i): when batch i is
+        finished. stop(): polled after each chunk; True ends the run at a chunk boundary.
         """
-        progress = self.execution.progress if progress is None else progress
+        if progress is None and callable(self.execution.progress):
+            report, total = self.execution.progress, len(self.ranges) * self.steps
+            done = [sum(r.t for r in self.runs.values())]
+
+            def progress(n):
+                done[0] += n
+                report(done[0], total)
+
         with jax.enable_x64(True):
             for i in range(len(self.ranges)):
                 run = self.runs.get(i) or self._fresh(i)

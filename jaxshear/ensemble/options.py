@@ -1,9 +1,10 @@
-"""What to record and how to execute a run, as two frozen, validated objects beside the
+"""What to record and how to execute a run, as frozen, validated objects beside the
 :class:`jaxshear.dynamics.Model` (which fixes the physics and the compiled step):
 :class:`Record` (the time grid, snapshots, the final field; in the spirit of diffrax's
-``SaveAt``) and :class:`Execution` (batch size, chunk, devices, memory budget, progress:
-never a result). Each is validated when made, before anything is traced; a refusal names
-the field, the value and the rule. The time grid: docs/model.md ("Time grid").
+``SaveAt``), :class:`Execution` (batch size, chunk, devices, memory budget, progress:
+never a result) and :class:`Checkpointing` (when a run saves its state). Each is
+validated when made, before anything is traced; a refusal names the field, the value and
+the rule. The time grid: docs/model.md ("Time grid").
 """
 
 from __future__ import annotations
@@ -61,14 +62,17 @@ class Execution:
     devices: the JAX devices to split the samples over (None: all of ``jax.devices()``).
     memory_budget: device bytes per device a batch may use (None: no limit); the default
     batch is cut to fit, and a run of which one sample does not fit is refused.
-    progress: a callable, called with the number of steps each chunk advanced (or None).
+    progress: what reports the steps done: None (``jaxshear.run``: a bar on stderr when
+    it is a terminal; ``simulate``: nothing), True or False (a bar or none: ``jaxshear.run``
+    only), or a callable, given (steps done, steps in all) after every chunk, in steps of
+    batches.
     """
 
     batch_size: int | None = None
     chunk: int = 256
     devices: tuple | None = None
     memory_budget: float | None = None
-    progress: Callable | None = None
+    progress: bool | Callable | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -84,5 +88,26 @@ class Execution:
             isinstance(budget, bool) or not isinstance(budget, int | float) or not budget > 0
         ):
             raise ValueError(f"memory_budget must be a positive number of bytes, got {budget!r}")
-        if self.progress is not None and not callable(self.progress):
-            raise TypeError(f"progress must be a callable or None, got {self.progress!r}")
+        p = self.progress
+        if p is not None and not isinstance(p, bool) and not callable(p):
+            raise TypeError(f"progress must be True, False, None or a callable, got {p!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Checkpointing:
+    """When to checkpoint: every ``every_minutes`` minutes (checked after every chunk and
+    batch, so at most that much work plus one chunk is lost to a kill), or every
+    ``every_chunks`` chunks and every finished batch when that is given; always when a stop
+    is asked (a signal, Ctrl-C, ``stop()``)."""
+
+    every_chunks: int | None = None
+    every_minutes: float | None = 5.0
+
+    def __post_init__(self) -> None:
+        if self.every_chunks is not None:
+            object.__setattr__(
+                self, "every_chunks", check_int("every_chunks", self.every_chunks, 1)
+            )
+        m = self.every_minutes
+        if m is not None and (isinstance(m, bool) or not isinstance(m, int | float) or m < 0):
+            raise ValueError(f"every_minutes must be a number of minutes >= 0, got {m!r}")

@@ -46,6 +46,14 @@ from jaxshear.files.tables import (
     steps_of,
 )
 
+# The top-level keys that are the Model's own parameters, passed to it as they are (the
+# Model checks them); the lattice, arithmetic, observables and waiting times are built
+# from several keys and tables.
+MODEL_KEYS = tuple(
+    f.name
+    for f in dataclasses.fields(Model)
+    if f.name not in ("lattice", "arithmetic", "observables", "waiting_times")
+)
 MAX_NAME = 200  # bytes of a scene name: "<name>.nc" and its checkpoint names must fit a file name
 
 
@@ -149,10 +157,6 @@ class Scene:
                 _fail(field, f"must be a {kind.__name__}", getattr(self, field))
         for field in ("initial", "refresh"):
             set_(self, field, distribution(field, getattr(self, field)))
-        _str("objective", self.objective, ("min", "max"))
-        for field in ("start_row", "end_row"):
-            if getattr(self, field) is not None:
-                _int(field, getattr(self, field), 0)
         if self.output is not None:
             _str("output", self.output)
         try:
@@ -188,14 +192,8 @@ class Scene:
                     ),
                     arith,
                     self.observables,
-                    initial=self.initial,
-                    refresh=self.refresh,
-                    objective=self.objective,
-                    start_row=self.start_row,
-                    end_row=self.end_row,
                     waiting_times=waiting,
-                    temperature=self.temperature,
-                    refresh_width=self.refresh_width,
+                    **{f: getattr(self, f) for f in MODEL_KEYS},
                 )
             except ValueError as e:
                 raise SceneError(f"{e} (at size {n})") from None
@@ -203,8 +201,8 @@ class Scene:
         # the model's rules, checked once there (the messages name the key), give the
         # scene its validated values
         first = models[self.sizes[0]]
-        set_(self, "temperature", first.temperature)
-        set_(self, "refresh_width", first.refresh_width)
+        for f in MODEL_KEYS:
+            set_(self, f, getattr(first, f))
         for n, s in zip(self.sizes, self.steps_per_size, strict=True):
             for t in self.snapshots.steps_for(n):
                 if t > s:

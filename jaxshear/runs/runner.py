@@ -6,7 +6,6 @@ an existing output in :mod:`jaxshear.runs.reruns`. What a run does and refuses: 
 
 from __future__ import annotations
 
-import dataclasses
 import signal
 import sys
 import threading
@@ -17,7 +16,7 @@ import xarray as xr
 
 from jaxshear.ensemble import memory
 from jaxshear.ensemble.hostloop import Ensemble
-from jaxshear.ensemble.options import Execution, Record
+from jaxshear.ensemble.options import Checkpointing, Execution, Record
 from jaxshear.files.checkpoint import CheckpointError, Store, output_lock
 from jaxshear.files.io import to_dataset
 from jaxshear.files.netcdf import write_netcdf
@@ -73,46 +72,37 @@ def _progress_bar(total: int, enabled, initial: int = 0):
     )
 
 
-@dataclasses.dataclass(frozen=True)
-class Checkpointing:
-    """When to checkpoint: every ``every_minutes`` minutes (checked after every chunk and
-    batch, so at most that much work plus one chunk is lost to a kill), or every
-    ``every_chunks`` chunks and every finished batch when that is given; always when a stop
-    is asked (a signal, Ctrl-C, ``stop()``)."""
-
-    every_chunks: int | None = None
-    every_minutes: float | None = 5.0
-
-
 def run(
     scene: Scene,
     *,
-    write: bool = True,
     output=None,
-    batch_size: int | None = None,
-    chunk: int = 256,
-    progress: bool | None = None,
+    execution: Execution | None = None,
     checkpoint: Checkpointing | bool | None = None,
+    write: bool = True,
     resume: bool = False,
     samples: tuple[int, int] | None = None,
-    memory_budget: float | None = None,
     stop=None,
     log=None,
     keep_state: bool = False,
     force: bool = False,
 ) -> xr.Dataset:
-    """Run a scene and return its observables as an xarray Dataset (see :mod:`jaxshear.files.io`).
+    """Run a scene in this process and return its observables as an xarray Dataset (see
+    :mod:`jaxshear.files.io`); ``jaxshear.run`` (:func:`jaxshear.dask.cluster.run`) is this
+    without ``client``.
 
-    write: write the Dataset to netCDF (atomically) at ``output`` or ``scene.output_path``.
-    batch_size, chunk: execution settings (they do not change any result).
-    progress: show a progress bar on stderr (default: when stderr is a terminal); or a
-        callable, given (steps done, steps in all) after every chunk (steps of batches).
+    output: where to write (default ``scene.output_path``).
+    execution: how it executes (:class:`jaxshear.Execution`: batch_size, chunk,
+        memory_budget, progress; none of it changes a result): memory_budget is the bytes
+        a run may use (batches are sized to fit it); progress None shows a bar on stderr
+        when it is a terminal, True or False a bar or none, a callable is given (steps
+        done, steps in all) after every chunk (steps of batches). The run uses every JAX
+        device (``jaxshear.use_cpu_cores``): ``devices`` is refused.
     checkpoint: when to save the run's state beside the output (:class:`Checkpointing`;
         default ``Checkpointing()`` when writing: every few minutes, and on Ctrl-C), with a
         partial output each time; ``False``: never (a killed run starts over).
+    write: write the Dataset to netCDF (atomically) at the output.
     resume: continue from the checkpoint beside the output (a longer scene extends it).
     samples: (start, stop), run only these samples of every size (a part, see merge).
-    memory_budget: bytes a run may use; batches are sized to fit it.
     stop: a callable polled after every chunk; True checkpoints and stops the run (the
         returned Dataset is then partial: ``ds.attrs["partial"] == 1``).
     log: a callable for one-line messages (the CLI prints them on stderr).
@@ -124,6 +114,16 @@ def run(
     is returned as it is (``ds.encoding["up_to_date"]`` is True) and nothing runs. An
     output or checkpoint of another scene is refused (:class:`RunError`) unless ``force``.
     """
+    execution = Execution() if execution is None else execution
+    if not isinstance(execution, Execution):
+        raise TypeError(f"execution must be a jaxshear.Execution, got {execution!r}")
+    if execution.devices is not None:
+        raise RunError(
+            "execution.devices applies to simulate: a run uses every JAX device "
+            "(jaxshear.use_cpu_cores sets how many)"
+        )
+    batch_size, chunk = execution.batch_size, execution.chunk
+    memory_budget, progress = execution.memory_budget, execution.progress
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a jaxshear.Scene, got {type(scene).__name__}")
     if checkpoint is None or checkpoint is True:

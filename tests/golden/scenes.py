@@ -156,7 +156,7 @@ def main() -> int:
 
     for name in SCENES:
         path = HERE / f"{name}.nc"
-        jaxshear.run(scene(name), output=path, progress=False, force=True, checkpoint=False)
+        jaxshear.run(scene(name), output=path, force=True, checkpoint=False)
         print(f"wrote {path}")
     return 0
 

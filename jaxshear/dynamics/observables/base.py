@@ -149,8 +149,9 @@ class Observable:
     at_points: computed only where t is a recorded grid point (its O(cells) work there
     only: the host measures the state at every grid point; the time step records 0), so
     its window averages are missing.
-    lattices: the lattices it is defined on. bound(model): an upper bound of one step's
-    record (None: the cells times the larger of the top level and the width).
+    lattices: the lattices it is defined on (None: every lattice, a new one too).
+    bound(model): an upper bound of one step's record (None: the cells times the larger
+    of the top level and the width).
     derived: variables derived from its mean. panel: where a figure draws it
     (:class:`Panel`; None: in no figure).
 
@@ -168,7 +169,7 @@ class Observable:
     carries: tuple[Carry, ...] = ()
     dims: tuple[Dim, ...] = ()
     missing_at_zero: bool = False
-    lattices: tuple[str, ...] = ("square", "tilted", "hierarchical")
+    lattices: tuple[str, ...] | None = None
     bound: Callable | None = None
     derived: tuple[Derived, ...] = ()
     first_step: Callable | None = None

@@ -112,7 +112,9 @@ def resolve(requested, lattice=None) -> tuple[Observable, ...]:
     order = {name: i for i, name in enumerate(known)}
     found.sort(key=lambda o: (order.get(o.name, len(order)), listed.index(o.name)))
     if lattice is not None:
-        undefined = [o.name for o in found if lattice.kind not in o.lattices]
+        undefined = [
+            o.name for o in found if o.lattices is not None and lattice.kind not in o.lattices
+        ]
         if undefined:
             verb = "is" if len(undefined) == 1 else "are"
             where = sorted({k for o in found if o.name in undefined for k in o.lattices})
