@@ -218,6 +218,7 @@ def test_the_age_distribution_sums_to_one_at_the_grid_points_only():
     assert np.all(h[:, np.arange(t.size), top + 1] == 0)
 
 
+@pytest.mark.extended  # 8 s; the figures of a result are checked by tests/test_cli.py
 def test_the_two_time_panels_are_plotted_when_present(tmp_path, capsys):
     from jaxshear import cli
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import jax
 import numpy as np
+import pytest
 from conftest import QUICK_COMPILE, python, subprocess_env
 
 import jaxshear
@@ -24,6 +25,7 @@ import benchmark_gpu  # noqa: E402
 IO = ("xarray", "netCDF4", "h5netcdf", "matplotlib", "jaxshear.files.io", "jaxshear.files.plots")
 
 
+@pytest.mark.extended  # 15 s; the preset's imports and options are checked in the default pass
 def test_tiny_preset_runs_every_setting(tmp_path):
     out = tmp_path / "gpu.json"
     # 128 KiB: N = 16 with 2 and 4 samples fits (4 in two pieces), 4096 samples do not

@@ -41,6 +41,7 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.extended  # 21 s; two devices against one: tests/test_aging.py and test_dask.py
 def test_two_devices_are_bit_identical_to_one_with_uneven_samples(tmp_path):
     """... with XLA's default optimisations, as the kernels users run; and those bits are
     the ones of the suite's own process, which compiles without LLVM's optimisations

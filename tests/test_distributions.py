@@ -98,6 +98,7 @@ def test_objectives_and_end_conditions_against_brute_force(lattice, disorder, ki
         )
 
 
+@pytest.mark.extended  # 13 s; fixed ends and max: find_band's tests and tests/test_thermal.py
 def test_dynamics_with_fixed_ends_and_maximisation_are_exact_and_monotone():
     kw = {
         "length": 12,
