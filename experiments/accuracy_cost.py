@@ -38,10 +38,20 @@ ROOT = Path(__file__).resolve().parent.parent
 OBS = ("mean_density", "hamming_distance", "band_density")
 
 
+RUN = ("samples", "steps", "seed")
+GRID = ("linear_until", "points_per_decade")
+
+
 def timed(**kw):
-    jaxshear.simulate(**{**kw, "steps": min(kw["steps"], 16)})  # compile outside the timing
+    """simulate of the model of ``kw``'s model keywords, with its samples, steps, seed and
+    time grid; the compilation outside the timing. Returns (result, wall seconds)."""
+    runs = {k: kw.pop(k) for k in RUN}
+    record = jaxshear.Record(**{k: kw.pop(k) for k in GRID if k in kw})
+    model = jaxshear.model(kw.pop("lattice"), kw.pop("disorder"), kw.pop("size"), **kw)
+    short = {**runs, "steps": min(runs["steps"], 16)}
+    jaxshear.simulate(model, record=record, **short)  # compile outside the timing
     t0 = time.perf_counter()
-    res = jaxshear.simulate(**kw)
+    res = jaxshear.simulate(model, record=record, **runs)
     return res, time.perf_counter() - t0
 
 

@@ -222,17 +222,13 @@ def check_dynamics(kernels, n: int = 4, s: int = 2, b: int = 2, steps: int = 300
 
     size, shape = s**n, (s**n, b**n)
     res = jaxshear.simulate(
-        "hierarchical",
-        "bond",
-        size,
-        branches=b,
-        segments=s,
+        jaxshear.model(
+            "hierarchical", "bond", size, branches=b, segments=s, observables=["band_density"]
+        ),
         samples=2,
         steps=steps,
         seed=seed,
-        observables=["band_density"],
-        linear_until=steps,
-        return_final=True,
+        record=jaxshear.Record(linear_until=steps, final=True),
     )
     scale = 2.0 ** (BITS + 1)
     for sample in range(2):

@@ -76,20 +76,15 @@ def median_time(fn, repeats):
 def time_jaxshear(
     lattice, n, samples, steps, mode, repeats, observables=None, disorder="site", batch_size=None
 ):
+    shape = {"arithmetic": mode, "bits": BITS if mode == "exact" else None}
+    if observables is not None:
+        shape["observables"] = observables
     kw = {
-        "lattice": lattice,
-        "disorder": disorder,
-        "size": n,
+        "model": jaxshear.model(lattice, disorder, n, **shape),
         "samples": samples,
         "steps": steps,
-        "arithmetic": mode,
-        "chunk": min(steps, 256),
-        "batch_size": batch_size,
+        "execution": jaxshear.Execution(batch_size=batch_size, chunk=min(steps, 256)),
     }
-    if mode == "exact":
-        kw["bits"] = BITS
-    if observables is not None:
-        kw["observables"] = observables
     t0 = time.perf_counter()
     jaxshear.simulate(seed=0, **kw)
     first = time.perf_counter() - t0

@@ -54,17 +54,11 @@ def median_time(fn, repeats):
 
 
 def dynamics_step(n, b, s, samples, steps, repeats, batch_size=None):
-    kw = {
-        "batch_size": batch_size,
-        "lattice": "hierarchical",
-        "disorder": "bond",
-        "size": s**n,
-        "branches": b,
-        "segments": s,
-        "samples": samples,
-        "observables": ["mean_density"],
-        "chunk": min(steps, 1024),
-    }
+    model = jaxshear.model(
+        "hierarchical", "bond", s**n, branches=b, segments=s, observables=["mean_density"]
+    )
+    execution = jaxshear.Execution(batch_size=batch_size, chunk=min(steps, 1024))
+    kw = {"model": model, "samples": samples, "execution": execution}
     jaxshear.simulate(seed=0, steps=steps, **kw)
     jaxshear.simulate(seed=0, steps=2 * steps, **kw)
     w1 = median_time(lambda r: jaxshear.simulate(seed=r + 1, steps=steps, **kw), repeats)

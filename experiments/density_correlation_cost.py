@@ -78,7 +78,8 @@ def scene_costs(n, samples, t_over_n, repeat):
         kw = {"observables": obs, "waiting_times": tw if aging else ()}
 
         def once(seed, kw=kw):
-            jaxshear.simulate("square", "site", n, samples=samples, steps=steps, seed=seed, **kw)
+            model = jaxshear.model("square", "site", n, **kw)
+            jaxshear.simulate(model, samples=samples, steps=steps, seed=seed)
 
         once(0)  # compile
         out[name] = {

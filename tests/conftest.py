@@ -209,3 +209,24 @@ def pytest_collection_modifyitems(config, items):
             "test_the_comparison_refuses"
         ):
             item.add_marker(skip)
+
+
+RECORD_FIELDS = ("linear_until", "points_per_decade", "snapshot_steps", "snapshot_samples")
+EXECUTION_FIELDS = ("batch_size", "chunk", "devices", "memory_budget", "progress")
+RUN_FIELDS = ("samples", "steps", "seed", "initial_field", "first_sample", "record", "execution")
+
+
+def simulate_kw(lattice, disorder="site", size=None, **kw):
+    """jaxshear.simulate of the model jaxshear.model builds from the model's keywords, with
+    the Record's (``final`` also as ``return_final``) and the Execution's keywords sorted
+    into their objects: a short form for tests that vary a few settings at a time."""
+    record = {k: kw.pop(k) for k in list(kw) if k in RECORD_FIELDS}
+    if "return_final" in kw:
+        record["final"] = kw.pop("return_final")
+    execution = {k: kw.pop(k) for k in list(kw) if k in EXECUTION_FIELDS}
+    runs = {k: kw.pop(k) for k in list(kw) if k in RUN_FIELDS}
+    if record:
+        runs["record"] = jaxshear.Record(**record)
+    if execution:
+        runs["execution"] = jaxshear.Execution(**execution)
+    return jaxshear.simulate(jaxshear.model(lattice, disorder, size, **kw), **runs)

@@ -106,23 +106,19 @@ def test_overlap_is_one_at_its_waiting_time_missing_before_and_windows_only_afte
 
 
 def test_invariant_under_batches_chunks_and_devices():
-    kw = {
-        "samples": 5,
-        "steps": 90,
-        "seed": 2,
-        "observables": ("band_overlap", "density_correlation"),
-        "waiting_times": (0, 9, 30),
-        "linear_until": 90,
-    }
-    ref = jaxshear.simulate("tilted", "bond", 8, **kw)
+    model = jaxshear.model(
+        "tilted", "bond", 8, observables=("band_overlap", "density_correlation"),
+        waiting_times=(0, 9, 30),
+    )  # fmt: skip
+    kw = {"samples": 5, "steps": 90, "seed": 2, "record": jaxshear.Record(linear_until=90)}
+    ref = jaxshear.simulate(model, **kw)
     for batch, chunk in [(1, 7), (2, 256), (5, 13)]:
-        assert_same_simulation(
-            ref, jaxshear.simulate("tilted", "bond", 8, batch_size=batch, chunk=chunk, **kw)
-        )
+        execution = jaxshear.Execution(batch_size=batch, chunk=chunk)
+        assert_same_simulation(ref, jaxshear.simulate(model, execution=execution, **kw))
     import jax
 
-    two = jax.devices()[:2]
-    assert_same_simulation(ref, jaxshear.simulate("tilted", "bond", 8, devices=two, **kw))
+    two = jaxshear.Execution(devices=jax.devices()[:2])
+    assert_same_simulation(ref, jaxshear.simulate(model, execution=two, **kw))
 
 
 @pytest.mark.extended  # tests/test_long_runs.py's split and resume, with the aging carries
@@ -192,7 +188,9 @@ def test_persistence_falls_and_refresh_counts_grow(lattice, disorder, size):
         waiting_times=(0, 5, 20),
         observables=("persistence", "refresh_count"),
     )
-    r = jaxshear.simulate(model, samples=3, steps=120, seed=4, linear_until=120)
+    r = jaxshear.simulate(
+        model, samples=3, steps=120, seed=4, record=jaxshear.Record(linear_until=120)
+    )
     p, c = r.values["persistence"], r.values["refresh_count"]  # (sample, t, ...)
     for i, tw in enumerate((0, 5, 20)):
         assert np.all(p[:, tw, i] == 1.0)
@@ -206,7 +204,9 @@ def test_persistence_falls_and_refresh_counts_grow(lattice, disorder, size):
 
 def test_the_age_distribution_sums_to_one_at_the_grid_points_only():
     model = jaxshear.model("tilted", "bond", 8, observables=("age_distribution",))
-    r = jaxshear.simulate(model, samples=2, steps=300, seed=6, points_per_decade=4)
+    r = jaxshear.simulate(
+        model, samples=2, steps=300, seed=6, record=jaxshear.Record(points_per_decade=4)
+    )
     h = r.values["age_distribution"]  # (sample, point, age bin)
     np.testing.assert_array_equal(h.sum(axis=2), 1.0)
     assert np.all(h[:, 0, 0] == 1.0)  # t = 0: every cell has age 1 (t + 1)
@@ -275,7 +275,11 @@ def test_density_correlation_is_that_of_the_snapshots(lattice, disorder, size, a
         waiting_times=tws,
     )
     r = jaxshear.simulate(
-        model, samples=2, steps=steps, seed=1, linear_until=steps, snapshot_steps=range(41)
+        model,
+        samples=2,
+        steps=steps,
+        seed=1,
+        record=jaxshear.Record(linear_until=steps, snapshot_steps=range(41)),
     )
     c = r.values["density_correlation"]  # (sample, t, waiting time)
     valid = model.lattice.valid_mask()
@@ -303,7 +307,11 @@ def test_density_correlation_sums_exactly_at_high_bit_depths(bits):
     rng = np.random.default_rng(bits)
     field = 1 - rng.random(model.lattice.public_shape) * 2.0**-6  # levels above 2**bits (1 - 2**-6)
     r = jaxshear.simulate(
-        model, steps=12, seed=3, initial_field=field, linear_until=12, snapshot_steps=range(13)
+        model,
+        steps=12,
+        seed=3,
+        initial_field=field,
+        record=jaxshear.Record(linear_until=12, snapshot_steps=range(13)),
     )
     valid = model.lattice.valid_mask()
     levels = np.floor(r.snapshots[0][:, valid] * 2.0**bits)  # exact: bits + 1 <= 53
@@ -351,13 +359,11 @@ def test_density_correlation_combines_any_split_exactly():
 
 def test_density_correlation_of_a_uniform_field_is_missing():
     r = jaxshear.simulate(
-        "square",
-        "site",
-        6,
+        jaxshear.model(
+            "square", "site", 6, observables=("density_correlation",), waiting_times=(0,)
+        ),
         steps=0,
         initial_field=np.full((6, 6), 0.3),
-        observables=("density_correlation",),
-        waiting_times=(0,),
     )
     assert np.isnan(r.values["density_correlation"]).all()
 
@@ -401,4 +407,6 @@ def test_density_correlation_memory_is_counted_and_a_scene_beyond_it_refused(tmp
     )
     assert compiled == [1]  # two waiting times fit
     with pytest.raises(ValueError, match=r"less than one sample needs .*" + note[:40]):
-        jaxshear.simulate(many.model(256), steps=10, memory_budget=budget)
+        jaxshear.simulate(
+            many.model(256), steps=10, execution=jaxshear.Execution(memory_budget=budget)
+        )

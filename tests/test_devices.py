@@ -26,10 +26,10 @@ SCRIPT = textwrap.dedent("""
                                            ("hierarchical", "bond", "exact", None)]:
         length = 8 if lattice == "hierarchical" else 11
         for split, devices in [("one", jax.devices()[:1]), ("two", None)]:
-            res = jaxshear.simulate(lattice, disorder, length=length, width=8, samples=5,
-                                    steps=70, seed=3, arithmetic=mode, batch_size=3,
-                                    snapshot_steps=[9], return_final=True,
-                                    initial_field=field, devices=devices)
+            model = jaxshear.model(lattice, disorder, length=length, width=8, arithmetic=mode)
+            res = jaxshear.simulate(model, samples=5, steps=70, seed=3, initial_field=field,
+                                    record=jaxshear.Record(snapshot_steps=[9], final=True),
+                                    execution=jaxshear.Execution(batch_size=3, devices=devices))
             key = f"{split}/{lattice}-{disorder}-{mode}-{field is None}"
             for part in ("values", "window"):
                 for name, v in getattr(res, part).items():
@@ -66,10 +66,13 @@ def test_two_devices_are_bit_identical_to_one_with_uneven_samples(tmp_path):
     assert "xla_backend_optimization_level=0" in os.environ["XLA_FLAGS"]
     for lattice, disorder, mode in [("square", "site", "exact"), ("square", "bond", "float32")]:
         res = jaxshear.simulate(
-            lattice, disorder, length=11, width=8, samples=5, steps=70, seed=3,
-            arithmetic=mode, batch_size=3, snapshot_steps=[9], return_final=True,
-            devices=jax.devices()[:1],
-        )  # fmt: skip
+            jaxshear.model(lattice, disorder, length=11, width=8, arithmetic=mode),
+            samples=5,
+            steps=70,
+            seed=3,
+            record=jaxshear.Record(snapshot_steps=[9], final=True),
+            execution=jaxshear.Execution(batch_size=3, devices=jax.devices()[:1]),
+        )
         key = f"{lattice}-{disorder}-{mode}-True"
         for part in ("values", "window"):
             for name, v in getattr(res, part).items():
@@ -81,7 +84,8 @@ def test_the_numerical_core_imports_without_xarray_netcdf_or_plotting():
     """... and a process that asks for one CPU core gets one device."""
     code = (
         "import sys, jax, jaxshear; jaxshear.use_cpu_cores(1); "
-        "jaxshear.simulate('square', 'site', 8, steps=3); print(jax.device_count(), "
+        "jaxshear.simulate(jaxshear.model('square', 'site', 8), steps=3); "
+        "print(jax.device_count(), "
         "sorted(m for m in ('xarray', 'netCDF4', 'matplotlib', 'tomli_w') if m in sys.modules))"
     )
     proc = python("-c", code)
@@ -112,8 +116,10 @@ FLAGS_SCRIPT = textwrap.dedent("""
     for lattice, disorder, mode, n in [("square", "site", "exact", 32),
                                        ("tilted", "bond", "float32", 16),
                                        ("hierarchical", "bond", "exact", 16)]:
-        res = jaxshear.simulate(lattice, disorder, n, samples=4, steps=40, seed=2,
-                                arithmetic=mode, batch_size=2, return_final=True)
+        res = jaxshear.simulate(jaxshear.model(lattice, disorder, n, arithmetic=mode),
+                                samples=4, steps=40, seed=2,
+                                record=jaxshear.Record(final=True),
+                                execution=jaxshear.Execution(batch_size=2))
         for name, v in res.values.items():
             out[f"{lattice}-{disorder}/{name}"] = v
         out[f"{lattice}-{disorder}/final"] = res.final_levels

@@ -100,26 +100,22 @@ def test_objectives_and_end_conditions_against_brute_force(lattice, disorder, ki
 
 @pytest.mark.extended  # 13 s; fixed ends and max: find_band's tests and tests/test_thermal.py
 def test_dynamics_with_fixed_ends_and_maximisation_are_exact_and_monotone():
-    kw = {
-        "length": 12,
-        "width": 8,
-        "samples": 3,
-        "steps": 300,
-        "seed": 2,
-        "return_final": True,
-        "linear_until": 300,
-        "start_row": 2,
-        "observables": jaxshear.OBSERVABLES,
-        "waiting_times": (0, 30),
-    }
+    shape = {"length": 12, "width": 8, "start_row": 2, "waiting_times": (0, 30)}
+    shape["observables"] = jaxshear.OBSERVABLES
+    kw = {"samples": 3, "steps": 300, "seed": 2}
+    kw["record"] = jaxshear.Record(final=True, linear_until=300)
     for objective in ("min", "max"):
-        res = jaxshear.simulate("square", "site", objective=objective, **kw)
+        model = jaxshear.model("square", "site", objective=objective, **shape)
+        res = jaxshear.simulate(model, **kw)
         rho = res.values["mean_density"]
         diffs = np.diff(rho, axis=1)
         assert np.all(diffs >= 0) if objective == "min" else np.all(diffs <= 0)
         np.testing.assert_array_equal(res.final_total, res.final_levels.reshape(3, -1).sum(1))
         f64 = jaxshear.simulate(
-            "square", "site", objective=objective, arithmetic="float64", bits=20, **kw
+            jaxshear.model(
+                "square", "site", objective=objective, arithmetic="float64", bits=20, **shape
+            ),
+            **kw,
         )
         for name in res.values:
             np.testing.assert_array_equal(f64.values[name], res.values[name], err_msg=name)
@@ -136,14 +132,10 @@ def test_dynamics_with_fixed_ends_and_maximisation_are_exact_and_monotone():
 def test_band_displacement_is_the_unwrapped_end_to_end_displacement():
     g = jaxshear.ground_states("square", "site", length=20, width=6, samples=8, seed=4)
     res = jaxshear.simulate(
-        "square",
-        "site",
-        length=20,
-        width=6,
+        jaxshear.model("square", "site", length=20, width=6, observables=["band_displacement"]),
         samples=8,
         seed=4,
-        snapshot_steps=[0],
-        observables=["band_displacement"],
+        record=jaxshear.Record(snapshot_steps=[0]),
     )
     for s in range(8):
         band = jaxshear.find_band(res.snapshots[s, 0], "square", "site")
@@ -199,14 +191,16 @@ def test_user_fields_outside_the_declared_range_are_refused():
     field = np.full((6, 5), 30.0)
     with pytest.raises(ValueError, match=r"in the support \[0.000488281, 25.0005\] of the initial"):
         jaxshear.simulate(
-            "square",
-            "site",
-            length=6,
-            width=5,
-            bits=10,
+            jaxshear.model(
+                "square",
+                "site",
+                length=6,
+                width=5,
+                bits=10,
+                initial="exponential",
+                refresh="exponential",
+            ),
             initial_field=field,
-            initial="exponential",
-            refresh="exponential",
         )
 
 

@@ -149,20 +149,33 @@ def matches_numpy_reference(lattice, disorder, zone, steps):
         assert np.all(np.isnan(res.snapshots[s, 0][~lat.valid_mask()]))
 
 
+SHAPE = {"lattice": "square", "disorder": "site", "length": 12, "width": 7}
+RUN = {"samples": 8, "steps": 150, "seed": 3}
+RECORD = {"final": True, "snapshot_steps": (40,)}
+EXECUTION = ("batch_size", "chunk")
+
+
 def run(**kw):
-    base = {
-        "lattice": "square",
-        "disorder": "site",
-        "length": 12,
-        "width": 7,
-        "samples": 8,
-        "steps": 150,
-        "seed": 3,
-        "return_final": True,
-        "snapshot_steps": [40],
+    """A small ensemble: the keywords of the model, the Record, the Execution and the run
+    sorted into the objects (the defaults above where not given)."""
+    record = {
+        **RECORD,
+        **{k: kw.pop(k) for k in list(kw) if k in jaxshear.Record.__dataclass_fields__},
     }
-    base.update(kw)
-    return jaxshear.simulate(**base)
+    execution = {k: kw.pop(k) for k in list(kw) if k in EXECUTION}
+    runs = {
+        **RUN,
+        **{
+            k: kw.pop(k)
+            for k in list(kw)
+            if k in (*RUN, "initial_field", "first_sample", "execution")
+        },
+    }
+    if execution:
+        runs["execution"] = jaxshear.Execution(**execution)
+    shape = {**SHAPE, **kw}
+    model = jaxshear.model(shape.pop("lattice"), shape.pop("disorder"), **shape)
+    return jaxshear.simulate(model, record=jaxshear.Record(**record), **runs)
 
 
 @pytest.mark.parametrize(
@@ -256,16 +269,12 @@ def test_given_initial_field():
 def test_exact_mode_is_monotone_and_running_totals_are_exact():
     steps = 10_000
     res = jaxshear.simulate(
-        "square",
-        "site",
-        16,
+        jaxshear.model("square", "site", 16, observables=["mean_density"]),
         samples=2,
         steps=steps,
         seed=1,
-        linear_until=steps,
-        return_final=True,
-        chunk=1000,
-        observables=["mean_density"],
+        record=jaxshear.Record(linear_until=steps, final=True),
+        execution=jaxshear.Execution(chunk=1000),
     )
     rho = res.values["mean_density"]
     assert rho.shape == (2, steps + 1)
@@ -277,7 +286,11 @@ def test_exact_mode_is_monotone_and_running_totals_are_exact():
 @pytest.mark.parametrize(("lattice", "disorder"), some_variants(("tilted", "site")))
 def test_running_totals_equal_from_scratch_on_every_variant(lattice, disorder):
     res = jaxshear.simulate(
-        lattice, disorder, length=10, width=8, samples=3, steps=500, return_final=True, seed=9
+        jaxshear.model(lattice, disorder, length=10, width=8),
+        samples=3,
+        steps=500,
+        seed=9,
+        record=jaxshear.Record(final=True),
     )
     valid = Lattice(lattice, disorder, 10, 8).valid_mask()
     totals = np.where(valid, res.final_levels, 0).reshape(3, -1).sum(axis=1)
@@ -289,7 +302,7 @@ def test_running_totals_equal_from_scratch_on_every_variant(lattice, disorder):
 def test_paper_early_time_claims():
     """PRL 84, 3851: d ~ N for t < t_c1 ~ N; the first band's density is much below 0.5."""
     n = 64
-    res = jaxshear.simulate("square", "site", n, samples=16, steps=n // 10, seed=2)
+    res = jaxshear.simulate(jaxshear.model("square", "site", n), samples=16, steps=n // 10, seed=2)
     d_over_n = res.mean("hamming_distance")[1:] / n
     assert np.all(d_over_n > 0.95), d_over_n
     assert res.mean("band_density")[0] < 0.25
@@ -330,7 +343,7 @@ def test_overflow_of_the_running_total_is_refused_right_at_the_boundary():
     with pytest.raises(ValueError, match=r"could overflow the int64 running total.*bits <= 31"):
         Model(Lattice("square", "site", 2**16 + 1, 2**15), arith)
     with pytest.raises(ValueError, match=r"could overflow the int64 running total"):
-        jaxshear.simulate("square", "site", length=2**16, width=2**15 + 1, bits=32)
+        jaxshear.simulate(jaxshear.model("square", "site", length=2**16, width=2**15 + 1, bits=32))
 
 
 @pytest.mark.parametrize("length", [8, 9])
@@ -338,12 +351,8 @@ def test_path_sums_switch_to_int64_without_wrapping(length):
     # at 28 bits int32 path sums hold 8 sites of the largest level, not 9
     bits = 28
     res = jaxshear.simulate(
-        "square",
-        "site",
-        length=length,
-        width=3,
-        bits=bits,
-        initial_field=np.full((length, 3), 1 - 2.0**-30),
+        jaxshear.model("square", "site", length=length, width=3, bits=bits),
+        initial_field=np.full((length, 3), 1 - 2.0 ** (-30)),
     )
     assert res.info["path_dtype"] == ("int32" if length == 8 else "int64")
     assert res.values["band_density"][0, 0] == 1 - 2.0 ** -(bits + 1)
@@ -361,15 +370,11 @@ def test_batched_ensemble_equals_the_per_sample_step(lattice, disorder):
     lat = Lattice(lattice, disorder, 9, 8)
     model = Model(lat, Arithmetic("exact", 20))
     res = jaxshear.simulate(
-        lattice,
-        disorder,
-        length=9,
-        width=8,
+        jaxshear.model(lattice, disorder, length=9, width=8),
         samples=3,
         steps=steps,
         seed=seed,
-        linear_until=steps,
-        return_final=True,
+        record=jaxshear.Record(linear_until=steps, final=True),
     )
     with jax.enable_x64(True):
         for s in range(3):

@@ -287,4 +287,6 @@ def test_simulations_and_scenes_refuse_an_end_row_out_of_reach():
     with pytest.raises(
         ValueError, match=r"^end_row must be reachable from start_row 0 in L - 1 = 1"
     ):
-        jaxshear.simulate("square", "site", length=2, width=10, start_row=0, end_row=5, steps=1)
+        jaxshear.simulate(
+            jaxshear.model("square", "site", length=2, width=10, start_row=0, end_row=5), steps=1
+        )

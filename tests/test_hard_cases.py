@@ -39,21 +39,18 @@ def test_tie_heavy_fields_give_the_documented_band_in_every_mode(lattice, disord
     observables = jaxshear.OBSERVABLES if every else jaxshear.DEFAULT_OBSERVABLES
     aging = {"waiting_times": (0, 10)} if every else {}
     for mode, batch in [("exact", None), ("float32", None), ("float64", None), ("exact", 1)]:
+        model = jaxshear.model(
+            lattice, disorder, length=length, width=width, arithmetic=mode, bits=12,
+            observables=observables, **aging,
+        )  # fmt: skip
         res = jaxshear.simulate(
-            lattice,
-            disorder,
-            length=length,
-            width=width,
+            model,
             samples=3,
             steps=40,
             seed=5,
-            arithmetic=mode,
-            bits=12,
             initial_field=fields,
-            batch_size=batch,
-            linear_until=40,
-            observables=observables,
-            **aging,
+            record=jaxshear.Record(linear_until=40),
+            execution=jaxshear.Execution(batch_size=batch),
         )
         for name in jaxshear.DEFAULT_OBSERVABLES:
             assert np.isfinite(res.values[name][:, 1:]).all()
@@ -86,7 +83,7 @@ def test_densities_at_zero_and_at_the_top_of_the_range():
     field = np.full((8, 5), 1 - 2.0**-30)
     field[:, 3] = 0.0
     res = jaxshear.simulate(
-        "square", "site", length=8, width=5, bits=bits, steps=0, initial_field=field
+        jaxshear.model("square", "site", length=8, width=5, bits=bits), steps=0, initial_field=field
     )
     assert res.values["band_density"][0, 0] == 2.0 ** -(bits + 1)  # the lowest level
     assert res.values["mean_density"][0, 0] == 1 - 2.0 ** -(bits + 1)  # the highest
@@ -95,12 +92,14 @@ def test_densities_at_zero_and_at_the_top_of_the_range():
 @pytest.mark.parametrize(("lattice", "disorder"), VARIANTS)
 def test_the_smallest_lattice_runs_and_one_below_is_refused(lattice, disorder):
     width = jaxshear.MIN_WIDTH[lattice]
-    res = jaxshear.simulate(lattice, disorder, length=2, width=width, samples=2, steps=30)
+    res = jaxshear.simulate(
+        jaxshear.model(lattice, disorder, length=2, width=width), samples=2, steps=30
+    )
     assert np.isfinite(res.values["mean_density"]).all()
     with pytest.raises(ValueError, match=r"length \(L\) must be >= 2, got 1"):
-        jaxshear.simulate(lattice, disorder, length=1, width=width)
+        jaxshear.simulate(jaxshear.model(lattice, disorder, length=1, width=width))
     with pytest.raises(ValueError, match=rf"width \(W\) must be >= {width}"):
-        jaxshear.simulate(lattice, disorder, length=2, width=width - 2)
+        jaxshear.simulate(jaxshear.model(lattice, disorder, length=2, width=width - 2))
     with pytest.raises(jaxshear.SceneError, match=rf"must be >= {max(width, 3)}"):
         jaxshear.Scene(lattice=lattice, disorder=disorder, sizes=(max(width, 3) - 1,), steps=1)
 
@@ -114,7 +113,10 @@ def test_very_wide_and_very_long_lattices(length, width):
     np.testing.assert_array_equal(band.rows, rows)
     assert band.energy == e
     res = jaxshear.simulate(
-        "square", "site", length=length, width=width, samples=2, steps=20, return_final=True
+        jaxshear.model("square", "site", length=length, width=width),
+        samples=2,
+        steps=20,
+        record=jaxshear.Record(final=True),
     )
     assert np.all(np.diff(res.values["mean_density"], axis=1) >= 0)
     np.testing.assert_array_equal(res.final_total, res.final_levels.reshape(2, -1).sum(1))
@@ -162,7 +164,9 @@ def test_one_minus_rho_keeps_its_relative_accuracy_near_one():
     levels[5, 7] = 2**bits - 40  # a few cells just below the top
     field = (2 * levels + 1) / 2.0 ** (bits + 1)
     res = jaxshear.simulate(
-        "square", "site", length=length, width=width, bits=bits, steps=0, initial_field=field
+        jaxshear.model("square", "site", length=length, width=width, bits=bits),
+        steps=0,
+        initial_field=field,
     )
     off = levels[:, 1:].sum()
     n = length * (width - 1)
@@ -176,17 +180,11 @@ def test_one_minus_rho_keeps_its_relative_accuracy_near_one():
 def test_no_drift_of_running_sums_over_a_million_steps():
     steps = 1_000_000
     res = jaxshear.simulate(
-        "square",
-        "site",
-        length=4,
-        width=3,
+        jaxshear.model("square", "site", length=4, width=3, observables=["mean_density"]),
         samples=2,
         steps=steps,
-        chunk=4096,
-        return_final=True,
-        observables=["mean_density"],
-        linear_until=0,
-        points_per_decade=2,
+        record=jaxshear.Record(final=True, linear_until=0, points_per_decade=2),
+        execution=jaxshear.Execution(chunk=4096),
     )
     np.testing.assert_array_equal(res.final_total, res.final_levels.reshape(2, -1).sum(1))
     lv = res.final_levels.reshape(2, -1)
@@ -203,16 +201,11 @@ def test_no_drift_of_running_sums_over_a_million_steps():
 def test_exact_mode_over_a_hundred_thousand_steps():
     steps = 100_000
     res = jaxshear.simulate(
-        "tilted",
-        "bond",
-        length=8,
-        width=6,
+        jaxshear.model("tilted", "bond", length=8, width=6, observables=["mean_density"]),
         samples=2,
         steps=steps,
-        chunk=4096,
-        return_final=True,
-        linear_until=steps,
-        observables=["mean_density"],
+        record=jaxshear.Record(final=True, linear_until=steps),
+        execution=jaxshear.Execution(chunk=4096),
     )
     rho = res.values["mean_density"]
     assert rho.shape == (2, steps + 1)
@@ -228,7 +221,7 @@ def test_bad_initial_fields_are_refused(bad):
     field = np.full((6, 5), 0.5)
     field[2, 3] = bad
     with pytest.raises(ValueError, match=r"initial_field must be finite and in \[0, 1\)"):
-        jaxshear.simulate("square", "site", length=6, width=5, initial_field=field)
+        jaxshear.simulate(jaxshear.model("square", "site", length=6, width=5), initial_field=field)
 
 
 def test_bad_distribution_names_are_refused():

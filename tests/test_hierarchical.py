@@ -76,16 +76,11 @@ def test_dynamics_match_a_numpy_reference_step_by_step(n, s, b):
     steps, seed, bits = 200, 4, 20
     size = s**n
     res = jaxshear.simulate(
-        "hierarchical",
-        "bond",
-        size,
-        branches=b,
-        segments=s,
+        jaxshear.model("hierarchical", "bond", size, branches=b, segments=s),
         samples=2,
         steps=steps,
         seed=seed,
-        linear_until=steps,
-        return_final=True,
+        record=jaxshear.Record(linear_until=steps, final=True),
     )
     shape = (s**n, b**n)
     n_off = s**n * b**n - size
@@ -110,17 +105,25 @@ def test_dynamics_match_a_numpy_reference_step_by_step(n, s, b):
 
 
 def test_exactness_monotone_and_batch_invariance():
-    kw = {"samples": 5, "steps": 400, "seed": 9, "return_final": True, "linear_until": 400}
-    whole = jaxshear.simulate("hierarchical", "bond", 16, **kw)
+    kw = {"samples": 5, "steps": 400, "seed": 9}
+    kw["record"] = jaxshear.Record(final=True, linear_until=400)
+    whole = jaxshear.simulate(jaxshear.model("hierarchical", "bond", 16), **kw)
     assert np.all(np.diff(whole.values["mean_density"], axis=1) >= 0)
     np.testing.assert_array_equal(whole.final_total, whole.final_levels.reshape(5, -1).sum(1))
     for batch, chunk in [(1, 256), (2, 37)]:
-        part = jaxshear.simulate("hierarchical", "bond", 16, batch_size=batch, chunk=chunk, **kw)
+        execution = jaxshear.Execution(batch_size=batch, chunk=chunk)
+        part = jaxshear.simulate(
+            jaxshear.model("hierarchical", "bond", 16), execution=execution, **kw
+        )
         for name in whole.values:
             np.testing.assert_array_equal(part.values[name], whole.values[name])
         np.testing.assert_array_equal(part.final_levels, whole.final_levels)
-    f32 = jaxshear.simulate("hierarchical", "bond", 16, arithmetic="float64", bits=32, **kw)
-    e32 = jaxshear.simulate("hierarchical", "bond", 16, arithmetic="exact", bits=32, **kw)
+    f32 = jaxshear.simulate(
+        jaxshear.model("hierarchical", "bond", 16, arithmetic="float64", bits=32), **kw
+    )
+    e32 = jaxshear.simulate(
+        jaxshear.model("hierarchical", "bond", 16, arithmetic="exact", bits=32), **kw
+    )
     for name in f32.values:
         np.testing.assert_array_equal(f32.values[name], e32.values[name])
 
@@ -161,30 +164,33 @@ def test_a_hierarchical_scene_runs_checkpoints_and_resumes(tmp_path):
 
 def test_bad_hierarchical_input_is_refused():
     with pytest.raises(ValueError, match=r"length \(N\) must be a power s\*\*n"):
-        jaxshear.simulate("hierarchical", "bond", 12)
+        jaxshear.simulate(jaxshear.model("hierarchical", "bond", 12))
     with pytest.raises(ValueError, match=r"disorder must be 'bond' on the hierarchical"):
-        jaxshear.simulate("hierarchical", "site", 8)
+        jaxshear.simulate(jaxshear.model("hierarchical", "site", 8))
     with pytest.raises(
         ValueError, match=r"^observables: band_jump is not defined on the hierarchical lattice"
     ):
-        jaxshear.simulate("hierarchical", "bond", 8, observables=["band_jump"])
+        jaxshear.simulate(jaxshear.model("hierarchical", "bond", 8, observables=["band_jump"]))
     with pytest.raises(
         ValueError, match=r"band_jump and band_displacement are not defined on the hierarchical"
     ):
-        jaxshear.simulate("hierarchical", "bond", 8, observables=["band_displacement", "band_jump"])
+        jaxshear.simulate(
+            jaxshear.model(
+                "hierarchical", "bond", 8, observables=["band_displacement", "band_jump"]
+            )
+        )
     with pytest.raises(ValueError, match=r"branches \(b\) and segments \(s\) must be >= 2"):
-        jaxshear.simulate("hierarchical", "bond", 8, branches=1)
+        jaxshear.simulate(jaxshear.model("hierarchical", "bond", 8, branches=1))
 
 
 def test_band_hash_is_defined_on_the_hierarchical_lattice():
     """The hash changes exactly when the band moves (Hamming distance > 0)."""
     r = jaxshear.simulate(
-        "hierarchical",
-        "bond",
-        size=8,
+        jaxshear.model(
+            "hierarchical", "bond", size=8, observables=("band_hash", "hamming_distance")
+        ),
         samples=4,
         steps=10,
-        observables=("band_hash", "hamming_distance"),
     )
     moved = r.values["hamming_distance"][:, 1:] > 0
     changed = np.diff(r.values["band_hash"], axis=1) != 0

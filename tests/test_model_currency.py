@@ -8,23 +8,20 @@ from conftest import assert_same_simulation
 import jaxshear
 
 
-def test_a_scene_model_runs_in_simulate_as_the_keywords_do():
+def test_a_scene_model_runs_in_simulate_as_jaxshear_model_s_does():
     scene = jaxshear.Scene(
         lattice="tilted", disorder="bond", sizes=[8], steps=30, objective="max", start_row=2
     )
     model = scene.model(8)
     a = jaxshear.simulate(model, samples=3, steps=30, seed=5)
     b = jaxshear.simulate(
-        "tilted", "bond", 8, samples=3, steps=30, seed=5, objective="max", start_row=2
+        jaxshear.model("tilted", "bond", 8, objective="max", start_row=2),
+        samples=3,
+        steps=30,
+        seed=5,
     )
     for name in model.names:
         np.testing.assert_array_equal(a.values[name], b.values[name])
-    with pytest.raises(
-        TypeError,
-        match=r"takes the model's parameters from the model: remove "
-        r"arithmetic, start_row",
-    ):
-        jaxshear.simulate(model, samples=3, arithmetic="float32", start_row=3)
     with pytest.raises(jaxshear.SceneError, match=r"size must be one of the scene's sizes \[8\]"):
         scene.model(16)
 
@@ -76,27 +73,25 @@ def test_simulate_takes_a_model_a_record_and_an_execution():
     )
     a = jaxshear.simulate(model, samples=3, steps=12, seed=7, record=record, execution=execution)
     b = jaxshear.simulate(
-        "square",
-        "bond",
-        8,
-        arithmetic="float32",
+        jaxshear.model("square", "bond", 8, arithmetic="float32"),
         samples=3,
         steps=12,
         seed=7,
-        linear_until=4,
-        snapshot_steps=[0, 6],
-        snapshot_samples=[1],
-        return_final=True,
+        record=jaxshear.Record(
+            linear_until=4, snapshot_steps=[0, 6], snapshot_samples=[1], final=True
+        ),
     )
     assert_same_simulation(a, b)
     # (steps done, steps in all) after every chunk: two batches of 12 steps, chunks of 3
     assert calls == [(3 * i, 2 * 12) for i in range(1, 9)]
     with pytest.raises(ValueError, match=r"progress=True asks for a bar, which jaxshear.run draws"):
         jaxshear.simulate(model, samples=1, execution=jaxshear.Execution(progress=True))
-    with pytest.raises(TypeError, match=r"takes the record's parameters from the record: remove"):
-        jaxshear.simulate(model, record=record, linear_until=3)
-    with pytest.raises(TypeError, match=r"unexpected keyword arguments: batch"):
-        jaxshear.simulate(model, batch=3)
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'linear_until'"):
+        jaxshear.simulate(model, record=record, linear_until=3)  # the Record's field
+    with pytest.raises(TypeError, match=r"^simulate takes a Model \(jaxshear.model"):
+        jaxshear.simulate("square", samples=3)
+    with pytest.raises(TypeError, match=r"^record must be a jaxshear Record, got"):
+        jaxshear.simulate(model, record={"final": True})
     g = jaxshear.ground_states(model, samples=3, seed=7, execution=execution)
     h = jaxshear.ground_states("square", "bond", 8, arithmetic="float32", samples=3, seed=7)
     np.testing.assert_array_equal(g.energy, h.energy)

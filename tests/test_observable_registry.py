@@ -206,10 +206,8 @@ def test_a_name_registered_again_gets_its_own_kernels():
         )
 
     def run():
-        res = jaxshear.simulate(
-            "square", "site", length=6, width=6, samples=1, steps=2, seed=1,
-            observables=("constant_toy",),
-        )  # fmt: skip
+        model = jaxshear.model("square", "site", length=6, width=6, observables=("constant_toy",))
+        res = jaxshear.simulate(model, samples=1, steps=2, seed=1)
         return res.values["constant_toy"][0, 1:].tolist()
 
     with observables.registered(toy(1)):

@@ -81,7 +81,9 @@ def test_zero_steps_runs_one_sweep_and_no_dynamics(steps):
     jax.monitoring.register_event_duration_secs_listener(listener)
     try:
         # a size no other test uses, so that every kernel compiles afresh
-        res = jaxshear.simulate("square", "site", 23 + 2 * steps, samples=2, steps=steps)
+        res = jaxshear.simulate(
+            jaxshear.model("square", "site", 23 + 2 * steps), samples=2, steps=steps
+        )
     finally:
         jax.monitoring.unregister_event_duration_listener(listener)
     # the initial state and the measurement; the chunk of dynamics only if there are steps

@@ -8,7 +8,7 @@ from collections import Counter
 import numpy as np
 import pytest
 import reference as ref
-from conftest import VARIANTS, StopAfter, assert_same_dataset
+from conftest import VARIANTS, StopAfter, assert_same_dataset, simulate_kw
 from scipy import stats
 
 import jaxshear
@@ -240,15 +240,13 @@ def test_a_small_temperature_runs_the_zero_temperature_dynamics(mode, bits, t):
     a small T runs the T = 0 dynamics step for step."""
     kw = dict(DYN, length=6, width=6, arithmetic=mode, bits=bits)
     steps = list(range(kw["steps"] + 1))
-    cold = jaxshear.simulate(
-        "square", "site", snapshot_steps=steps, snapshot_samples=[0, 1, 2], **kw
-    )
+    cold = simulate_kw("square", "site", snapshot_steps=steps, snapshot_samples=[0, 1, 2], **kw)
     paths = np.array([rows for rows, _ in ref.all_paths("square", 6, 6)])  # (P, L)
     levels = np.rint(cold.snapshots * 2.0**bits - 0.5).astype(np.int64)  # (S, T, L, W)
     sums = levels[:, :, np.arange(6)[None, :], paths].sum(axis=-1)  # (S, T, P)
     two = np.sort(sums, axis=-1)[..., :2]
     assert np.all(two[..., 0] < two[..., 1]), "a tied minimum: choose another seed"
-    warm = jaxshear.simulate("square", "site", temperature=t, **kw)
+    warm = simulate_kw("square", "site", temperature=t, **kw)
     for name in cold.values:
         np.testing.assert_array_equal(warm.values[name], cold.values[name], err_msg=name)
 
@@ -261,32 +259,34 @@ def test_exact_and_float64_draw_the_same_bands_for_any_batch(lattice, disorder):
     """At T > 0 exact mode draws from the float64 densities of its levels, so it draws
     the bands of float64 mode (same bits, same words); one sample per batch too."""
     kw = dict(DYN, steps=40, linear_until=40, temperature=0.05, bits=20)
-    exact = jaxshear.simulate(lattice, disorder, **kw)
-    f64 = jaxshear.simulate(lattice, disorder, arithmetic="float64", **kw)
-    one = jaxshear.simulate(lattice, disorder, batch_size=1, **kw)
+    exact = simulate_kw(lattice, disorder, **kw)
+    f64 = simulate_kw(lattice, disorder, arithmetic="float64", **kw)
+    one = simulate_kw(lattice, disorder, batch_size=1, **kw)
     for name in exact.values:
         np.testing.assert_array_equal(f64.values[name], exact.values[name], err_msg=name)
         np.testing.assert_array_equal(one.values[name], exact.values[name], err_msg=name)
     # the band moves: at this temperature it is not the minimal band
-    cold = jaxshear.simulate(lattice, disorder, **dict(kw, temperature=0.0))
+    cold = simulate_kw(lattice, disorder, **dict(kw, temperature=0.0))
     assert not np.array_equal(cold.values["band_hash"], exact.values["band_hash"])
 
 
 def test_fixed_ends_and_max_at_a_temperature():
     res = jaxshear.simulate(
-        "square",
-        "site",
-        length=10,
-        width=8,
+        jaxshear.model(
+            "square",
+            "site",
+            length=10,
+            width=8,
+            temperature=0.1,
+            start_row=3,
+            end_row=5,
+            objective="max",
+            observables=["mean_density", "band_density"],
+        ),
         samples=2,
         steps=50,
         seed=1,
-        temperature=0.1,
-        start_row=3,
-        end_row=5,
-        objective="max",
-        return_final=True,
-        observables=["mean_density", "band_density"],
+        record=jaxshear.Record(final=True),
     )
     assert np.all(np.isfinite(res.values["band_density"]))
     # the final field's Gibbs draws keep the ends
@@ -330,19 +330,21 @@ def test_the_energy_excess_and_free_energy_against_the_statics(lattice, disorder
     maximising), find_band's energy / L at T = 0."""
     steps = 30
     res = jaxshear.simulate(
-        lattice,
-        disorder,
-        length=8,
-        width=8,
+        jaxshear.model(
+            lattice,
+            disorder,
+            length=8,
+            width=8,
+            temperature=t,
+            objective=objective,
+            observables=["band_density", "band_energy_excess", "free_energy"],
+        ),
         samples=2,
         steps=steps,
         seed=2,
-        linear_until=steps,
-        temperature=t,
-        objective=objective,
-        observables=["band_density", "band_energy_excess", "free_energy"],
-        snapshot_steps=list(range(steps + 1)),
-        snapshot_samples=[0, 1],
+        record=jaxshear.Record(
+            linear_until=steps, snapshot_steps=list(range(steps + 1)), snapshot_samples=[0, 1]
+        ),
     )
     cells = Lattice(lattice, disorder, 8, 8).band_cells
     ground = np.array(
@@ -388,21 +390,21 @@ def test_the_free_energy_at_extreme_temperatures_with_fixed_ends_in_float32(t):
     float64's partition_function of the same field to float32's rounding (its bound with a
     fixed end includes T ln M, so its fixed-point record holds it without overflow)."""
     res = jaxshear.simulate(
-        "square",
-        "site",
-        length=8,
-        width=8,
+        jaxshear.model(
+            "square",
+            "site",
+            length=8,
+            width=8,
+            temperature=t,
+            arithmetic="float32",
+            start_row=0,
+            end_row=3,
+            observables=["free_energy"],
+        ),
         samples=2,
         steps=3,
         seed=5,
-        linear_until=3,
-        temperature=t,
-        arithmetic="float32",
-        start_row=0,
-        end_row=3,
-        observables=["free_energy"],
-        snapshot_steps=[0, 3],
-        snapshot_samples=[0, 1],
+        record=jaxshear.Record(linear_until=3, snapshot_steps=[0, 3], snapshot_samples=[0, 1]),
     )
     free = res.values["free_energy"]
     assert np.all(np.isfinite(free))

@@ -10,7 +10,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from conftest import StopAfter, assert_same_dataset
+from conftest import StopAfter, assert_same_dataset, simulate_kw
 from scipy import stats
 
 import jaxshear
@@ -140,8 +140,8 @@ def test_the_dynamics_at_a_temperature():
     T > 0 the free energy is that of partition_function of the same field, and the band's
     energy excess over the ground state (find_band) is >= 0 and positive somewhere."""
     kw = {"samples": 2, "steps": 40, "seed": 1, "linear_until": 40}
-    zero = jaxshear.simulate("hierarchical", "bond", 8, observables=["band_hash"], **kw)
-    cold = jaxshear.simulate(
+    zero = simulate_kw("hierarchical", "bond", 8, observables=["band_hash"], **kw)
+    cold = simulate_kw(
         "hierarchical",
         "bond",
         8,
@@ -152,7 +152,7 @@ def test_the_dynamics_at_a_temperature():
     )
     np.testing.assert_array_equal(cold.values["band_hash"], zero.values["band_hash"])
     t = 0.05
-    warm = jaxshear.simulate(
+    warm = simulate_kw(
         "hierarchical",
         "bond",
         8,

@@ -56,15 +56,11 @@ def aged_fields(n: int, samples: int) -> np.ndarray:
     """The fields of ``samples`` samples of the model at t = 100 N (T = 0, seed SEED)."""
     t = AGED * n
     res = jaxshear.simulate(
-        "square",
-        "site",
-        n,
+        jaxshear.model("square", "site", n, observables=["mean_density"]),
         samples=samples,
         steps=t,
         seed=SEED,
-        observables=["mean_density"],
-        snapshot_steps=[t],
-        snapshot_samples=list(range(samples)),
+        record=jaxshear.Record(snapshot_steps=[t], snapshot_samples=list(range(samples))),
     )
     return np.asarray(res.snapshots[:, 0])
 

@@ -94,17 +94,8 @@ def statics(rng):
 
 
 def run(mode, t, steps, **kw):
-    return jaxshear.simulate(
-        "square",
-        "site",
-        DYN_N,
-        samples=DYN_SAMPLES,
-        steps=steps,
-        seed=SEED,
-        temperature=t,
-        arithmetic=mode,
-        **kw,
-    )
+    model = jaxshear.model("square", "site", DYN_N, temperature=t, arithmetic=mode, **kw)
+    return jaxshear.simulate(model, samples=DYN_SAMPLES, steps=steps, seed=SEED)
 
 
 def dynamics():

@@ -1,2 +1,2 @@
 """Ensembles: `simulate` (:mod:`.simulation`), the compiled batch kernels, the host loop,
-results, the keyword form, statics, memory plans and the autotuned batch."""
+results, `jaxshear.model`, statics, memory plans and the autotuned batch."""

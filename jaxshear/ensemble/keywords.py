@@ -1,7 +1,7 @@
-"""The keyword form of :func:`jaxshear.simulate` and :func:`jaxshear.ground_states`:
-the validated :class:`jaxshear.dynamics.Model`, :class:`jaxshear.ensemble.options.Record` and
-:class:`jaxshear.ensemble.options.Execution` built from keywords, and the refusal of keywords that
-a Model, Record or Execution given instead would ignore."""
+""":func:`jaxshear.model` (the validated :class:`jaxshear.dynamics.Model` from keywords)
+and the keyword form of :func:`jaxshear.ground_states` (its Model and
+:class:`jaxshear.ensemble.options.Execution` built from keywords, and the refusal of
+keywords that a Model or Execution given instead would ignore)."""
 
 from __future__ import annotations
 
@@ -52,7 +52,7 @@ def make_model(
     refresh_width=0,
 ) -> Model:
     """``jaxshear.model``: the validated :class:`~jaxshear.dynamics.Model` from keywords
-    (also the model of the keyword form of :func:`jaxshear.simulate`).
+    (also the model of the keyword form of :func:`jaxshear.ground_states`).
 
     lattice, disorder, size: the lattice (size N: L = W = N; the hierarchical lattice:
     N = s**n), or ``length`` and ``width``; ``branches``, ``segments``: b and s of the
@@ -123,7 +123,7 @@ def settings_of(cls, given, name: str, keywords: dict):
         return cls(**{keys[k]: v for k, v in mine.items()})
     if not isinstance(given, cls):
         raise TypeError(f"{name} must be a jaxshear {cls.__name__}, got {type(given).__name__}")
-    refuse_both(f"the {name}", f"simulate(..., {name}=...)", mine)
+    refuse_both(f"the {name}", f"ground_states(..., {name}=...)", mine)
     return given
 
 
