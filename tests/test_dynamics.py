@@ -43,17 +43,25 @@ def test_matches_numpy_reference_step_by_step(lattice, disorder):
     matches_numpy_reference(lattice, disorder, 0, 300)
 
 
-@pytest.mark.parametrize(("lattice", "zone"), [("square", 2), ("tilted", 1)])
-def test_a_refresh_zone_matches_numpy_reference_step_by_step(lattice, zone):
+@pytest.mark.parametrize(
+    ("lattice", "zone", "width"),
+    [
+        ("square", 2, 6),
+        ("tilted", 1, 6),
+        pytest.param("square", 1, 6, marks=pytest.mark.extended),
+        pytest.param("tilted", 2, 10, marks=pytest.mark.extended),  # Wc = 5: 2w + 1 sites
+    ],
+)
+def test_a_refresh_zone_matches_numpy_reference_step_by_step(lattice, zone, width):
     """A refresh zone of width w > 0 (the w sites on either side of the band's site in
     each column get fresh draws too) against the NumPy reference, every observable: the
     carries read the refreshed cells from the rule (persistence, ages, counts, the
-    correlation's fields, the total behind the mean density)."""
-    matches_numpy_reference(lattice, "site", zone, 120)
+    correlation's fields, the total behind the mean density). w = 0 is the test above."""
+    matches_numpy_reference(lattice, "site", zone, 120, width)
 
 
-def matches_numpy_reference(lattice, disorder, zone, steps):
-    length, width, seed, bits = 9, 6, 5, 20
+def matches_numpy_reference(lattice, disorder, zone, steps, width=6):
+    length, seed, bits = 9, 5, 20
     lat = Lattice(lattice, disorder, length, width)
     res = jaxshear.simulate(
         jaxshear.model(
