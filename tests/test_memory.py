@@ -31,6 +31,22 @@ def _allocated(compiled) -> int:
     )
 
 
+def compiled_peaks(model, batch, chunk, devices) -> tuple[int, int]:
+    """The bytes XLA allocates for a batch's initial-state kernel and its chunk kernel;
+    checks on the way that the estimate's state bytes are those of the traced state."""
+    with jax.enable_x64(True):
+        k = _kernels(model, chunk, devices)
+        ids, seed = jnp.arange(batch), jnp.int64(0)
+        state = jax.eval_shape(k["initial"], seed, ids)
+        initial = _allocated(k["initial"].lower(seed, ids).compile())
+        step = _allocated(
+            k["chunk"].lower(state, seed, ids, jnp.int64(0), jnp.int64(chunk)).compile()
+        )
+    state_bytes = sum(math.prod(x.shape) * x.dtype.itemsize for x in jax.tree.leaves(state))
+    assert memory.state_bytes(model) * batch == state_bytes
+    return initial, step
+
+
 @pytest.mark.parametrize(
     ("lattice", "disorder", "size", "arithmetic", "bits", "batch", "chunk"),
     [
@@ -49,16 +65,7 @@ def test_device_estimate_bounds_the_compiled_kernels(
         execution=jaxshear.Execution(batch_size=batch, chunk=chunk, devices=jax.devices()[:1]),
     )
     model = ens.model
-    with jax.enable_x64(True):
-        k = _kernels(model, chunk, ens.devices)
-        ids, seed = jnp.arange(batch), jnp.int64(0)
-        state = jax.eval_shape(k["initial"], seed, ids)
-        initial = _allocated(k["initial"].lower(seed, ids).compile())
-        step = _allocated(
-            k["chunk"].lower(state, seed, ids, jnp.int64(0), jnp.int64(chunk)).compile()
-        )
-    state_bytes = sum(math.prod(x.shape) * x.dtype.itemsize for x in jax.tree.leaves(state))
-    assert memory.state_bytes(model) * batch == state_bytes
+    initial, step = compiled_peaks(model, batch, chunk, ens.devices)
     peak = max(initial, step)
     estimate = memory.device_bytes(model, batch, chunk)
     assert peak <= estimate <= DEVICE_FACTOR * peak, (initial, step, estimate)
@@ -91,17 +98,7 @@ def test_device_estimate_is_within_one_and_a_half_of_the_compiled_peak(
         lattice, disorder, size, arithmetic=arithmetic, observables=observables,
         waiting_times=waiting,
     )  # fmt: skip
-    devices = tuple(jax.devices()[:1])
-    with jax.enable_x64(True):
-        k = _kernels(model, chunk, devices)
-        ids, seed = jnp.arange(batch), jnp.int64(0)
-        state = jax.eval_shape(k["initial"], seed, ids)
-        initial = _allocated(k["initial"].lower(seed, ids).compile())
-        step = _allocated(
-            k["chunk"].lower(state, seed, ids, jnp.int64(0), jnp.int64(chunk)).compile()
-        )
-    state_bytes = sum(math.prod(x.shape) * x.dtype.itemsize for x in jax.tree.leaves(state))
-    assert memory.state_bytes(model) * batch == state_bytes
+    initial, step = compiled_peaks(model, batch, chunk, tuple(jax.devices()[:1]))
     peak = max(initial, step)
     estimate = memory.device_bytes(model, batch, chunk)
     assert peak <= estimate <= 1.5 * peak, (initial, step, estimate)
