@@ -9,6 +9,7 @@ a folder of committed results (:data:`COMMITTED`).
 
 from __future__ import annotations
 
+import itertools
 import json
 import sys
 import time
@@ -151,3 +152,138 @@ def run_scenes(folder: Path, names, out: Path, smoke=None, checkpoint_minutes=5.
         timings.write_text(json.dumps(log, indent=1))
         print(f"{name}: {wall:.0f} s", flush=True)
     return status
+
+
+# --- long scenes in parts --------------------------------------------------------------
+# A study too long for one stretch of machine time is split into parts, each a (scene,
+# size, sample range) that finishes within one; a part runs as its own resumable run into
+# ``OUT/parts/``, a finished part is committed, and a scene whose parts are all there is
+# merged into ``OUT/NAME.nc`` (the parts are then removed: the merged file holds them
+# bit for bit, a test checks it), so a session that stops leaves finished parts, never
+# a half-merged scene.
+
+
+def part_path(out: Path, name: str, size: int, samples: tuple[int, int]) -> Path:
+    """The output file of one part: ``OUT/parts/NAME-N{size}-s{start}-{stop}.nc``."""
+    return out / "parts" / f"{name}-N{size}-s{samples[0]}-{samples[1]}.nc"
+
+
+def split_samples(total: int, parts: int) -> list[tuple[int, int]]:
+    """``0..total`` in ``parts`` contiguous ranges as even as possible."""
+    edges = [round(i * total / parts) for i in range(parts + 1)]
+    return [(a, b) for a, b in itertools.pairwise(edges) if b > a]
+
+
+def scene_parts(scene: jaxshear.Scene, splits: dict | None = None):
+    """The parts of ``scene``: one per size, size N split into ``splits[N]`` sample
+    ranges (default 1). Yields (size, (start, stop), the one-size scene to run)."""
+    splits = splits or {}
+    for n, total in zip(scene.sizes, scene.samples, strict=True):
+        one = scene.replace(sizes=(n,), samples=(total,))
+        for rng in split_samples(total, splits.get(n, 1)):
+            yield n, rng, one
+
+
+def run_parts(
+    folder: Path, jobs, out: Path, smoke=None, checkpoint_minutes=5.0, log=print, merge=True
+) -> int:
+    """Run the parts ``jobs``, a list of (scene name, size, splits of that size), in
+    that order, then merge every scene whose parts are all finished. A finished part is
+    not run again, a stopped one resumes from its checkpoint; each part's wall time goes
+    to ``OUT/timings.json`` with the CPU it ran on (``merge=False``: leave the parts as
+    they are). Returns 2 if any part could not run."""
+    jaxshear.use_cpu_cores()
+    import jax
+
+    from jaxshear.core.machine import fingerprint
+
+    (out / "parts").mkdir(parents=True, exist_ok=True)
+    timings = out / "timings.json"
+    record = json.loads(timings.read_text()) if timings.exists() else []
+    status = 0
+    scenes = {}
+    for name, size, splits in jobs:
+        if name not in scenes:
+            scene = jaxshear.Scene.from_toml(folder / f"{name}.toml")
+            scenes[name] = smoke(scene) if smoke is not None else scene
+        scene = scenes[name]
+        if (out / f"{name}.nc").exists() and finished(out / f"{name}.nc", scene):
+            continue
+        for n, rng, one in scene_parts(scene, {size: splits}):
+            if n != size:
+                continue
+            path = part_path(out, name, n, rng)
+            label = f"{name} N={n} samples {rng[0]}:{rng[1]}"
+            if _part_finished(path, one, rng):
+                log(f"{label}: done already")
+                continue
+            ckpt = path.with_name(path.name + ".ckpt")
+            resume = ckpt.joinpath("manifest.json").exists()
+            log(f"{label}: {'resuming' if resume else 'starting'} -> {path}")
+            t0 = time.perf_counter()
+            try:
+                run(
+                    one,
+                    output=path,
+                    samples=rng,
+                    resume=resume,
+                    checkpoint=Checkpointing(every_minutes=checkpoint_minutes),
+                    log=lambda m: log(f"  {m}"),
+                )
+            except (RunError, CheckpointError) as e:
+                advice = f"; delete {ckpt} to run this part afresh" if resume else ""
+                print(f"error: {label}: not run: {e}{advice}", file=sys.stderr, flush=True)
+                status = 2
+                continue
+            wall = time.perf_counter() - t0
+            record.append(
+                {
+                    "scene": name,
+                    "size": n,
+                    "samples": list(rng),
+                    "smoke": smoke is not None,
+                    "resumed": resume,
+                    "wall_s": round(wall, 1),
+                    "devices": jax.device_count(),
+                    "cpu": fingerprint(),
+                }
+            )
+            timings.write_text(json.dumps(record, indent=1))
+            log(f"{label}: {wall:.0f} s")
+    for scene in scenes.values() if merge else ():
+        merge_parts(scene, out, log)
+    return status
+
+
+def _part_finished(path: Path, scene: jaxshear.Scene, samples: tuple[int, int]) -> bool:
+    if not finished(path, scene):
+        return False
+    ds = jaxshear.open_result(path)
+    return ds.attrs.get("sample_range") == f"{samples[0]}:{samples[1]}"
+
+
+def merge_parts(scene: jaxshear.Scene, out: Path, log=print) -> bool:
+    """Merge the finished parts of ``scene`` in ``OUT/parts/`` into ``OUT/NAME.nc`` when
+    every part is there, then remove the parts; True if the scene's file is complete."""
+    from jaxshear.runs.merging import merge
+
+    target = out / f"{scene.name}.nc"
+    if finished(target, scene):
+        return True
+    held = {}
+    for n, total in zip(scene.sizes, scene.samples, strict=True):
+        for path in sorted((out / "parts").glob(f"{scene.name}-N{n}-s*-*.nc")):
+            a, b = (int(x) for x in path.stem.rsplit("-s", 1)[1].split("-"))
+            one = scene.replace(sizes=(n,), samples=(total,))
+            if _part_finished(path, one, (a, b)):
+                held[path] = (n, a, b)
+    for n, total in zip(scene.sizes, scene.samples, strict=True):
+        ranges = sorted((a, b) for m, a, b in held.values() if m == n)
+        ids = [i for a, b in ranges for i in range(a, b)]
+        if ids != list(range(total)):
+            return False
+    merge(sorted(held), target, scene=scene)
+    for path in held:
+        path.unlink()
+    log(f"{scene.name}: merged {len(held)} parts -> {target}")
+    return True

@@ -1,8 +1,15 @@
-"""Run the finite-temperature scenes (resumable: run it again to continue).
+"""Run the paired finite-temperature scenes in parts (resumable: run it again to continue).
 
-python experiments/temperature/run_all.py              # every scene, into results/
-python experiments/temperature/run_all.py --only temp_T0p1
-python experiments/temperature/run_all.py --smoke      # tiny sizes, into out/smoke/temperature/
+python experiments/temperature/run_all.py                  # every part, into results/
+python experiments/temperature/run_all.py --sizes 64 128   # only the parts of these sizes
+python experiments/temperature/run_all.py --only paired_T0p2 anneal_T0
+python experiments/temperature/run_all.py --smoke          # tiny sizes, into out/smoke/temperature/
+
+Each (scene, size, sample range) is a part that finishes within one stretch of machine
+time, run as its own resumable run into ``results/parts/`` and committed when finished; a
+scene whose parts are all there is merged into ``results/NAME.nc`` and its parts removed.
+The parts run in the order of the issue's priorities: the temperature grid at
+N <= 256, the annealing scenes, then N = 512. The analysis plan is docs/plans.md.
 """
 
 from __future__ import annotations
@@ -13,25 +20,45 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
-from scenes import run_scenes, scratch_output  # noqa: E402
+from scenes import run_parts, scratch_output  # noqa: E402
 
-SCENES = sorted(p.stem for p in HERE.glob("temp_T*.toml"))
+GRID = sorted(p.stem for p in HERE.glob("paired_T*.toml"))
+ANNEAL = sorted(p.stem for p in HERE.glob("anneal_T*.toml"))
+AT_512 = ("paired_T0", "paired_T0p2", "paired_T0p25", "paired_T0p35", "paired_T0p45")
+# (scene, size, sample ranges of that size), in the order they run
+JOBS = (
+    [(name, n, 1) for n in (64, 128) for name in GRID]
+    + [(name, 256, 1) for name in GRID]
+    + [(name, n, 1) for n in (64, 128) for name in ANNEAL]
+    + [(name, 512, 2) for name in AT_512]
+)
+SMOKE_SIZES = {64: 6, 128: 8, 256: 10, 512: 12}
 
 
 def smoke(scene):
     """The same scene at tiny sizes and lengths, for the test suite."""
-    return scene.replace(sizes=(8, 12), samples=2, t_over_N=20.0, aging={"t_over_N": [1.0, 5.0]})
+    return scene.replace(
+        sizes=tuple(SMOKE_SIZES[n] for n in scene.sizes),
+        samples=(2,) * len(scene.sizes),
+        t_over_N=10.0,
+    )
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--only", nargs="+", choices=SCENES, default=SCENES)
+    p.add_argument("--only", nargs="+", choices=GRID + ANNEAL, default=GRID + ANNEAL)
+    p.add_argument(
+        "--sizes", nargs="+", type=int, choices=sorted(SMOKE_SIZES), default=sorted(SMOKE_SIZES)
+    )
     p.add_argument("--smoke", action="store_true", help="tiny sizes, into scratch")
     p.add_argument("--out", type=Path, default=None, help="output folder (default: results/)")
     p.add_argument("--checkpoint-minutes", type=float, default=5.0)
     args = p.parse_args(argv)
     out = scratch_output(args.out, "temperature") if args.smoke else (args.out or HERE / "results")
-    return run_scenes(HERE, args.only, out, smoke if args.smoke else None, args.checkpoint_minutes)
+    jobs = [j for j in JOBS if j[0] in args.only and j[1] in args.sizes]
+    if args.smoke:
+        jobs = [(name, SMOKE_SIZES[n], splits) for name, n, splits in jobs]
+    return run_parts(HERE, jobs, out, smoke if args.smoke else None, args.checkpoint_minutes)
 
 
 if __name__ == "__main__":

@@ -139,11 +139,34 @@ class NotPaired(ValueError):
     """Two results are not paired samples (different seeds, samples or initial fields)."""
 
 
+def _initial_means(ds, n):
+    """Each sample's mean density of the whole initial field at size ``n``, rebuilt from
+    the off-band mean and the band density at t = 0 (both records of the same field, so
+    the value does not depend on which band the scene's rule drew there), or None where
+    the two are not recorded (or the file's scene cannot be read)."""
+    from jaxshear.files.io import scene_of
+
+    r = ds.sel(size=n)
+    names = ("mean_density_per_sample", "band_density_per_sample")
+    if not all(v in r for v in names):
+        return None
+    try:
+        lat = scene_of(ds).model(int(n)).lattice
+    except (KeyError, ValueError, TypeError):
+        return None
+    off, band = (np.asarray(r[v].isel(point=0).values, np.float64) for v in names)
+    b = lat.band_cells
+    return (off * (lat.n_cells - b) + band * b) / lat.n_cells
+
+
 def pairing(a, b, size=None) -> str:
     """Why two results (xarray Datasets of result files) are not paired, or "" if they
     are: the same ``seed`` attribute, the same first sample and number of samples (at
-    ``size``, or at every size they share), and the same initial fields (each sample's
-    <rho> at the first grid point, bit for bit, where recorded)."""
+    ``size``, or at every size they share), and the same initial fields. The fields are
+    compared through each sample's mean density of the whole initial field, rebuilt from
+    <rho> off the band and rho_SB at t = 0 (equal to 1e-12 relative: the band at t = 0
+    differs between band rules, temperatures for one, and with it the split into off-band
+    and band cells), or, where rho_SB is not recorded, through <rho>(0) bit for bit."""
     seed_a, seed_b = a.attrs.get("seed"), b.attrs.get("seed")
     if seed_a is None or seed_b is None or int(seed_a) != int(seed_b):
         return f"seed: {seed_a} against {seed_b}; paired samples need one seed"
@@ -155,6 +178,11 @@ def pairing(a, b, size=None) -> str:
         for name in ("first_sample", "n_samples"):
             if name in ra and name in rb and int(ra[name]) != int(rb[name]):
                 return f"{name} at N = {n}: {int(ra[name])} against {int(rb[name])}"
+        fa, fb = _initial_means(a, n), _initial_means(b, n)
+        if fa is not None and fb is not None:
+            if fa.shape != fb.shape or not np.allclose(fa, fb, rtol=1e-12, atol=0):
+                return f"initial fields at N = {n}: each sample's mean initial density differs"
+            continue
         var = "mean_density_per_sample"
         if var in ra and var in rb:
             fa = np.asarray(ra[var].isel(point=0).values)
