@@ -736,7 +736,7 @@ def write_readme(runs, scenes, meas, v: Verdicts, gaps, precision, cost, timings
         ),
         "",
     ]
-    total = sum(e["wall_s"] for e in timings if not e["smoke"])
+    total = sum(e["wall_s"] for e in timings if not e["smoke"] and e["scene"].startswith("temp_T"))
     lines += [
         f"Wall time of the runs as logged in `results/timings.json`: {total / 60:.0f} "
         "minutes on this project's 2-core machine, which other work shared during the runs.",
