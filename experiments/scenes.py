@@ -192,7 +192,6 @@ def run_parts(
     not run again, a stopped one resumes from its checkpoint; each part's wall time goes
     to ``OUT/timings.json`` with the CPU it ran on (``merge=False``: leave the parts as
     they are). Returns 2 if any part could not run."""
-    jaxshear.use_cpu_cores()
     import jax
 
     from jaxshear.core.machine import fingerprint
@@ -287,3 +286,26 @@ def merge_parts(scene: jaxshear.Scene, out: Path, log=print) -> bool:
         path.unlink()
     log(f"{scene.name}: merged {len(held)} parts -> {target}")
     return True
+
+
+def parts_main(folder: Path, study: str, jobs, smoke, doc: str, argv=None) -> int:
+    """The command line of a study run in parts: ``--only`` scenes, ``--sizes`` sizes,
+    ``--smoke`` (``smoke``: (scene) -> the scene at tiny sizes, and a dict from each
+    size to its tiny one, ``smoke.sizes``), ``--out`` and ``--checkpoint-minutes``."""
+    import argparse
+
+    names = sorted({j[0] for j in jobs})
+    sizes = sorted({j[1] for j in jobs})
+    p = argparse.ArgumentParser(description=doc.splitlines()[0])
+    p.add_argument("--only", nargs="+", choices=names, default=names)
+    p.add_argument("--sizes", nargs="+", type=int, choices=sizes, default=sizes)
+    p.add_argument("--smoke", action="store_true", help="tiny sizes, into scratch")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default: results/)")
+    p.add_argument("--checkpoint-minutes", type=float, default=5.0)
+    args = p.parse_args(argv)
+    jaxshear.use_cpu_cores()
+    out = scratch_output(args.out, study) if args.smoke else (args.out or folder / "results")
+    chosen = [j for j in jobs if j[0] in args.only and j[1] in args.sizes]
+    if args.smoke:
+        chosen = [(name, smoke.sizes[n], splits) for name, n, splits in chosen]
+    return run_parts(folder, chosen, out, smoke if args.smoke else None, args.checkpoint_minutes)

@@ -12,6 +12,8 @@ from conftest import VARIANTS
 
 import jaxshear
 from jaxshear.core.distributions import Family
+from jaxshear.core.lattice import Lattice
+from jaxshear.dynamics.observables import defined_on
 
 
 def words(n, seed=0):
@@ -101,7 +103,7 @@ def test_objectives_and_end_conditions_against_brute_force(lattice, disorder, ki
 @pytest.mark.extended  # 13 s; fixed ends and max: find_band's tests and tests/test_thermal.py
 def test_dynamics_with_fixed_ends_and_maximisation_are_exact_and_monotone():
     shape = {"length": 12, "width": 8, "start_row": 2, "waiting_times": (0, 30)}
-    shape["observables"] = jaxshear.OBSERVABLES
+    shape["observables"] = defined_on(Lattice("square", "site", 12, 8))
     kw = {"samples": 3, "steps": 300, "seed": 2}
     kw["record"] = jaxshear.Record(final=True, linear_until=300)
     for objective in ("min", "max"):

@@ -12,6 +12,7 @@ from jaxshear.core import rng
 from jaxshear.core.arithmetic import Arithmetic
 from jaxshear.core.lattice import Lattice
 from jaxshear.dynamics import Model
+from jaxshear.dynamics.observables import defined_on
 
 
 def words_of(seed, sample, shape=None, step=None, n=None, zone=0):
@@ -69,7 +70,7 @@ def matches_numpy_reference(lattice, disorder, zone, steps, width=6):
             disorder,
             length=length,
             width=width,
-            observables=jaxshear.OBSERVABLES,
+            observables=defined_on(lat),
             waiting_times=WAITING,
             refresh_width=zone,
         ),

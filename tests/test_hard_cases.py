@@ -10,6 +10,7 @@ from conftest import VARIANTS
 
 import jaxshear
 from jaxshear.core.lattice import Lattice
+from jaxshear.dynamics.observables import defined_on
 
 
 # --- ties -----------------------------------------------------------------------------
@@ -36,7 +37,9 @@ def test_tie_heavy_fields_give_the_documented_band_in_every_mode(lattice, disord
     # every observable (the two-time ones too) on one variant; the paper's three on the
     # others (each variant's first compilation costs about twice as much with all twelve)
     every = (lattice, disorder) == VARIANTS[0]
-    observables = jaxshear.OBSERVABLES if every else jaxshear.DEFAULT_OBSERVABLES
+    observables = jaxshear.DEFAULT_OBSERVABLES
+    if every:
+        observables = defined_on(lat)
     aging = {"waiting_times": (0, 10)} if every else {}
     for mode, batch in [("exact", None), ("float32", None), ("float64", None), ("exact", 1)]:
         model = jaxshear.model(

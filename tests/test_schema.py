@@ -14,7 +14,8 @@ import xarray as xr
 from conftest import python
 
 import jaxshear
-from jaxshear.dynamics.observables import NAMES, OBSERVABLES
+from jaxshear.core.lattice import Lattice
+from jaxshear.dynamics.observables import NAMES, OBSERVABLES, defined_on
 from jaxshear.files import io, netcdf, plots, provenance, upgrade
 
 FORMAT1 = Path(__file__).resolve().parent / "data" / "format1_partial.nc"
@@ -29,8 +30,11 @@ SQUARE_BOND = jaxshear.Scene(
     sizes=(6,),
     samples=2,
     steps=12,
-    observables=NAMES,
+    observables=defined_on(Lattice("square", "bond", 6, 6)),
     snapshots={"steps": [12]},
+)
+SQUARE_SITE = SQUARE_BOND.replace(  # the observables defined on sites only (the walls)
+    name="ss", disorder="site", sizes=(8,), observables=defined_on(Lattice("square", "site", 8, 8))
 )
 HIERARCHICAL = jaxshear.Scene(
     name="h",
@@ -49,7 +53,7 @@ def files(tiny_result, tmp_path_factory):
     written and read back."""
     folder = tmp_path_factory.mktemp("schema")
     out = {"tilted site": netcdf.write_netcdf(tiny_result, folder / "tiny.nc")}
-    for scene in (SQUARE_BOND, HIERARCHICAL):
+    for scene in (SQUARE_BOND, SQUARE_SITE, HIERARCHICAL):
         out[f"{scene.lattice} {scene.disorder}"] = netcdf.write_netcdf(
             jaxshear.run(scene, write=False), folder / f"{scene.name}.nc"
         )
@@ -66,7 +70,8 @@ def test_every_units_attribute_is_valid_udunits(files):
             assert ds[name].attrs.get("long_name"), (kind, name)
             assert cf_units.Unit(units).is_dimensionless(), (kind, name, units)
     assert "bond_step" in files["square bond"].variables
-    assert {f"{n}_per_sample" for n in NAMES} <= set(files["square bond"].data_vars)
+    held = set(files["square bond"].data_vars) | set(files["square site"].data_vars)
+    assert {f"{n}_per_sample" for n in NAMES} <= held
 
 
 def test_global_attributes_follow_cf_and_acdd(files):

@@ -3,6 +3,7 @@ sizes, in process: its scenes run in parts (one size split by samples), a merged
 equals its parts sample for sample, and two temperatures of the one seed are paired by
 jaxshear.analysis.pairing (their initial fields agree although their first bands differ)."""
 
+import importlib.util
 import shutil
 import sys
 from pathlib import Path
@@ -14,11 +15,27 @@ import jaxshear
 from jaxshear import analysis as A
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "experiments"))
-sys.path.insert(0, str(ROOT / "experiments" / "temperature"))
 
-import run_all  # noqa: E402
-import scenes  # noqa: E402
+
+def _load(name: str, path: Path):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+# experiments/scenes.py under a name of its own (tests/golden has a scenes module too),
+# standing in for "scenes" while run_all.py imports it
+scenes = _load("experiment_scenes", ROOT / "experiments" / "scenes.py")
+_held = sys.modules.get("scenes")
+sys.modules["scenes"] = scenes
+try:
+    run_all = _load("temperature_run_all", ROOT / "experiments" / "temperature" / "run_all.py")
+finally:
+    if _held is None:
+        del sys.modules["scenes"]
+    else:
+        sys.modules["scenes"] = _held
 
 
 def test_the_temperature_parts_merge_into_their_scene_and_pair_across_temperatures(tmp_path):

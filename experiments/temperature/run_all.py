@@ -9,18 +9,17 @@ Each (scene, size, sample range) is a part that finishes within one stretch of m
 time, run as its own resumable run into ``results/parts/`` and committed when finished; a
 scene whose parts are all there is merged into ``results/NAME.nc`` and its parts removed.
 The parts run in the order of the issue's priorities: the temperature grid at
-N <= 256, the annealing scenes, then N = 512. The analysis plan is docs/plans.md.
+N <= 256, N = 512, then the annealing scenes. The analysis plan is docs/plans.md.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
-from scenes import run_parts, scratch_output  # noqa: E402
+from scenes import parts_main  # noqa: E402
 
 GRID = sorted(p.stem for p in HERE.glob("paired_T*.toml"))
 ANNEAL = sorted(p.stem for p in HERE.glob("anneal_T*.toml"))
@@ -29,36 +28,25 @@ AT_512 = ("paired_T0", "paired_T0p2", "paired_T0p25", "paired_T0p35", "paired_T0
 JOBS = (
     [(name, n, 1) for n in (64, 128) for name in GRID]
     + [(name, 256, 1) for name in GRID]
-    + [(name, n, 1) for n in (64, 128) for name in ANNEAL]
     + [(name, 512, 2) for name in AT_512]
+    + [(name, n, 1) for n in (64, 128) for name in ANNEAL]
 )
-SMOKE_SIZES = {64: 6, 128: 8, 256: 10, 512: 12}
 
 
 def smoke(scene):
     """The same scene at tiny sizes and lengths, for the test suite."""
     return scene.replace(
-        sizes=tuple(SMOKE_SIZES[n] for n in scene.sizes),
+        sizes=tuple(smoke.sizes[n] for n in scene.sizes),
         samples=(2,) * len(scene.sizes),
         t_over_N=10.0,
     )
 
 
+smoke.sizes = {64: 6, 128: 8, 256: 10, 512: 12}
+
+
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--only", nargs="+", choices=GRID + ANNEAL, default=GRID + ANNEAL)
-    p.add_argument(
-        "--sizes", nargs="+", type=int, choices=sorted(SMOKE_SIZES), default=sorted(SMOKE_SIZES)
-    )
-    p.add_argument("--smoke", action="store_true", help="tiny sizes, into scratch")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default: results/)")
-    p.add_argument("--checkpoint-minutes", type=float, default=5.0)
-    args = p.parse_args(argv)
-    out = scratch_output(args.out, "temperature") if args.smoke else (args.out or HERE / "results")
-    jobs = [j for j in JOBS if j[0] in args.only and j[1] in args.sizes]
-    if args.smoke:
-        jobs = [(name, SMOKE_SIZES[n], splits) for name, n, splits in jobs]
-    return run_parts(HERE, jobs, out, smoke if args.smoke else None, args.checkpoint_minutes)
+    return parts_main(HERE, "temperature", JOBS, smoke, __doc__, argv)
 
 
 if __name__ == "__main__":

@@ -144,15 +144,24 @@ def _initial_means(ds, n):
     the off-band mean and the band density at t = 0 (both records of the same field, so
     the value does not depend on which band the scene's rule drew there), or None where
     the two are not recorded (or the file's scene cannot be read)."""
-    from jaxshear.files.io import scene_of
+    import tomllib
+
+    from jaxshear.core.lattice import lattice_of
 
     r = ds.sel(size=n)
     names = ("mean_density_per_sample", "band_density_per_sample")
     if not all(v in r for v in names):
         return None
-    try:
-        lat = scene_of(ds).model(int(n)).lattice
-    except (KeyError, ValueError, TypeError):
+    try:  # the lattice of size n, from the scene the file records (its TOML)
+        scene = tomllib.loads(str(ds.attrs["scene"]))
+        lat = lattice_of(
+            scene["lattice"],
+            scene["disorder"],
+            size=int(n),
+            branches=scene.get("branches", 2),
+            segments=scene.get("segments", 2),
+        )
+    except (KeyError, ValueError, TypeError, tomllib.TOMLDecodeError):
         return None
     off, band = (np.asarray(r[v].isel(point=0).values, np.float64) for v in names)
     b = lat.band_cells

@@ -336,6 +336,12 @@ class Model:
         return sum(o.width_of(self) for o in self.observables)
 
     @property
+    def step_record_width(self) -> int:
+        """Integers the time step records per sample and step (those of the observables
+        computed at the grid points only are measured by the host instead)."""
+        return sum(o.width_of(self) for o in self.observables if not o.at_points)
+
+    @property
     def value_width(self) -> int:
         """Values per sample and grid point, over all observables (a record's moments
         reduce to one value)."""

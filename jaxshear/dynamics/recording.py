@@ -81,17 +81,35 @@ class Recorder:
         self.running = {n: np.zeros((n_samples, *v), dtype=object) for n, v in self.shapes.items()}
         self.next_t = 0
 
-    def add(self, t0: int, n: int, records: dict) -> None:
-        """Take the records of steps t0 .. t0 + n - 1 (arrays (n_samples, >= n) of ints)."""
+    def add(self, t0: int, n: int, records: dict, at: dict | None = None) -> None:
+        """Take the records of steps t0 .. t0 + n - 1 (arrays (n_samples, >= n) of ints).
+        ``at``: records measured at step t0 only (arrays (n_samples, *shape)), zero at the
+        other steps: those of the observables computed at the grid points only, which the
+        time step does not record (a chunk that holds a grid point starts at it)."""
         if t0 != self.next_t:
             raise ValueError(f"records must arrive in order: expected t={self.next_t}, got {t0}")
         self.next_t = t0 + n
         if n == 0:
             return
+        at = at or {}
         lo, hi = np.searchsorted(self.grid, [t0, t0 + n])
         points = self.grid[lo:hi] - t0  # local indices of grid points in this chunk
         dtype = np.int64 if self.max_record * max(n, 1) < INT64_SAFE else object
         for name in self.names:
+            if name not in records:  # zero but at t0
+                first = np.asarray(at[name]) if name in at else None
+                if first is not None and name in self.missing and t0 == 0:
+                    first = np.zeros_like(first)
+                base = self.running[name]
+                if first is not None:
+                    base = base + first.astype(object)
+                if points.size:
+                    self.value[name][:, lo:hi] = 0
+                    if first is not None and points[0] == 0:
+                        self.value[name][:, lo] = first.astype(object)
+                    self.cumulative[name][:, lo:hi] = base[:, None]
+                self.running[name] = base
+                continue
             arr = np.asarray(records[name])[:, :n].astype(dtype)
             if name in self.missing and t0 == 0:
                 arr = arr.copy()

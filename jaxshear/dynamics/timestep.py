@@ -106,17 +106,15 @@ def records_of(
     model: Model, state: State, band: transfer.Band, band_sum, t=None, at_points=True
 ) -> dict:
     """The per-step records of the requested observables for band B_t of ``state`` at
-    step ``t`` (each observable's ``compute``). ``at_points=False``: the observables
-    computed at the recorded grid points only get zeros (the time step; the host measures
-    them at the grid points, :meth:`jaxshear.ensemble.hostloop._BatchRun.advance`)."""
+    step ``t`` (each observable's ``compute``). ``at_points=False``: without the
+    observables computed at the recorded grid points only (the time step; the host
+    measures them at the grid points, :meth:`jaxshear.ensemble.hostloop._BatchRun.advance`)."""
     step = Step(model, state.carry, band, band_sum, t=t, field=state.field)
-    out = {}
-    for o in model.observables:
-        if o.at_points and not at_points:
-            out[o.record] = jnp.zeros(o.record_shape_of(model), jnp.int64)
-        else:
-            out[o.record] = jnp.asarray(o.compute(step), jnp.int64)
-    return out
+    return {
+        o.record: jnp.asarray(o.compute(step), jnp.int64)
+        for o in model.observables
+        if at_points or not o.at_points
+    }
 
 
 def measure(model: Model, state: State, t=None, key=None):
@@ -144,8 +142,11 @@ def advance(
     """The state after the refresh at step ``t``, except the field (see
     :func:`refresh_field`): each carry's ``update`` (``new_levels``: the refreshed cells'
     fresh levels; ``old_sum``: their level sum before, the band's ``band_sum`` unless
-    the refresh zone is wider than the band)."""
-    step = Step(model, state.carry, band, band_sum, new_levels, t, old_sum=old_sum)
+    the refresh zone is wider than the band; the step's ``field``: the one B_t was found
+    in, before the refresh)."""
+    step = Step(
+        model, state.carry, band, band_sum, new_levels, t, old_sum=old_sum, field=state.field
+    )
     carry = {}
     for c in model.carries:
         carry.update(c.update(step))

@@ -353,8 +353,8 @@ class _BatchRun:
 
     def advance(self, stop: int, progress=None) -> None:
         """Run chunks until t == stop. The observables computed at the grid points only
-        (their records are zeros in the chunk) are measured on the state at every grid
-        point, which the chunks then end at: their record of that step."""
+        (the chunk does not record them) are measured on the state at every grid point,
+        which the chunks then end at: their record of that step, zero at the others."""
         kernels = self.ens._kernels()
         seed = jnp.asarray(self.ens.seed, jnp.int64)
         points = self.ens.model.point_records
@@ -373,11 +373,7 @@ class _BatchRun:
                 self.state, seed, self.ids, jnp.int64(self.t), jnp.int64(n)
             )
             out = {k: np.asarray(v) for k, v in out.items()}
-            if measured is not None:
-                for k, v in measured.items():
-                    out[k] = out[k].copy()
-                    out[k][:, 0] = v
-            self.recorder.add(self.t, n, out)
+            self.recorder.add(self.t, n, out, at=measured)
             self.t += n
             self.chunk_calls += 1
             if progress is not None:

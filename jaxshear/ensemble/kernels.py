@@ -22,11 +22,14 @@ SAMPLES = "samples"  # mesh axis name: samples are split over devices
 
 
 def _chunk_local(model: Model, chunk: int, state, seed, samples, t0, n):
-    """Advance a batch by n <= chunk steps from t0 (n is data). Records: (B, chunk)."""
+    """Advance a batch by n <= chunk steps from t0 (n is data). Records: (B, chunk), those
+    of the observables computed at the grid points only left out."""
     keys = jax.vmap(lambda s: rng.sample_key(seed, s))(samples)
+    points = model.point_records  # not recorded by the time step (the host measures them)
     buffers = {
         name: jnp.zeros((samples.shape[0], chunk, *shape), jnp.int64)
         for name, shape in model.record_shapes.items()
+        if name not in points
     }
 
     def body(i, carry):

@@ -164,7 +164,7 @@ def device_parts(model, chunk: int = 256) -> dict:
     if not lat.is_hierarchical:
         work += lat.length * lat.compact_width  # int8 choices of one sweep
     work += thermal_bytes(model)
-    records = 8 * chunk * model.record_width
+    records = 8 * chunk * model.step_record_width
     chunk_bytes = state_bytes(model) + records + work
     initial = 12 * _public_cells(lat) + lat.n_cells * item + 2 * pyramid_bytes(model) + small
     if dynamics.carries_reading_levels(model):  # e.g. the running total: the levels
@@ -221,7 +221,7 @@ def host_parts(
     levels0 = samples * (lat.n_cells + public) * 8 if initial_field else 0
     kept = recorders + result + grid + snapshots + levels0
     tables = TABLE_COPY_ENTRY * min(2, n_batches) * batch * points * n_rec
-    records = 4 * 8 * batch * chunk * n_rec
+    records = 4 * 8 * batch * chunk * model.step_record_width
     snapshot_copy = 0
     if snap_p:
         snapshot_copy = batch * lat.n_cells * item + 3 * 8 * min(batch, snap_q) * public

@@ -150,6 +150,8 @@ class Observable:
     only: the host measures the state at every grid point; the time step records 0), so
     its window averages are missing.
     lattices: the lattices it is defined on (None: every lattice, a new one too).
+    check(lattice): None, or a function that raises ValueError, in one line naming the
+    rule, for a lattice it is not defined on beyond its kind (disorder, width).
     bound(model): an upper bound of one step's record (None: the cells times the larger
     of the top level and the width).
     derived: variables derived from its mean. panel: where a figure draws it
@@ -170,6 +172,7 @@ class Observable:
     dims: tuple[Dim, ...] = ()
     missing_at_zero: bool = False
     lattices: tuple[str, ...] | None = None
+    check: Callable | None = None
     bound: Callable | None = None
     derived: tuple[Derived, ...] = ()
     first_step: Callable | None = None

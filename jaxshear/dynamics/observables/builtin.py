@@ -1,5 +1,5 @@
-"""The built-in observables: the paper's (Figs. 2-3), the two-time ones of aging and
-those of the band at finite temperature, in canonical order."""
+"""The built-in observables: the paper's (Figs. 2-3), the two-time ones of aging, those
+of the band at finite temperature and those of its walls, in canonical order."""
 
 from __future__ import annotations
 
@@ -44,6 +44,15 @@ from jaxshear.dynamics.observables.thermal import (
     free_energy_bits,
     free_energy_value,
     per_band_cell_density,
+)
+from jaxshear.dynamics.observables.walls import (
+    COUNT_DIMS,
+    OFFSET,
+    SIDE,
+    WALL_COUNTS,
+    _wall_density,
+    check_walls,
+    counts_value,
 )
 
 BUILTIN = (
@@ -274,6 +283,40 @@ THERMAL = (
         bound=lambda model: _free_energy_bound(model) * 2 ** free_energy_bits(model),
     ),
 )
-BUILTIN = BUILTIN + AGING + THERMAL
+WALLS = (
+    Observable(
+        "wall_density",
+        "mean density of the band's walls: the cells 1, 2 and 3 compact sites above "
+        "(plus) and below (minus) the band's site in each column (rows on the square "
+        "lattice, the column's own sites on the tilted one), and the lower side (weaker), "
+        "in the field the band was found in",
+        "1",
+        "text: the band sits in a canyon of low density between denser walls",
+        record="wall_sums",
+        compute=_wall_density,
+        value=density_of("band_cells"),
+        dims=(OFFSET, SIDE),
+        lattices=("square", "tilted"),
+        check=check_walls,
+    ),
+    Observable(
+        "wall_jumps",
+        "joint counts over the steps 1..t-1 of the wall density (of the previous band "
+        "B_(t-1) or of the band B_t, in the field B_t was drawn from: wall_density's "
+        "walls) in bins of width 1/32 and of the jumps of B_t (jump_rate's definition), "
+        "exact integers",
+        "1",
+        "text: the band jumps when a wall gets weaker",
+        record="wall_jump_counts",
+        compute=lambda step: step.carry["wall_counts"],
+        value=counts_value,
+        carries=(PREVIOUS_BAND, WALL_COUNTS),
+        dims=COUNT_DIMS,
+        lattices=("square", "tilted"),
+        check=check_walls,
+        at_points=True,
+    ),
+)
+BUILTIN = BUILTIN + AGING + THERMAL + WALLS
 NAMES = tuple(o.name for o in BUILTIN)  # the built-in observables
 DEFAULT = ("mean_density", "hamming_distance", "band_density")  # the paper's figures

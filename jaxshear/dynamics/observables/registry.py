@@ -127,6 +127,9 @@ def resolve(requested, lattice=None) -> tuple[Observable, ...]:
                 f"observables: {' and '.join(undefined)} {verb} not defined on the "
                 f"{lattice.kind} lattice ({why})"
             )
+        for o in found:
+            if o.check is not None:
+                o.check(lattice)
     dims: dict[str, Dim] = {}
     for o in found:
         if callable(o.dims):
@@ -139,6 +142,23 @@ def resolve(requested, lattice=None) -> tuple[Observable, ...]:
                 )
     carry_list(found)
     return tuple(found)
+
+
+def defined_on(lattice) -> tuple[str, ...]:
+    """The registered observables defined on ``lattice`` (its kind, disorder and width),
+    in canonical order: "every observable" of a model on that lattice."""
+
+    def defined(o: Observable) -> bool:
+        if o.lattices is not None and lattice.kind not in o.lattices:
+            return False
+        try:
+            if o.check is not None:
+                o.check(lattice)
+        except ValueError:
+            return False
+        return True
+
+    return tuple(o.name for o in _REGISTRY.values() if defined(o))
 
 
 def check_observables(requested, lattice=None) -> tuple[str, ...]:
