@@ -153,6 +153,12 @@ class Ensemble:
                     f"{first_sample + samples - 1}, got {missing.tolist()}"
                 )
         self.snap_ids = np.intersect1d(self.ids, snap_ids) if snaps.size else self.ids[:0]
+        self.last_refresh = record.snapshot_last_refresh
+        if self.last_refresh and not any(c.name == "refresh_times" for c in model.carries):
+            raise ValueError(
+                "snapshot_last_refresh: the model does not carry the cells' refresh times; "
+                "add an observable that reads them (age_distribution or persistence)"
+            )
         self.levels0 = None
         if initial_field is not None:
             self.levels0 = _initial_levels(model, initial_field, samples)
@@ -236,6 +242,8 @@ class Ensemble:
             out[f"rec.{k}"] = v
         for t, f in run.snapshots.items():
             out[f"snap.{t}"] = f
+        for t, f in run.refresh_snapshots.items():
+            out[f"lastref.{t}"] = f
         return out
 
     def import_batch(self, i: int, arrays: dict) -> None:
@@ -280,6 +288,8 @@ class Ensemble:
         for key, f in arrays.items():
             if key.startswith("snap."):
                 run.snapshots[int(key[5:])] = f
+            elif key.startswith("lastref."):
+                run.refresh_snapshots[int(key[8:])] = f
         self.runs[i] = run
 
     # --- results ------------------------------------------------------------------------
@@ -345,6 +355,7 @@ class _BatchRun:
         self.t = t
         self.chunk_calls = 0  # compiled chunks run (none for a zero-step run)
         self.snapshots: dict[int, np.ndarray] = {}
+        self.refresh_snapshots: dict[int, np.ndarray] = {}  # the last-refresh steps
         self.final: dict | None = None
 
     @property
@@ -382,6 +393,8 @@ class _BatchRun:
     def take_snapshot(self) -> None:
         rows = np.flatnonzero(np.isin(self.ids_np[: self.keep], self.ens.snap_ids))
         self.snapshots[self.t] = self.fields()[rows]
+        if self.ens.last_refresh:  # the carry's leaves have the sample axis first
+            self.refresh_snapshots[self.t] = np.asarray(self.state.carry["last_refresh"])[rows]
 
     def finish(self) -> None:
         """Measure the final field (t = steps) without refreshing it."""

@@ -200,12 +200,14 @@ def host_parts(
     snapshot_times: int = 0,
     snapshot_samples: int = 0,
     initial_field: bool = False,
+    last_refresh: bool = False,
 ) -> tuple[int, int]:
     """(kept, transient) host bytes of one size's run, before the safety factor: what
     stays allocated once the size is finished (its recorders, its result, its snapshots,
     the initial levels of a given initial_field), and the largest extra allocation while
     it runs and is assembled (a chunk's records, a snapshot's copy of a batch's field,
-    two batches' recorder copies)."""
+    two batches' recorder copies); ``last_refresh``: the snapshots' last-refresh steps
+    too (int32, internal and public)."""
     lat, item = model.lattice, _item(model)
     samples, batch, points = int(samples), int(batch), int(points)
     n_rec = model.record_width  # record entries (moments included)
@@ -218,6 +220,8 @@ def host_parts(
     public = _public_cells(lat)
     snap_q, snap_p = min(int(snapshot_samples), samples), int(snapshot_times)
     snapshots = snap_q * snap_p * (lat.n_cells * item + public * 8)
+    if last_refresh:
+        snapshots += snap_q * snap_p * (lat.n_cells + public) * 4
     levels0 = samples * (lat.n_cells + public) * 8 if initial_field else 0
     kept = recorders + result + grid + snapshots + levels0
     tables = TABLE_COPY_ENTRY * min(2, n_batches) * batch * points * n_rec
@@ -271,9 +275,13 @@ def dataset_bytes(
     return math.ceil(HOST_SAFETY * total)
 
 
-def snapshot_bytes(model, snapshot_times: int, snapshot_samples: int) -> int:
-    """Float64 public-layout bytes of one size's snapshots."""
-    return int(snapshot_times) * int(snapshot_samples) * _public_cells(model.lattice) * 8
+def snapshot_bytes(
+    model, snapshot_times: int, snapshot_samples: int, last_refresh: bool = False
+) -> int:
+    """Float64 public-layout bytes of one size's snapshots (and int32 last-refresh steps
+    beside them, with ``last_refresh``)."""
+    per_cell = 8 + (4 if last_refresh else 0)
+    return int(snapshot_times) * int(snapshot_samples) * _public_cells(model.lattice) * per_cell
 
 
 # --- what the machine has --------------------------------------------------------------

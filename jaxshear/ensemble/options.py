@@ -32,6 +32,9 @@ class Record:
     up to linear_until, then points_per_decade per decade, and the last step).
     snapshot_steps: steps t at which the field (after t refreshes) is saved.
     snapshot_samples: the sample indices whose snapshots are kept (None: all).
+    snapshot_last_refresh: beside each snapshot, the step of each cell's last refresh
+    (-1: never refreshed); the model must carry the refresh times (an observable that
+    reads them: ``age_distribution`` or ``persistence``).
     final: also return the final field's levels and level sums.
     """
 
@@ -39,6 +42,7 @@ class Record:
     points_per_decade: int = 10
     snapshot_steps: tuple[int, ...] = ()
     snapshot_samples: tuple[int, ...] | None = None
+    snapshot_last_refresh: bool = False
     final: bool = False
 
     def __post_init__(self) -> None:
@@ -51,6 +55,10 @@ class Record:
             set_(self, "snapshot_samples", _int_tuple("snapshot_samples", self.snapshot_samples))
         if not isinstance(self.final, bool):
             raise TypeError(f"final must be True or False, got {self.final!r}")
+        if not isinstance(self.snapshot_last_refresh, bool):
+            raise TypeError(
+                f"snapshot_last_refresh must be True or False, got {self.snapshot_last_refresh!r}"
+            )
 
 
 @dataclasses.dataclass(frozen=True)

@@ -22,7 +22,9 @@ class EnsembleResult:
     Hamming distance at t = 0); dims are the observable's extra dimensions, if any.
     samples: (S,) sample indices. snapshot_t: (P,) steps of the snapshots; snapshots:
     (Q, P, *public_shape) float64 densities of the Q samples ``snapshot_samples``, NaN off
-    the lattice (None if none were asked). final_levels / final_total: the final field as
+    the lattice (None if none were asked); last_refresh: beside them, int32, the step of
+    each cell's last refresh, -1 for a cell never refreshed and -2 off the lattice (None
+    unless asked). final_levels / final_total: the final field as
     integer levels in the public layout (-1 off the lattice) and its level sum, if asked.
     info: what produced the result: the model's description (:meth:`Model.describe`:
     every parameter), the seed and steps, and where it ran.
@@ -38,13 +40,16 @@ class EnsembleResult:
     info: dict
     final_levels: np.ndarray | None = None
     final_total: np.ndarray | None = None
+    last_refresh: np.ndarray | None = None
 
     def concatenate(self, others) -> EnsembleResult:
         """This result and ``others`` (later samples of the same ensemble) as one."""
         parts = [self, *others]
-        snaps = None
+        snaps = refreshed = None
         if self.snapshots is not None:
             snaps = np.concatenate([p.snapshots for p in parts])
+        if self.last_refresh is not None:
+            refreshed = np.concatenate([p.last_refresh for p in parts])
         return dataclasses.replace(
             self,
             values={k: np.concatenate([p.values[k] for p in parts]) for k in self.values},
@@ -52,6 +57,7 @@ class EnsembleResult:
             samples=np.concatenate([p.samples for p in parts]),
             snapshot_samples=np.concatenate([p.snapshot_samples for p in parts]),
             snapshots=snaps,
+            last_refresh=refreshed,
         )
 
     def mean(self, name: str, window: bool = False) -> np.ndarray:
@@ -119,9 +125,12 @@ def assemble(ens, runs, return_final) -> EnsembleResult:
     def density(stored):
         return lat.to_public(model.values_of(model.decode(np.asarray(stored))))
 
-    snapshots = None
+    snapshots = last_refresh = None
     if ens.snaps.size:
-        snapshots = np.full((ens.snap_ids.size, ens.snaps.size, *lat.public_shape), np.nan)
+        shape = (ens.snap_ids.size, ens.snaps.size, *lat.public_shape)
+        snapshots = np.full(shape, np.nan)
+        if ens.last_refresh:
+            last_refresh = np.full(shape, -2, np.int32)
         for run in runs:
             if run is None:
                 continue
@@ -129,6 +138,9 @@ def assemble(ens, runs, return_final) -> EnsembleResult:
             for j, t in enumerate(ens.snaps.tolist()):
                 if t in run.snapshots:
                     snapshots[mine, j] = density(run.snapshots[t])
+                if last_refresh is not None and t in run.refresh_snapshots:
+                    steps = lat.to_public(run.refresh_snapshots[t], fill=-2)
+                    last_refresh[mine, j] = steps.astype(np.int32)
     final_levels = final_total = None
     if return_final:
         final_levels = np.concatenate(
@@ -162,4 +174,5 @@ def assemble(ens, runs, return_final) -> EnsembleResult:
         info=info,
         final_levels=final_levels,
         final_total=final_total,
+        last_refresh=last_refresh,
     )

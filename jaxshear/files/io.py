@@ -215,6 +215,17 @@ def to_dataset(scene: Scene, results: dict, extra_attrs: dict | None = None) -> 
                 "units": "1",
             },
         )
+        if r.last_refresh is not None:
+            ds[f"last_refresh_N{n}"] = xr.DataArray(
+                r.last_refresh.astype(np.int32),
+                dims=dims,
+                coords=snap_coords,
+                attrs={
+                    "long_name": f"step of each cell's last refresh at the snapshot's t (size "
+                    f"{n}): the refreshes of steps 0..t-1; -1 never refreshed, -2 off the lattice",
+                    "units": "1",
+                },
+            )
     ds.attrs.update(provenance(scene))
     if extra_attrs:
         ds.attrs.update(extra_attrs)
@@ -264,6 +275,7 @@ def _result(ds, n, grid, values, window, ids, steps):
     from jaxshear.ensemble.results import EnsembleResult
 
     snaps = ds.get(f"snapshots_N{n}")
+    refreshed = ds.get(f"last_refresh_N{n}")
     return EnsembleResult(
         t=grid,
         values=values,
@@ -277,6 +289,7 @@ def _result(ds, n, grid, values, window, ids, steps):
         else ids[:0],
         snapshots=None if snaps is None else snaps.values.astype(np.float64),
         info={"steps": steps},
+        last_refresh=None if refreshed is None else refreshed.values.astype(np.int32),
     )
 
 

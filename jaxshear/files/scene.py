@@ -211,6 +211,15 @@ class Scene:
             for i in self.snapshots.samples:
                 if i >= s and self.snapshots.steps_for(n):
                     _fail("snapshots.samples", f"must be < samples ({s}) for size {n}", i)
+        if self.snapshots.last_refresh and not any(
+            c.name == "refresh_times" for c in first.carries
+        ):
+            _fail(
+                "snapshots.last_refresh",
+                "needs the cells' refresh times: add age_distribution or persistence to the "
+                "observables",
+                True,
+            )
 
     @staticmethod
     def _per_size(field, value, minimum, sizes):
@@ -269,6 +278,8 @@ class Scene:
                 }
             elif isinstance(v, tuple):
                 v = list(v)
+            if f.name == "snapshots" and not v["last_refresh"]:
+                del v["last_refresh"]  # (the density snapshots only: scenes read as before)
             out[f.name] = v
         return out
 

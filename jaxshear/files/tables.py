@@ -73,11 +73,13 @@ class Grid:
 
 @dataclasses.dataclass(frozen=True)
 class Snapshots:
-    """Density snapshots: at ``steps`` or at ``t_over_N`` values, of ``samples``."""
+    """Density snapshots: at ``steps`` or at ``t_over_N`` values, of ``samples``; with
+    ``last_refresh``, beside each the step of every cell's last refresh (-1: never)."""
 
     steps: tuple[int, ...] = ()
     t_over_N: tuple[float, ...] = ()  # (the physicist's name, as in the paper)
     samples: tuple[int, ...] = (0,)
+    last_refresh: bool = False
 
     def __post_init__(self):
         steps = tuple(
@@ -100,6 +102,8 @@ class Snapshots:
             )
         if len(set(samples)) != len(samples):
             _fail("snapshots.samples", "must not repeat", samples)
+        if not isinstance(self.last_refresh, bool):
+            _fail("snapshots.last_refresh", "must be true or false", self.last_refresh)
         object.__setattr__(self, "steps", steps)
         object.__setattr__(self, "t_over_N", tn)
         object.__setattr__(self, "samples", samples)

@@ -68,25 +68,32 @@ def _budgets(memory_budget, devices):
     return host, dev, memory.RUNTIME_BYTES, words, dev_words or words
 
 
-def _accumulate(acc, model, count, points, kept, transient, snap_t, snap_q) -> dict:
+def _accumulate(acc, model, count, points, kept, transient, snap_t, snap_q, last_refresh) -> dict:
     """The host memory of the sizes planned so far, with one more size."""
     return {
         "kept": acc["kept"] + kept,
         "transient": max(acc["transient"], transient),
         "samples": max(acc["samples"], count),
         "points": max(acc["points"], points),
-        "snapshots": acc["snapshots"] + memory.snapshot_bytes(model, snap_t, snap_q),
+        "snapshots": acc["snapshots"] + memory.snapshot_bytes(model, snap_t, snap_q, last_refresh),
         "sizes": acc["sizes"] + 1,
     }
 
 
-def _host_estimate(acc, model, count, batch, points, chunk, snap_t, snap_q, n_obs):
+def _host_estimate(acc, model, count, batch, points, chunk, snap_t, snap_q, n_obs, last_refresh):
     """(kept, transient, total) host bytes of this size, the total for the run so far
     with this size: every size's records and results stay until the Dataset is built."""
     kept, transient = memory.host_parts(
-        model, count, batch, points, chunk=chunk, snapshot_times=snap_t, snapshot_samples=snap_q
+        model,
+        count,
+        batch,
+        points,
+        chunk=chunk,
+        snapshot_times=snap_t,
+        snapshot_samples=snap_q,
+        last_refresh=last_refresh,
     )
-    new = _accumulate(acc, model, count, points, kept, transient, snap_t, snap_q)
+    new = _accumulate(acc, model, count, points, kept, transient, snap_t, snap_q, last_refresh)
     data = memory.dataset_bytes(
         new["sizes"], new["samples"], new["points"], n_obs, new["snapshots"]
     )
@@ -134,7 +141,16 @@ def plan(
         default = (batches or {}).get(n) or auto_batch(model, count, n_dev, chunk, None, cache)
         batch = min(batch_size or default, count)
         host = _host_estimate(
-            acc, model, count, batch, points, chunk, snap_t, snap_q, model.value_width
+            acc,
+            model,
+            count,
+            batch,
+            points,
+            chunk,
+            snap_t,
+            snap_q,
+            model.value_width,
+            scene.snapshots.last_refresh,
         )[2]
         if host_budget is not None and host + compiled > host_budget:
             raise RunError(
@@ -177,7 +193,16 @@ def plan(
             model, batch, chunk, n_used, kept_samples=_waiting(model, count - batch)
         )
         kept, transient, host = _host_estimate(
-            acc, model, count, batch, points, chunk, snap_t, snap_q, model.value_width
+            acc,
+            model,
+            count,
+            batch,
+            points,
+            chunk,
+            snap_t,
+            snap_q,
+            model.value_width,
+            scene.snapshots.last_refresh,
         )
         if host_budget is not None:
             need = host + compiled + (n_used * device + kept_states if shared else 0)
@@ -191,7 +216,9 @@ def plan(
                     f"size {n} needs about {human_bytes(device)} of device memory per device "
                     f"(batches of {batch}), more than {dev_words}; {HINT}"
                 )
-        acc = _accumulate(acc, model, count, points, kept, transient, snap_t, snap_q)
+        acc = _accumulate(
+            acc, model, count, points, kept, transient, snap_t, snap_q, scene.snapshots.last_refresh
+        )
         out.append(
             {
                 "size": n,

@@ -254,6 +254,7 @@ class _Run:
             points_per_decade=s.grid.points_per_decade,
             snapshot_steps=s.snapshots.steps_for(p["size"]),
             snapshot_samples=[i for i in s.snapshots.samples if first <= i < first + count],
+            snapshot_last_refresh=s.snapshots.last_refresh,
         )
         return Ensemble(
             s.model(p["size"]),
