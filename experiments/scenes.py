@@ -29,6 +29,8 @@ COMMITTED = (
     ROOT / "experiments" / "hierarchical" / "results",
     ROOT / "experiments" / "aging" / "results",
     ROOT / "experiments" / "temperature" / "results",
+    ROOT / "experiments" / "jumps" / "results",
+    ROOT / "experiments" / "ages" / "results",
 )
 
 
