@@ -163,7 +163,8 @@ def _initial_means(ds, n):
         )
     except (KeyError, ValueError, TypeError, tomllib.TOMLDecodeError):
         return None
-    off, band = (np.asarray(r[v].isel(point=0).values, np.float64) for v in names)
+    count = int(r["n_samples"]) if "n_samples" in r else None  # (beyond it: padding)
+    off, band = (np.asarray(r[v].isel(point=0).values[:count], np.float64) for v in names)
     b = lat.band_cells
     return (off * (lat.n_cells - b) + band * b) / lat.n_cells
 
