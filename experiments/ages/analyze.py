@@ -1,0 +1,273 @@
+"""Where the old cells are (issue 28, study 5), by the plan of docs/plans.md (section 5):
+the cells never refreshed, from the last-refresh snapshots: their clusters against cells
+placed at random, their densities against the initial law (a cell never refreshed still
+holds its initial density), the correlation of age and density, and the canyon of
+density and of age around the band against the shuffled-field null.
+
+python experiments/ages/analyze.py               # docs/ages/README.md
+python experiments/ages/analyze.py --results DIR --docs DIR
+
+Every number on the page is computed here from ``results/ages_N*.nc``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import jaxshear
+from jaxshear import analysis as A
+from jaxshear.analysis.report import CANNOT_DECIDE, NOT_SUPPORTED, SUPPORTED
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+PLACEMENTS = 100  # random placements of the same number of cells: the cluster null
+SEED = 28
+SHUFFLES = 4
+SIG = 3.0
+
+
+def load(results: Path):
+    out = {}
+    for path in sorted(results.glob("ages_N*.nc")):
+        ds = jaxshear.open_result(path)
+        if ds.attrs.get("partial"):
+            raise SystemExit(f"{path} is a partial result: finish run_all.py first")
+        for n in ds["size"].values:
+            out[int(n)] = ds
+    if not out:
+        raise SystemExit(f"{results}: no ages_N*.nc: run run_all.py first")
+    return dict(sorted(out.items()))
+
+
+def snapshots(ds, n):
+    """(steps of the snapshots, densities (q, p, L, W), last-refresh steps (q, p, L, W))."""
+    t = ds[f"snapshot_t_N{n}"].values
+    return t, ds[f"snapshots_N{n}"].values.astype(float), ds[f"last_refresh_N{n}"].values
+
+
+def clusters(mask):
+    """Sizes of the 4-neighbour clusters of True cells, periodic in y (axis 1), open in x."""
+    length, width = mask.shape
+    label = -np.ones(mask.shape, np.int64)
+    sizes = []
+    for x0, y0 in zip(*np.nonzero(mask), strict=True):
+        if label[x0, y0] >= 0:
+            continue
+        k = len(sizes)
+        stack, count = [(x0, y0)], 0
+        label[x0, y0] = k
+        while stack:
+            x, y = stack.pop()
+            count += 1
+            for nx, ny in ((x - 1, y), (x + 1, y), (x, (y - 1) % width), (x, (y + 1) % width)):
+                if 0 <= nx < length and mask[nx, ny] and label[nx, ny] < 0:
+                    label[nx, ny] = k
+                    stack.append((nx, ny))
+        sizes.append(count)
+    return np.array(sizes, np.int64)
+
+
+def cluster_test(mask, rng):
+    """(largest, mean size) of the clusters of ``mask`` and of PLACEMENTS random placements
+    of the same number of cells."""
+    sizes = clusters(mask)
+    k = int(mask.sum())
+    null = []
+    for _ in range(PLACEMENTS):
+        m = np.zeros(mask.size, bool)
+        m[rng.choice(mask.size, k, replace=False)] = True
+        s = clusters(m.reshape(mask.shape))
+        null.append((s.max() if s.size else 0, s.mean() if s.size else 0.0))
+    return (sizes.max() if sizes.size else 0, sizes.mean() if sizes.size else 0.0), np.array(null)
+
+
+def spearman(a, b):
+    ra = np.argsort(np.argsort(a)).astype(float)
+    rb = np.argsort(np.argsort(b)).astype(float)
+    return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def analyse(runs):
+    rng = np.random.default_rng(SEED)
+    out = {}
+    for n, ds in runs.items():
+        t, rho, last = snapshots(ds, n)
+        for j, step in enumerate(t):
+            never = last[:, j] == -1
+            frac = float(never.mean())
+            tests = [cluster_test(never[q], rng) for q in range(never.shape[0])]
+            data = np.array([d for d, _ in tests])
+            null = np.concatenate([nl for _, nl in tests])
+            beyond = [bool(d[0] > nl[:, 0].max() or d[1] > nl[:, 1].max()) for d, nl in tests]
+            within = [
+                bool(d[0] <= np.quantile(nl[:, 0], 0.95) and d[1] <= np.quantile(nl[:, 1], 0.95))
+                for d, nl in tests
+            ]
+            dens = rho[:, j][never]
+            q = 1.0 - frac  # the quantile of the initial law above which a fraction f lies
+            below = np.array(
+                [np.mean(rho[s, j][never[s]] < q) for s in range(never.shape[0]) if never[s].any()]
+            )
+            age = np.where(last[:, j] >= 0, step - last[:, j], step)
+            corr = np.array(
+                [spearman(age[s].ravel(), rho[s, j].ravel()) for s in range(age.shape[0])]
+            )
+            profiles = []
+            for s in range(rho.shape[0]):
+                band = jaxshear.find_band(rho[s, j], "square", "site")
+                off, dprof = A.band_profile(rho[s, j], band.rows)
+                _, aprof = A.band_profile(age[s].astype(float), band.rows)
+                profiles.append((off, dprof, aprof))
+            canyon = A.shuffled_field_null(rho[:, j], shuffles=SHUFFLES, seed=SEED)
+            out[(n, int(step))] = {
+                "fraction": frac,
+                "never_per_sample": never.reshape(never.shape[0], -1).sum(1),
+                "clusters": (data, null, beyond, within),
+                "density": (float(dens.mean()) if dens.size else np.nan, dens.size),
+                "ks": _ks_uniform(dens),
+                "below": A.mean_sem(below) if below.size > 1 else (np.nan, np.nan),
+                "corr": A.mean_sem(corr),
+                "profiles": profiles,
+                "canyon": canyon,
+            }
+    return out
+
+
+def _ks_uniform(x):
+    """The Kolmogorov-Smirnov distance of ``x`` to the uniform law on [0, 1)."""
+    if x.size == 0:
+        return np.nan
+    x = np.sort(x)
+    k = np.arange(1, x.size + 1) / x.size
+    return float(max(np.max(k - x), np.max(x - (k - 1 / x.size))))
+
+
+def findings(r):
+    F = []
+    rows, regions, isolated = [], 0, 0
+    for (n, t), v in r.items():
+        data, null, beyond, within = v["clusters"]
+        regions += sum(beyond)
+        isolated += sum(within)
+        rows.append(
+            f"N = {n}, t = {t / n:g} N: never refreshed {v['fraction']:.3g}; largest cluster "
+            f"{data[:, 0].mean():.3g} (null {null[:, 0].mean():.3g}, max {null[:, 0].max():.0f}), "
+            f"mean size {data[:, 1].mean():.3g} (null {null[:, 1].mean():.3g}); beyond every "
+            f"placement in {sum(beyond)} of {len(beyond)} samples"
+        )
+    total = sum(len(v["clusters"][2]) for v in r.values())
+    verdict = (
+        SUPPORTED if regions == total else NOT_SUPPORTED if isolated == total else CANNOT_DECIDE
+    )
+    F.append(
+        A.Finding(
+            "The cells never refreshed form regions, not isolated cells (4-neighbour clusters "
+            f"against {PLACEMENTS} random placements of as many cells)",
+            "; ".join(rows),
+            verdict,
+        )
+    )
+    rows, dense = [], []
+    for (n, t), v in r.items():
+        m, e = v["below"]
+        rows.append(
+            f"N = {n}, t = {t / n:g} N: mean density {v['density'][0]:.3g} over "
+            f"{v['density'][1]} cells, KS distance to the initial law {v['ks']:.3g}, "
+            f"fraction below the law's {1 - v['fraction']:.3g} quantile {A.fmt(m, e)}"
+        )
+        dense.append(np.isfinite(e) and abs(m) <= SIG * e)
+    verdict = SUPPORTED if all(dense) else NOT_SUPPORTED if not any(dense) else CANNOT_DECIDE
+    F.append(
+        A.Finding(
+            "The cells never refreshed are just the initially densest cells (every one of "
+            "them above the initial law's quantile of their fraction)",
+            "; ".join(rows),
+            verdict,
+            "a cell never refreshed holds its initial density",
+        )
+    )
+    rows, pos = [], []
+    for (n, t), v in r.items():
+        m, e = v["corr"]
+        rows.append(f"N = {n}, t = {t / n:g} N: {A.fmt(m, e)}")
+        pos.append(m - SIG * e > 0)
+    F.append(
+        A.Finding(
+            "Older cells are denser (Spearman correlation of age and density over the cells, "
+            "per sample)",
+            "; ".join(rows),
+            SUPPORTED if all(pos) else CANNOT_DECIDE if any(pos) else NOT_SUPPORTED,
+        )
+    )
+    rows, above = [], []
+    for (n, t), v in r.items():
+        c = v["canyon"]
+        rows.append(
+            f"N = {n}, t = {t / n:g} N: near - far excess {A.fmt(c.excess, c.excess_err)} "
+            f"against {A.fmt(c.null, c.null_err)} in shuffled fields (z = {c.z:.2g})"
+        )
+        above.append(c.z >= SIG)
+    F.append(
+        A.Finding(
+            "The band sits in a canyon of density beyond what a minimal path selects",
+            "; ".join(rows),
+            SUPPORTED if all(above) else CANNOT_DECIDE if any(above) else NOT_SUPPORTED,
+        )
+    )
+    return F
+
+
+def write_page(r, docs: Path, results: Path) -> Path:
+    lines = [
+        "# Where the old cells are",
+        "",
+        "Written by `experiments/ages/analyze.py` from `experiments/ages/results/` by the "
+        "plan committed before the runs ([docs/plans.md](../plans.md), section 5). Do not "
+        "edit by hand.",
+        "",
+        A.findings_block(findings(r)),
+        "",
+        "## Profiles around the band (mean over the snapshot samples)",
+        "",
+        "| N | t/N | offset | density | age / t |",
+        "|---|---|---|---|---|",
+    ]
+    for (n, t), v in r.items():
+        off = v["profiles"][0][0]
+        dens = np.mean([p[1] for p in v["profiles"]], axis=0)
+        age = np.mean([p[2] for p in v["profiles"]], axis=0) / t
+        for k in (0, 1, 2, 3, 5, 10, 20):
+            i = int(np.flatnonzero(off == k)[0])
+            lines.append(f"| {n} | {t / n:g} | {k} | {dens[i]:.4g} | {age[i]:.3g} |")
+    timings = results / "timings.json"
+    if timings.exists():
+        log = [e for e in json.loads(timings.read_text()) if not e["smoke"]]
+        cpus = sorted({f"{e['cpu']['cpu_model']} ({e['cpu']['xla_cpu_isa']})" for e in log})
+        lines += [
+            "",
+            f"Runs: {len(log)} parts, {sum(e['wall_s'] for e in log) / 60:.1f} minutes "
+            f"(results/timings.json), on {', '.join(cpus)}.",
+        ]
+    docs.mkdir(parents=True, exist_ok=True)
+    path = docs / "README.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--results", type=Path, default=HERE / "results")
+    p.add_argument("--docs", type=Path, default=ROOT / "docs" / "ages")
+    args = p.parse_args(argv)
+    path = write_page(analyse(load(args.results)), args.docs, args.results)
+    print(path.read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
