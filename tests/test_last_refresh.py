@@ -19,7 +19,10 @@ from jaxshear.runs.runner import Checkpointing, run
 BITS = 20
 
 
-@pytest.mark.parametrize(("lattice", "width"), [("square", 6), ("tilted", 8)])
+@pytest.mark.parametrize(
+    ("lattice", "width"),
+    [("square", 6), pytest.param("tilted", 8, marks=pytest.mark.extended)],
+)
 def test_last_refresh_snapshots_match_the_numpy_dynamics(lattice, width):
     length, seed, steps, snaps = 7, 4, 60, (0, 1, 17, 60)
     lat = Lattice(lattice, "site", length, width)
@@ -72,6 +75,7 @@ last_refresh = true
 KW = {"execution": jaxshear.Execution(batch_size=2, chunk=16)}
 
 
+@pytest.mark.extended  # 8 s; the default pass checks the values against NumPy above
 def test_last_refresh_snapshots_go_through_files_resume_and_merge(tmp_path):
     scene = jaxshear.Scene.from_toml_string(SCENE)
     assert "last_refresh = true" in scene.to_toml()

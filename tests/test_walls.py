@@ -44,7 +44,10 @@ def bin_of(sums, length):
     return f(sums).astype(int)
 
 
-@pytest.mark.parametrize(("lattice", "width"), [("square", 8), ("tilted", 14)])
+@pytest.mark.parametrize(
+    ("lattice", "width"),
+    [("square", 8), pytest.param("tilted", 14, marks=pytest.mark.extended)],  # tilted: 4 s
+)
 def test_walls_and_their_jump_counts_match_the_numpy_dynamics(lattice, width):
     length, seed, steps = 9, 3, 80
     lat = Lattice(lattice, "site", length, width)
