@@ -290,24 +290,98 @@ def merge_parts(scene: jaxshear.Scene, out: Path, log=print) -> bool:
     return True
 
 
-def parts_main(folder: Path, study: str, jobs, smoke, doc: str, argv=None) -> int:
-    """The command line of a study run in parts: ``--only`` scenes, ``--sizes`` sizes,
-    ``--smoke`` (``smoke``: (scene) -> the scene at tiny sizes, and a dict from each
-    size to its tiny one, ``smoke.sizes``), ``--out`` and ``--checkpoint-minutes``."""
+def parts_main(
+    folder: Path, study: str, jobs, smoke, doc: str, argv=None, whole=(), whole_smoke=None
+) -> int:
+    """The command line of a study run in parts: ``--only`` scenes, ``--sizes`` (of the
+    parts), ``--smoke`` (``smoke``: (scene) -> the scene at tiny sizes, with a dict from
+    each size to its tiny one, ``smoke.sizes``), ``--out`` and ``--checkpoint-minutes``.
+    ``whole``: scenes of the study run whole (:func:`run_scenes`, ``whole_smoke`` their
+    smoke), before the parts."""
     import argparse
 
-    names = sorted({j[0] for j in jobs})
+    names = [*whole, *sorted({j[0] for j in jobs})]
     sizes = sorted({j[1] for j in jobs})
     p = argparse.ArgumentParser(description=doc.splitlines()[0])
     p.add_argument("--only", nargs="+", choices=names, default=names)
-    p.add_argument("--sizes", nargs="+", type=int, choices=sizes, default=sizes)
+    p.add_argument(
+        "--sizes",
+        nargs="+",
+        type=int,
+        choices=sizes,
+        default=sizes,
+        help="the parts of these sizes only",
+    )
     p.add_argument("--smoke", action="store_true", help="tiny sizes, into scratch")
     p.add_argument("--out", type=Path, default=None, help="output folder (default: results/)")
     p.add_argument("--checkpoint-minutes", type=float, default=5.0)
     args = p.parse_args(argv)
     jaxshear.use_cpu_cores()
     out = scratch_output(args.out, study) if args.smoke else (args.out or folder / "results")
+    status = 0
+    if any(n in whole for n in args.only):
+        status = run_scenes(
+            folder,
+            [n for n in args.only if n in whole],
+            out,
+            whole_smoke if args.smoke else None,
+            args.checkpoint_minutes,
+        )
     chosen = [j for j in jobs if j[0] in args.only and j[1] in args.sizes]
     if args.smoke:
         chosen = [(name, smoke.sizes[n], splits) for name, n, splits in chosen]
-    return run_parts(folder, chosen, out, smoke if args.smoke else None, args.checkpoint_minutes)
+    if chosen:
+        status = max(
+            status,
+            run_parts(folder, chosen, out, smoke if args.smoke else None, args.checkpoint_minutes),
+        )
+    return status
+
+
+# --- the pages of the studies ------------------------------------------------------------
+
+
+def timings_line(results: Path, prefixes: tuple[str, ...] = ("",)) -> str:
+    """One sentence on the wall time of the finished (not smoke) parts of the scenes whose
+    names start with one of ``prefixes``, from ``RESULTS/timings.json``, and the CPUs
+    they ran on ("" when there is no such part)."""
+    path = Path(results) / "timings.json"
+    if not path.exists():
+        return ""
+    log = [
+        e
+        for e in json.loads(path.read_text())
+        if not e["smoke"] and str(e["scene"]).startswith(prefixes) and "cpu" in e
+    ]
+    if not log:
+        return ""
+    cpus = sorted({f"{e['cpu']['cpu_model']} ({e['cpu']['xla_cpu_isa']})" for e in log})
+    minutes = sum(e["wall_s"] for e in log) / 60
+    return (
+        f"Runs: {len(log)} parts, {minutes:.1f} minutes of wall time (results/timings.json), "
+        f"on {', '.join(cpus)}."
+    )
+
+
+def write_page(docs: Path, name: str, lines) -> Path:
+    """Write a study's machine-written page ``DOCS/NAME`` and return its path."""
+    docs = Path(docs)
+    docs.mkdir(parents=True, exist_ok=True)
+    path = docs / name
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def page_main(doc: str, results: Path, docs: Path, make, argv=None) -> int:
+    """The command line of a study's analysis: ``--results`` and ``--docs`` (defaults
+    ``results`` and ``docs``); ``make(results, docs)`` writes the page and returns its
+    path, which is then printed."""
+    import argparse
+
+    p = argparse.ArgumentParser(description=doc.splitlines()[0])
+    p.add_argument("--results", type=Path, default=results)
+    p.add_argument("--docs", type=Path, default=docs)
+    args = p.parse_args(argv)
+    path = make(args.results, args.docs)
+    print(Path(path).read_text())
+    return 0

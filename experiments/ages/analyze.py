@@ -12,8 +12,6 @@ Every number on the page is computed here from ``results/ages_N*.nc``.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -25,6 +23,10 @@ from jaxshear.analysis.report import CANNOT_DECIDE, NOT_SUPPORTED, SUPPORTED
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
+sys.path.insert(0, str(HERE.parent))
+import scenes  # noqa: E402  (the shared helpers of the experiments)
+from scenes import timings_line  # noqa: E402
+
 PLACEMENTS = 100  # random placements of the same number of cells: the cluster null
 SEED = 28
 SHUFFLES = 4
@@ -244,29 +246,15 @@ def write_page(r, docs: Path, results: Path) -> Path:
         for k in (0, 1, 2, 3, 5, 10, 20):
             i = int(np.flatnonzero(off == k)[0])
             lines.append(f"| {n} | {t / n:g} | {k} | {dens[i]:.4g} | {age[i]:.3g} |")
-    timings = results / "timings.json"
-    if timings.exists():
-        log = [e for e in json.loads(timings.read_text()) if not e["smoke"]]
-        cpus = sorted({f"{e['cpu']['cpu_model']} ({e['cpu']['xla_cpu_isa']})" for e in log})
-        lines += [
-            "",
-            f"Runs: {len(log)} parts, {sum(e['wall_s'] for e in log) / 60:.1f} minutes "
-            f"(results/timings.json), on {', '.join(cpus)}.",
-        ]
-    docs.mkdir(parents=True, exist_ok=True)
-    path = docs / "README.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    lines += ["", timings_line(results, ("ages_",))]
+    return scenes.write_page(docs, "README.md", lines)
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--results", type=Path, default=HERE / "results")
-    p.add_argument("--docs", type=Path, default=ROOT / "docs" / "ages")
-    args = p.parse_args(argv)
-    path = write_page(analyse(load(args.results)), args.docs, args.results)
-    print(path.read_text())
-    return 0
+    def make(results, docs):
+        return write_page(analyse(load(results)), docs, results)
+
+    return scenes.page_main(__doc__, HERE / "results", ROOT / "docs" / "ages", make, argv)
 
 
 if __name__ == "__main__":

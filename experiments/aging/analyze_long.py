@@ -13,9 +13,7 @@ the local exponents; every number on the page is computed here.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
 import math
 import sys
 from pathlib import Path
@@ -24,7 +22,10 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent))
 import analyze as short  # noqa: E402  (the mu estimator and collapse tests of the aging page)
+import scenes  # noqa: E402  (the shared helpers of the experiments)
+from scenes import timings_line  # noqa: E402
 
 from jaxshear import analysis as A  # noqa: E402
 from jaxshear.analysis.report import CANNOT_DECIDE, NOT_SUPPORTED, SUPPORTED  # noqa: E402
@@ -277,34 +278,15 @@ def write_page(r, docs: Path, results: Path) -> Path:
                 if np.isfinite(v):
                     lines.append(f"| {n} | {c / n:.3g} | {A.fmt(v, e)} |")
         lines.append("")
-    timings = results / "timings.json"
-    if timings.exists():
-        log = [
-            e
-            for e in json.loads(timings.read_text())
-            if not e["smoke"] and str(e["scene"]).startswith("aging_long")
-        ]
-        cpus = sorted(
-            {f"{e['cpu']['cpu_model']} ({e['cpu']['xla_cpu_isa']})" for e in log if "cpu" in e}
-        )
-        lines.append(
-            f"Runs: {len(log)} parts, {sum(e['wall_s'] for e in log) / 60:.1f} minutes "
-            f"(results/timings.json), on {', '.join(cpus)}."
-        )
-    docs.mkdir(parents=True, exist_ok=True)
-    path = docs / "long.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    lines.append(timings_line(results, ("aging_long",)))
+    return scenes.write_page(docs, "long.md", lines)
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--results", type=Path, default=HERE / "results")
-    p.add_argument("--docs", type=Path, default=ROOT / "docs" / "aging")
-    args = p.parse_args(argv)
-    path = write_page(analyse(args.results), args.docs, args.results)
-    print(path.read_text())
-    return 0
+    def make(results, docs):
+        return write_page(analyse(results), docs, results)
+
+    return scenes.page_main(__doc__, HERE / "results", ROOT / "docs" / "aging", make, argv)
 
 
 if __name__ == "__main__":

@@ -11,9 +11,7 @@ Every number on the page is computed here from ``results/hier_late.nc``.
 
 from __future__ import annotations
 
-import argparse
 import itertools
-import json
 import math
 import sys
 from pathlib import Path
@@ -27,6 +25,10 @@ from jaxshear.files.io import from_dataset
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
+sys.path.insert(0, str(HERE.parent))
+import scenes  # noqa: E402  (the shared helpers of the experiments)
+from scenes import timings_line  # noqa: E402
+
 DECADES = ((100.0, 1000.0), (1000.0, 10000.0))  # the effective exponent's windows, t/N
 N_BOOT = 400
 SEED = 28
@@ -269,34 +271,16 @@ def write_page(r, runs, docs: Path, results: Path) -> Path:
             f"| {r['gens'][n]} | {n} | {runs[n].samples.size} | "
             f"{A.fmt(v[0], math.sqrt(c[0, 0]))} | {A.fmt(v[1], math.sqrt(c[1, 1]))} |"
         )
-    timings = results / "timings.json"
-    if timings.exists():
-        log = [
-            e
-            for e in json.loads(timings.read_text())
-            if not e["smoke"] and e["scene"] == "hier_late"
-        ]
-        cpus = sorted({f"{e['cpu']['cpu_model']} ({e['cpu']['xla_cpu_isa']})" for e in log})
-        lines += [
-            "",
-            f"Runs: {len(log)} parts, {sum(e['wall_s'] for e in log) / 60:.1f} minutes "
-            f"(results/timings.json), on {', '.join(cpus)}.",
-        ]
-    docs.mkdir(parents=True, exist_ok=True)
-    path = docs / "late.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    lines += ["", timings_line(results, ("hier_late",))]
+    return scenes.write_page(docs, "late.md", lines)
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--results", type=Path, default=HERE / "results")
-    p.add_argument("--docs", type=Path, default=ROOT / "docs" / "hierarchical")
-    args = p.parse_args(argv)
-    scene, runs = load(args.results)
-    path = write_page(analyse(scene, runs), runs, args.docs, args.results)
-    print(path.read_text())
-    return 0
+    def make(results, docs):
+        scene, runs = load(results)
+        return write_page(analyse(scene, runs), runs, docs, results)
+
+    return scenes.page_main(__doc__, HERE / "results", ROOT / "docs" / "hierarchical", make, argv)
 
 
 if __name__ == "__main__":

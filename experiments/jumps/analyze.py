@@ -11,8 +11,6 @@ Every number on the page is computed here from ``results/walls.nc``.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -24,6 +22,10 @@ from jaxshear.analysis.report import CANNOT_DECIDE, NOT_SUPPORTED, SUPPORTED
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
+sys.path.insert(0, str(HERE.parent))
+import scenes  # noqa: E402  (the shared helpers of the experiments)
+from scenes import timings_line  # noqa: E402
+
 SPLITS = 200
 SEED = 28
 MIN_JUMPS = 20  # a bin enters the comparison across N with at least this many jumps per N
@@ -227,30 +229,16 @@ def write_page(r, ds, docs: Path, results: Path) -> Path:
             p, e, J, T = (v[b] for v in r["per_n"][n])
             cells.append(f"{A.fmt(p, e)} ({int(J)}/{int(T)})" if T > 0 else "")
         lines.append(f"| {x[b]:.4g} | " + " | ".join(cells) + " |")
-    timings = results / "timings.json"
-    if timings.exists():
-        log = [e for e in json.loads(timings.read_text()) if not e["smoke"]]
-        cpus = sorted({f"{e['cpu']['cpu_model']} ({e['cpu']['xla_cpu_isa']})" for e in log})
-        lines += [
-            "",
-            f"Runs: {len(log)} parts, {sum(e['wall_s'] for e in log) / 60:.1f} minutes "
-            f"(results/timings.json), on {', '.join(cpus)}.",
-        ]
-    docs.mkdir(parents=True, exist_ok=True)
-    path = docs / "README.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    lines += ["", timings_line(results, ("walls",))]
+    return scenes.write_page(docs, "README.md", lines)
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--results", type=Path, default=HERE / "results")
-    p.add_argument("--docs", type=Path, default=ROOT / "docs" / "jumps")
-    args = p.parse_args(argv)
-    ds = load(args.results)
-    path = write_page(analyse(ds), ds, args.docs, args.results)
-    print(path.read_text())
-    return 0
+    def make(results, docs):
+        ds = load(results)
+        return write_page(analyse(ds), ds, docs, results)
+
+    return scenes.page_main(__doc__, HERE / "results", ROOT / "docs" / "jumps", make, argv)
 
 
 if __name__ == "__main__":

@@ -12,8 +12,6 @@ run_all.py); every number on the page is computed here from them.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -25,6 +23,10 @@ from jaxshear.analysis.report import CANNOT_DECIDE, NOT_SUPPORTED, SUPPORTED
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
+sys.path.insert(0, str(HERE.parent))
+import scenes  # noqa: E402  (the shared helpers of the experiments)
+from scenes import timings_line  # noqa: E402
+
 N_BOOT = 400  # bootstrap replicas of a crossing (samples resampled, paired across T)
 SEED = 28
 SPLITS = 200  # split-half null of a collapse
@@ -420,10 +422,7 @@ def write_page(r, docs: Path, results: Path) -> Path:
         "",
     ]
     lines += _tables(r, results)
-    docs.mkdir(parents=True, exist_ok=True)
-    path = docs / "README.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return scenes.write_page(docs, "README.md", lines)
 
 
 def _tables(r, results: Path) -> list[str]:
@@ -449,31 +448,15 @@ def _tables(r, results: Path) -> list[str]:
                 + " |"
             )
         out.append("")
-    out += ["## Timings", ""]
-    timings = results / "timings.json"
-    if timings.exists():
-        log = [
-            e
-            for e in json.loads(timings.read_text())
-            if not e["smoke"] and e["scene"].startswith(("paired_", "anneal_"))
-        ]
-        cpus = sorted({f"{e['cpu']['cpu_model']} ({e['cpu']['xla_cpu_isa']})" for e in log})
-        out.append(
-            f"{len(log)} parts, {sum(e['wall_s'] for e in log) / 60:.0f} minutes of wall time "
-            f"in all (results/timings.json), on {', '.join(cpus)}."
-        )
+    out += ["## Timings", "", timings_line(results, ("paired_", "anneal_"))]
     return out
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--results", type=Path, default=HERE / "results")
-    p.add_argument("--docs", type=Path, default=ROOT / "docs" / "temperature")
-    args = p.parse_args(argv)
-    r = analyse(args.results)
-    path = write_page(r, args.docs, args.results)
-    print(path.read_text())
-    return 0
+    def make(results, docs):
+        return write_page(analyse(results), docs, results)
+
+    return scenes.page_main(__doc__, HERE / "results", ROOT / "docs" / "temperature", make, argv)
 
 
 if __name__ == "__main__":
