@@ -238,6 +238,7 @@ def test_the_two_time_panels_are_plotted_when_present(tmp_path, capsys):
     assert not (tmp_path / "plain-aging.png").exists()
 
 
+@pytest.mark.extended  # 13 s; the default pass runs the paper's and the temperature study's
 def test_the_aging_experiment_runs_at_smoke_sizes(tmp_path):
     from conftest import python
 

@@ -195,6 +195,7 @@ def test_a_retiring_worker_hands_its_part_on(tmp_path, long_reference):
     assert_same_dataset(box["ds"], long_reference, attrs=False)
 
 
+@pytest.mark.extended  # 12 s; the default pass resumes a part after a killed worker
 def test_a_stopped_run_checkpoints_its_parts_and_the_same_run_continues(
     tmp_path, client, long_reference
 ):
