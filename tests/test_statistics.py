@@ -7,6 +7,7 @@ check, and the shuffled-field null."""
 import numpy as np
 import pytest
 
+import jaxshear
 from jaxshear import analysis as A
 
 
@@ -337,3 +338,31 @@ def test_a_fit_along_one_curve_gets_a_calibrated_p_value():
     assert np.median(plain) > 0.9
     wrong = [p_of(1 + 2 * x + 1.5 * np.sin(6 * x)) for _ in range(10)]
     assert np.mean(np.array(wrong) < 0.05) >= 0.8, wrong
+
+
+def test_pairing_compares_the_whole_initial_field_where_the_bands_differ():
+    """Two temperatures of one seed: their first bands differ, so <rho> off the band at
+    t = 0 differs, but the whole field's mean (rebuilt from <rho> and rho_SB at t = 0 of
+    the 64 cells, 8 on the band) is the same; the padding beyond n_samples is left out."""
+    xr = pytest.importorskip("xarray")
+    scene = jaxshear.Scene(
+        name="p", lattice="square", disorder="site", sizes=(8,), samples=(2,), steps=4
+    )
+
+    def result(off, band):
+        return xr.Dataset(
+            {
+                "mean_density_per_sample": (("size", "sample", "point"), [[[v, v] for v in off]]),
+                "band_density_per_sample": (("size", "sample", "point"), [[[v, v] for v in band]]),
+                "first_sample": ("size", [0]),
+                "n_samples": ("size", [2]),
+            },
+            coords={"size": [8]},
+            attrs={"seed": 1, "scene": scene.to_toml()},
+        )
+
+    cold = result((0.5, 0.5, np.nan), (0.25, 0.5, np.nan))  # the third sample: padding
+    hot = result((27 / 56, 0.5, 0.7), (0.375, 0.5, 0.1))  # the same 64-cell sums
+    assert A.pairing(cold, hot) == ""
+    moved = result((27 / 56 + 1e-6, 0.5, np.nan), (0.375, 0.5, np.nan))
+    assert "mean initial density differs" in A.pairing(cold, moved)
