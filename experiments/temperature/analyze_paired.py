@@ -278,7 +278,16 @@ def analyse(results: Path):
                 stat = np.array([got[n][0].stat for n in ok])
                 syst = np.array([same_criterion_syst(got[n][0], got[n][2]) for n in ok])
                 const, power = scaling(np.array(ok, float), vals, stat, syst)
-                per_level[lv] = (ok, vals, const, power, np.sign(vals[-1] - vals[0]))
+                lo, hi = got[ok[0]], got[ok[-1]]
+                signs_lv = [np.sign(vals[-1] - vals[0])] + [
+                    np.sign(hi[2][k] - lo[2][k])
+                    for k in lo[2]
+                    if np.isfinite(lo[2][k]) and np.isfinite(hi[2][k])
+                ]
+                per_level[lv] = (
+                    ok, vals, const, power, signs_lv[0],
+                    verdict_of_scaling(const, power, signs_lv),
+                )  # fmt: skip
         cross[quantity] = {
             "rows": rows,
             "found": found,
@@ -399,12 +408,12 @@ def findings(r) -> list:
 
 def _levels_text(levels) -> str:
     parts = []
-    for lv, (ok, vals, const, _power, sign) in levels.items():
+    for lv, (ok, vals, const, _power, sign, verdict) in levels.items():
         trend = "rises" if sign > 0 else "falls" if sign < 0 else "is flat"
         parts.append(
             f"level {lv:g}: {A.fmt(vals[0])} to {A.fmt(vals[-1])} ({trend} from N = {ok[0]} "
             f"to {ok[-1]}), one value {'rejected' if const.rejected else 'accepted'} "
-            f"({const.brief(2)})"
+            f"({const.brief(2)}): {verdict}"
         )
     return "; ".join(parts)
 
