@@ -111,6 +111,32 @@ def collapse_of_density(ds, sizes):
     return A.collapse_test(curves, curve_of, splits=SPLITS, seed=SEED)
 
 
+def spreads(ds, sizes, common, per_n):
+    """The largest ratio between the sizes' P(jump | w) over the common bins, and between
+    their jump rates at the same <rho> (each size's mean jump rate against its mean <rho>
+    at t >= 10 N, interpolated in ln P at 25 <rho> over the range they share): how far
+    each law is from one curve, in factors (not in the plan: a description)."""
+    p = np.array([per_n[n][0][common] for n in sizes])
+    w = float(np.max(p.max(0) / p.min(0)))
+    curves = []
+    for n in sizes:
+        one = ds.sel(size=n)
+        m = int(one["n_samples"])
+        keep = np.flatnonzero(one["t"].values >= 10 * n)
+        rho = np.nanmean(one["mean_density_per_sample"].values[:m][:, keep], 0)
+        rate = np.nanmean(one["jump_rate_window_per_sample"].values[:m][:, keep], 0)
+        ok = rate > 0
+        order = np.argsort(rho[ok])
+        curves.append((rho[ok][order], np.log(rate[ok][order])))
+    lo = max(c[0][0] for c in curves)
+    hi = min(c[0][-1] for c in curves)
+    if not lo < hi:
+        return w, float("nan")
+    grid = np.linspace(lo, hi, 25)
+    lr = np.array([np.interp(grid, x, y) for x, y in curves])
+    return w, float(np.exp(np.max(lr.max(0) - lr.min(0))))
+
+
 def slope(ds, sizes, common):
     """ln P(jump | w) against w, pooled over N (weighted least squares on the common
     bins)."""
@@ -160,6 +186,7 @@ def analyse(ds):
             f = A.constancy_test(vals, errs)
             chi2, dof = chi2 + f.chi2, dof + f.dof
         r["chi2"] = (chi2, dof, A.p_value(chi2, dof))
+        r["spreads"] = spreads(ds, sizes, common, per_n)
     r["density"] = collapse_of_density(ds, sizes)
     r["predict"] = deciles(ds, sizes, "previous_band")
     r["landed"] = deciles(ds, sizes, "band")
@@ -189,7 +216,10 @@ def findings(r):
             f"{chi2 / dof:.3g} ({A.p_text(p)}, {dof} dof); P(jump | <rho>): {d.describe()}; "
             f"ln P against w: {s.describe('b')}",
             verdict,
-            f"{int(r['common'].sum())} bins with at least {MIN_JUMPS} jumps at every N",
+            f"{int(r['common'].sum())} bins with at least {MIN_JUMPS} jumps at every N; not "
+            f"in the plan, as a description: the sizes' P(jump | w) differ by at most a factor "
+            f"{r['spreads'][0]:.3g} over these bins, their P(jump | <rho>) by up to a factor "
+            f"{r['spreads'][1]:.3g} at the same <rho> (t >= 10 N)",
         )
     )
     pl, el, ph, eh, ratio, err = r["predict"]
