@@ -234,6 +234,30 @@ def findings(r):
             verdict,
         )
     )
+    sizes = sorted(r["slopes"])
+    if len(sizes) >= 2:  # s at the same t/N: the smallest size against the largest
+        a, b = r["slopes"][sizes[0]], r["slopes"][sizes[-1]]
+        pairs = []
+        for i, c in enumerate(a.centres / sizes[0]):
+            j = int(np.argmin(np.abs(np.log(b.centres / sizes[-1] / c))))
+            if abs(np.log(b.centres[j] / sizes[-1] / c)) < 0.05 and np.isfinite(a.values[i]):
+                pairs.append((c, a.values[i] - b.values[j], np.hypot(a.errors[i], b.errors[j])))
+        lower = sum(d >= DRIFT * e for _, d, e in pairs)
+        higher = sum(-d >= DRIFT * e for _, d, e in pairs)
+        verdict = (
+            SUPPORTED
+            if lower == len(pairs) and pairs
+            else (NOT_SUPPORTED if higher == len(pairs) and pairs else CANNOT_DECIDE)
+        )
+        F.append(
+            A.Finding(
+                f"s is lower at N = {sizes[-1]} than at N = {sizes[0]} at the same t/N",
+                f"lower by {DRIFT:g} or more errors in {lower} of {len(pairs)} half-decade "
+                f"windows, higher in {higher}; differences "
+                + ", ".join(f"{d:+.3f} +- {e:.2g} at {c:.3g} N" for c, d, e in pairs),
+                verdict,
+            )
+        )
     for n, (fits, tt) in sorted(r["limits"].items()):
         (f0, p0), (f1, p1) = fits["a t^-e"], fits["c + a t^-e"]
         acc0, acc1 = p0 >= 0.003 and f0.chi2_dof <= 2, p1 >= 0.003 and f1.chi2_dof <= 2
@@ -251,6 +275,9 @@ def findings(r):
                 f"{-f0.value('z'):.3g}); c + a t^-e: chi2/dof = {f1.chi2_dof:.3g}, calibrated "
                 f"p = {p1:.2g} (c = {A.fmt(c, ec)})",
                 verdict,
+                "the local exponent falls with t (above): a finite limit and a decay slower "
+                "than any power law would both make it fall, so c is the limit of this form "
+                "over this range of t",
             )
         )
     return F[: A.report.MAX_FINDINGS]
@@ -265,6 +292,20 @@ def write_page(r, docs: Path, results: Path) -> Path:
         "Do not edit by hand.",
         "",
         A.findings_block(findings(r)),
+        "",
+        "Scenes read: "
+        + "; ".join(
+            f"{lat.key} (N = {', '.join(map(str, lat.sizes))}; samples "
+            f"{', '.join(str(lat.runs[n].samples.size) for n in lat.sizes)}; t to "
+            f"{lat.runs[lat.sizes[0]].t[-1] / lat.sizes[0]:g} N; t_w / N = "
+            f"{', '.join(f'{t / lat.sizes[0]:g}' for t in lat.tw[lat.sizes[0]])})"
+            for lat in r["lats"]
+        )
+        + (
+            "; aging_long_N256 (N = 256) is not in results/ yet."
+            if all(lat.key != "aging_long_N256" for lat in r["lats"])
+            else "."
+        ),
         "",
         "## Local exponents s of 1 - <rho> (half-decade windows)",
         "",
