@@ -1,7 +1,7 @@
 """The machine-written result documents are up to date: each script that writes them runs
 on the committed results (text only, no figures, each in a process of its own) and must
 reproduce the committed files byte for byte (docs/paper, docs/hierarchical, docs/aging,
-docs/temperature)."""
+docs/temperature, and the pages of issue 28's studies: docs/jumps, docs/aging/long.md)."""
 
 from pathlib import Path
 
@@ -31,17 +31,33 @@ SCRIPTS = [
         ("README.md",),
         marks=pytest.mark.extended,
     ),
+    # issue 28's pages (no figures; 6 s and 24 s)
+    pytest.param(
+        "experiments/jumps/analyze.py", "docs/jumps", ("README.md",), marks=pytest.mark.extended
+    ),
+    pytest.param(
+        "experiments/aging/analyze_long.py",
+        "docs/aging",
+        ("long.md",),
+        marks=pytest.mark.extended,
+    ),
 ]
+NO_FIGURES = ("analyze_long.py", "jumps/analyze.py")  # scripts that make no figures
 
 
 @pytest.mark.parametrize(
     ("path", "docs", "files"),
     SCRIPTS,
-    ids=[(s.values if hasattr(s, "values") else s)[1] for s in SCRIPTS],
+    ids=[
+        (s.values if hasattr(s, "values") else s)[1]
+        + ("/" + (s.values if hasattr(s, "values") else s)[2][0])
+        for s in SCRIPTS
+    ],
 )
 def test_machine_written_documents_are_up_to_date(tmp_path, path, docs, files):
     results = ROOT / Path(path).parent / "results"
-    proc = script(ROOT / path, "--results", results, "--docs", tmp_path, "--no-figures")
+    flags = () if path.endswith(NO_FIGURES) else ("--no-figures",)
+    proc = script(ROOT / path, "--results", results, "--docs", tmp_path, *flags)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     for name in files:
         written = (tmp_path / name).read_text()
