@@ -263,6 +263,10 @@ EXTENDED = {
     f"temperature/results/{p.name}" for p in RESULTS if p.parent.parent.name == "temperature"
 }
 EXTENDED -= {"temperature/results/temp_T0p1.nc"}
+# issue 28's studies share their code paths with the files above (and the walls their
+# NumPy check, tests/test_walls.py): the extended pass reruns them
+ISSUE_28 = ("paired_", "anneal_", "aging_long", "hier_late", "walls", "ages_")
+EXTENDED |= {label(p) for p in RESULTS if p.name.startswith(ISSUE_28)}
 TEMPERATURES = ("0", "0p01", "0p03", "0p1", "0p3", "1", "3", "10")
 
 
