@@ -208,7 +208,7 @@ def run_parts(
             scene = jaxshear.Scene.from_toml(folder / f"{name}.toml")
             scenes[name] = smoke(scene) if smoke is not None else scene
         scene = scenes[name]
-        if (out / f"{name}.nc").exists() and finished(out / f"{name}.nc", scene):
+        if finished(out / f"{name}.nc", scene):
             continue
         for n, rng, one in scene_parts(scene, {size: splits}):
             if n != size:

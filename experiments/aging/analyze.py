@@ -258,6 +258,7 @@ class MuWindows:
     drift: object
     delta: tuple
     edge: int
+    cov: np.ndarray | None = None  # the bootstrap covariance of the windows' mu
 
 
 def mu_windows(r, tw, n, late, per, seed) -> MuWindows:
@@ -289,7 +290,9 @@ def mu_windows(r, tw, n, late, per, seed) -> MuWindows:
     diff = good[0] - good[-1]
     edge = int(np.sum((rep <= MU_GRID[0]) | (rep >= MU_GRID[-1])))
     windows = [(tuple(tw[i] / n for i in w), v, e) for w, v, e in found]
-    return MuWindows(windows, drift, (values[0] - values[-1], float(np.std(diff, ddof=1))), edge)
+    cov = np.atleast_2d(np.cov(good, ddof=1))
+    delta = (values[0] - values[-1], float(np.std(diff, ddof=1)))
+    return MuWindows(windows, drift, delta, edge, cov)
 
 
 def drift_word(m: MuWindows) -> str:

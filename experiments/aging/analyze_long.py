@@ -78,14 +78,16 @@ def settles(windows):
     mus = np.array([m for _, m, _ in w])
     errs = np.array([e for _, _, e in w])
     centre = np.array([math.exp(np.mean(np.log(tws))) for tws, _, _ in w])
-    last = slice(len(w) - 3, len(w))
-    const_last = A.constancy_test(mus[last], errs[last])
+    cov = windows.cov  # the windows share samples and waiting times
+    last = np.arange(len(w) - 3, len(w))
+    sub = cov[np.ix_(last, last)]
+    const_last = A.constancy_test(mus[last], sub)
     x = np.log(centre[last])
     slope = A.fit_linear(
-        np.column_stack([np.ones(3), x - x.mean()]), mus[last], errs[last], ("c", "b"), "line"
+        np.column_stack([np.ones(3), x - x.mean()]), mus[last], sub, ("c", "b"), "line"
     )
-    late = np.array([min(tws) >= DRIFT_FROM for tws, _, _ in w])
-    const_late = A.constancy_test(mus[late], errs[late]) if late.sum() >= 2 else None
+    late = np.flatnonzero([min(tws) >= DRIFT_FROM for tws, _, _ in w])
+    const_late = A.constancy_test(mus[late], cov[np.ix_(late, late)]) if late.size >= 2 else None
     b, eb = slope.params[1], slope.plain_errors[1] * max(slope.birge, 1.0)
     settled = (not const_last.rejected) and abs(b) <= AGREE * eb
     drifting = const_late is not None and const_late.rejected
@@ -261,7 +263,7 @@ def findings(r):
     for n, (fits, tt) in sorted(r["limits"].items()):
         (f0, p0), (f1, p1) = fits["a t^-e"], fits["c + a t^-e"]
         acc0, acc1 = p0 >= 0.003 and f0.chi2_dof <= 2, p1 >= 0.003 and f1.chi2_dof <= 2
-        c, ec = -f1.value("a"), f1.plain_errors[0] * max(f1.birge, 1.0)
+        c, ec = -f1.value("a"), f1.error("a")  # (no error for a rejected form)
         if (acc0 and not acc1) or (acc0 and acc1 and abs(c) <= AGREE * ec):
             verdict = SUPPORTED
         elif acc1 and not acc0 and c > DRIFT * ec:

@@ -149,14 +149,18 @@ def slope(ds, sizes, common):
 
 
 def deciles(ds, sizes, wall_of):
-    """P(jump) in the bins of the weakest and of the densest tenth of the steps' walls,
+    """P(jump) in the lowest bins holding at most a tenth of the steps' walls and in the
+    highest bins from the last tenth on (the top bin where it alone holds more),
     pooled over N, their ratio and its bootstrap-free error (ratio estimators)."""
     per = np.concatenate([counts(ds, n, wall_of=wall_of) for n in sizes])
     total = per.sum((0, 2))
     cum = np.cumsum(total) / total.sum()
     low = np.flatnonzero(cum <= DECILE)
     low = low if low.size else np.array([0])
-    high = np.flatnonzero(cum >= 1 - DECILE)
+    before = cum - total / total.sum()  # the steps in the bins below each bin
+    high = np.flatnonzero(before >= 1 - DECILE)
+    high = high if high.size else np.array([total.size - 1])
+    held = (float(cum[low[-1]]), float(1 - before[high[0]]))
     out = []
     for idx in (low, high):
         grouped = per[:, idx].sum(1, keepdims=True)
@@ -164,9 +168,9 @@ def deciles(ds, sizes, wall_of):
         out.append((float(p[0]), float(e[0])))
     (pl, el), (ph, eh) = out
     if not (pl > 0 and ph > 0):
-        return pl, el, ph, eh, float("nan"), float("nan")
+        return pl, el, ph, eh, float("nan"), float("nan"), held
     r = pl / ph
-    return pl, el, ph, eh, r, r * np.hypot(el / pl, eh / ph)
+    return pl, el, ph, eh, r, r * np.hypot(el / pl, eh / ph), held
 
 
 def analyse(ds):
@@ -222,14 +226,18 @@ def findings(r):
             f"{r['spreads'][1]:.3g} at the same <rho> (t >= 10 N)",
         )
     )
-    pl, el, ph, eh, ratio, err = r["predict"]
+    pl, el, ph, eh, ratio, err, held = r["predict"]
     verdict = SUPPORTED if np.isfinite(err) and abs(ratio - 1) >= SIG * err else CANNOT_DECIDE
     F.append(
         A.Finding(
             "The wall of the previous band predicts the jump",
-            f"P(jump) = {A.fmt(pl, el)} in the weakest tenth of the walls of B_(t-1) against "
-            f"{A.fmt(ph, eh)} in the densest tenth: ratio {A.fmt(ratio, err)}",
+            f"P(jump) = {A.fmt(pl, el)} in the weakest walls of B_(t-1) against "
+            f"{A.fmt(ph, eh)} in the densest: ratio {A.fmt(ratio, err)}",
             verdict,
+            f"statistical errors over samples; whole bins of width 1/32: the weakest are "
+            f"the lowest bins holding at most a tenth of the steps ({held[0]:.1%}), the "
+            f"densest the highest bins starting in the last tenth, or the top bin alone "
+            f"({held[1]:.1%} of the steps: the bins cannot split the dense walls finer)",
         )
     )
     return F

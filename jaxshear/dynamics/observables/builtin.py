@@ -52,7 +52,6 @@ from jaxshear.dynamics.observables.walls import (
     WALL_COUNTS,
     _wall_density,
     check_walls,
-    counts_value,
 )
 
 BUILTIN = (
@@ -309,7 +308,7 @@ WALLS = (
         "text: the band jumps when a wall gets weaker",
         record="wall_jump_counts",
         compute=lambda step: step.carry["wall_counts"],
-        value=counts_value,
+        value=per_step,  # at a grid point: the counts as they are (count 1)
         carries=(PREVIOUS_BAND, WALL_COUNTS),
         dims=COUNT_DIMS,
         lattices=("square", "tilted"),

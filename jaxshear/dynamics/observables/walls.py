@@ -113,8 +113,3 @@ COUNT_DIMS = (
     ),
     Dim("jump", (0, 1), "1: the band B_t is a jump (as in jump_rate), 0: it is not"),
 )
-
-
-def counts_value(raw: int, count: int, model) -> float:
-    """The joint counts as they are (measured at a grid point: count 1)."""
-    return raw / count
