@@ -1,7 +1,8 @@
 """The machine-written result documents are up to date: each script that writes them runs
 on the committed results (text only, no figures, each in a process of its own) and must
 reproduce the committed files byte for byte (docs/paper, docs/hierarchical, docs/aging,
-docs/temperature, and the pages of issue 28's studies: docs/jumps, docs/aging/long.md)."""
+docs/temperature/precision.md, and the pages of issue 28's studies: docs/temperature,
+docs/jumps, docs/aging/long.md, docs/hierarchical/late.md)."""
 
 from pathlib import Path
 
@@ -10,10 +11,10 @@ from repo_copy import script
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# the default suite checks docs/paper (7 s); docs/temperature (9 s; its scenes are to be
-# rerun, issue 28) and the longer analyses of docs/hierarchical and docs/aging (17 s and
-# 44 s on a 2-core AMD EPYC: their split-half nulls and exponent bootstraps) run in
-# .ci/run's extended pass
+# the default suite checks docs/paper (7 s) and docs/temperature/precision.md (1 s); the
+# longer analyses of docs/hierarchical and docs/aging (17 s and 44 s on a 2-core AMD EPYC:
+# their split-half nulls and exponent bootstraps) and issue 28's pages run in .ci/run's
+# extended pass
 SCRIPTS = [
     ("experiments/paper/make_figures.py", "docs/paper", ("README.md", "claims.md")),
     pytest.param(
@@ -25,10 +26,18 @@ SCRIPTS = [
     pytest.param(
         "experiments/aging/analyze.py", "docs/aging", ("README.md",), marks=pytest.mark.extended
     ),
+    # the Gibbs band's gaps, precision and cost (1 s)
+    ("experiments/temperature/analyze_costs.py", "docs/temperature", ("precision.md",)),
     pytest.param(
         "experiments/temperature/analyze.py",
         "docs/temperature",
         ("README.md",),
+        marks=pytest.mark.extended,
+    ),
+    pytest.param(
+        "experiments/hierarchical/analyze_late.py",
+        "docs/hierarchical",
+        ("late.md",),
         marks=pytest.mark.extended,
     ),
     # issue 28's pages (no figures; 6 s and 24 s)
@@ -42,7 +51,14 @@ SCRIPTS = [
         marks=pytest.mark.extended,
     ),
 ]
-NO_FIGURES = ("analyze_long.py", "jumps/analyze.py")  # scripts that make no figures
+# scripts that make no figures
+NO_FIGURES = (
+    "analyze_long.py",
+    "jumps/analyze.py",
+    "analyze_costs.py",
+    "analyze_paired.py",
+    "analyze_late.py",
+)
 
 
 @pytest.mark.parametrize(

@@ -245,9 +245,39 @@ def findings(r, runs):
                 for p, a in zip(r["pairs"], r["alpha"], strict=True)
             ),
             verdict,
+            _alpha_detail(r),
         )
     )
     return F
+
+
+def _alpha_detail(r) -> str:
+    """How much the last pair's latest alpha allows (the plan's 2 errors either side)."""
+    if not r["alpha"]:
+        return ""
+    late, err = r["alpha"][-1][0], r["alpha"][-1][1]
+    lo, hi = late - AGREE * err, late + AGREE * err
+    inside = [
+        f"({r['gens'][p[0]]}, {r['gens'][p[1]]})"
+        for p, a in zip(r["pairs"][:-1], r["alpha"][:-1], strict=True)
+        if lo <= a[0] <= hi
+    ]
+    rising = [a for a in r["alpha"] if a[2] < 0]
+    sig = [abs(a[2]) / a[3] for a in rising if a[3] > 0]
+    drift = (
+        f"; within {len(rising)} of {len(r['alpha'])} pairs alpha rises at the later levels "
+        f"(d alpha / d ln y < 0, by {min(sig):.1f} to {max(sig):.1f} errors), which the "
+        "plan's rule does not count while the latest value is within 2 errors"
+        if rising and sig
+        else ""
+    )
+    return (
+        f"by the plan's per-pair rule; the last pair's 2-error band, {lo:.2f} to {hi:.2f}, "
+        "also holds the latest alpha of "
+        + (", ".join(inside) if inside else "no earlier pair")
+        + drift
+        + f"; n = {max(r['gens'].values()) + 1} would narrow it"
+    )
 
 
 def write_page(r, runs, docs: Path, results: Path) -> Path:
@@ -271,7 +301,52 @@ def write_page(r, runs, docs: Path, results: Path) -> Path:
             f"| {r['gens'][n]} | {n} | {runs[n].samples.size} | "
             f"{A.fmt(v[0], math.sqrt(c[0, 0]))} | {A.fmt(v[1], math.sqrt(c[1, 1]))} |"
         )
-    lines += ["", timings_line(results, ("hier_late",))]
+    lines += [
+        "",
+        "e is the least-squares slope of -ln(1 - <rho>) against ln t over each decade, its "
+        f"error a bootstrap over the samples ({N_BOOT} replicas; the two decades' covariance "
+        "enters their difference).",
+        "",
+        "## e(n) at the late decade",
+        "",
+        "| form | chi2/dof (p) | limit n -> infinity |",
+        "|---|---|---|",
+    ]
+    for k, f in r["forms"].items():
+        lim = limit(k, f)
+        lines.append(
+            f"| {k} | {f.quality()} | "
+            + (A.fmt(*lim) if np.isfinite(lim[0]) else "diverges")
+            + " |"
+        )
+    lines += [
+        "",
+        "## alpha from successive n",
+        "",
+        f"alpha(y) = ln(t_(n+1)(y) / t_n(y)) / ln 2 at {LEVELS} levels y of 1 - <rho> that "
+        f"both sizes reach after {ALPHA_FROM:g} N; the latest quarter of the levels, its "
+        "bootstrap error, and the trend with ln y:",
+        "",
+        "| pair (n, n + 1) | levels y | latest alpha | d alpha / d ln y | verdict |",
+        "|---|---|---|---|---|",
+    ]
+    for p, a in zip(r["pairs"], r["alpha"], strict=True):
+        lines.append(
+            f"| ({r['gens'][p[0]]}, {r['gens'][p[1]]}) | {p[2][0]:.3g} .. {p[2][-1]:.3g} | "
+            f"{A.fmt(a[0], a[1])} | {A.fmt(a[2], a[3])} | {a[4]} |"
+        )
+    lines += [
+        "",
+        "## What would decide",
+        "",
+        "- Whether e settles: longer runs (1e5 N) at n = 8, 9, where the two decades now "
+        "agree only within errors twice as large as at n <= 7.",
+        "- Whether e(n) tends to 0 or to a finite limit: the forms agree within errors over "
+        "n = 4..9; n = 10, 11 (N = 1024, 2048) at the same length would separate a limit 0 "
+        "from about 0.1.",
+        "",
+        timings_line(results, ("hier_late",)),
+    ]
     return scenes.write_page(docs, "late.md", lines)
 
 
