@@ -262,12 +262,13 @@ def default_size(path: Path) -> int:
 EXTENDED = {
     f"temperature/results/{p.name}" for p in RESULTS if p.parent.parent.name == "temperature"
 }
-EXTENDED -= {"temperature/results/temp_T0p1.nc"}
 # issue 28's studies share their code paths with the files above (and the walls their
 # NumPy check, tests/test_walls.py): the extended pass reruns them
 ISSUE_28 = ("paired_", "anneal_", "aging_long", "hier_late", "walls", "ages_")
 EXTENDED |= {label(p) for p in RESULTS if p.name.startswith(ISSUE_28)}
-TEMPERATURES = ("0", "0p01", "0p03", "0p1", "0p3", "1", "3", "10")
+EXTENDED -= {"temperature/results/paired_T0p1.nc"}
+TEMPERATURES = ("0", "0p1", "0p15", "0p175", "0p2", "0p25", "0p3", "0p35", "0p45", "0p6", "1")
+ANNEALING = ("0", "0p003", "0p01", "0p03")
 
 
 @pytest.mark.parametrize(
@@ -322,7 +323,8 @@ def test_the_committed_results_are_all_there():
         "aging/results/aging_tilted_site.nc",
         "aging/results/aging_hierarchical.nc",
         "aging/results/aging_density_correlation.nc",
-        *(f"temperature/results/temp_T{t}.nc" for t in TEMPERATURES),
+        *(f"temperature/results/paired_T{t}.nc" for t in TEMPERATURES),
+        *(f"temperature/results/anneal_T{t}.nc" for t in ANNEALING),
     }
 
 

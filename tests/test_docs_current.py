@@ -29,7 +29,7 @@ SCRIPTS = [
     # the Gibbs band's gaps, precision and cost (1 s)
     ("experiments/temperature/analyze_costs.py", "docs/temperature", ("precision.md",)),
     pytest.param(
-        "experiments/temperature/analyze.py",
+        "experiments/temperature/analyze_paired.py",
         "docs/temperature",
         ("README.md",),
         marks=pytest.mark.extended,

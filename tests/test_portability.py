@@ -95,13 +95,13 @@ def test_a_committed_t_positive_result_checks_on_a_lower_isa():
         "no:cacheprovider",
         "tests/test_committed_results.py",
         "-k",
-        "follows_from_its_scene and temp_T0p1",
+        "follows_from_its_scene and paired_T0p1.nc",
         cwd=ROOT,
         XLA_FLAGS=flags.strip(),
         JAXSHEAR_TEST_OPTIMISED="1",
         timeout=600,
     )
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
-    assert "temperature/results/temp_T0p1.nc: bit for bit" in done.stdout, done.stdout[-3000:]
+    assert "temperature/results/paired_T0p1.nc: bit for bit" in done.stdout, done.stdout[-3000:]
     assert "optimization_level" not in done.stdout
     assert "1 passed" in done.stdout

@@ -324,7 +324,12 @@ def findings(r) -> list:
     for quantity, (sym, what) in names.items():
         c = r["cross"][quantity]
         vals = ", ".join(
-            f"{A.fmt(c['rows'][n][0].value, c['rows'][n][0].stat, 3, c['rows'][n][1])}"
+            A.fmt(
+                c["rows"][n][0].value,
+                c["rows"][n][0].stat,
+                3,
+                same_criterion_syst(c["rows"][n][0], c["rows"][n][2]),
+            )
             for n in c["found"]
         )
         sizes = ", ".join(str(n) for n in c["found"])
@@ -333,19 +338,20 @@ def findings(r) -> list:
             F.append(A.Finding(f"{sym}(N): {what}", "too few sizes", CANNOT_DECIDE))
             continue
         const, power = fits
-        verdict = verdict_of_scaling(const, power, c["signs"])
+        planned = verdict_of_scaling(const, power, c["signs"])
+        verdict = per_level_verdict(c["levels"])
         ptxt = power.describe("z", 2) if not power.rejected else power.quality()
         F.append(
             A.Finding(
                 f"{sym} depends on N ({what}, in ln T; value +- stat +- syst)",
-                f"{sym} = {vals} at N = {sizes}; one value for all N: {const.quality()}; "
-                f"N^z: {ptxt}; sign of {sym}({c['found'][-1]}) - {sym}({c['found'][0]}) "
-                f"the same under {sum(s == c['signs'][0] for s in c['signs'])} of "
-                f"{len(c['signs'])} alternatives",
+                f"{sym} = {vals} at N = {sizes}; with each threshold a criterion of its own "
+                "(syst: the interpolations, linear in T, t = 300 N): "
+                + _levels_text(c["levels"]),
                 verdict,
-                "syst, as planned: the largest shift over the interpolations, linear in T, "
-                "t = 300 N and the threshold levels; with each level a criterion of its own "
-                "(syst without the levels): " + _levels_text(c["levels"]),
+                f"the common verdict of the {len(c['levels'])} thresholds, a change of plan "
+                "after the data (see 'Changes of plan'); the plan's reading, with the "
+                f"thresholds in the syst: one value for all N {const.quality()}, N^z {ptxt}: "
+                f"{planned}",
             )
         )
     for quantity, label in (("compaction", "1 - <rho>(100 N)"), ("mobility", "d/N(100 N)")):
@@ -362,6 +368,13 @@ def findings(r) -> list:
             if col["inside"]
             else "no a collapses"
         )
+        pred = r["pred512"][quantity]
+        ptext = (
+            f"; N = 512 against the N = 256 curve at a = {pred[2]:g}: largest |z| "
+            f"{pred[0]:.3g} over {pred[1]} temperatures"
+            if pred
+            else ""
+        )
         F.append(
             A.Finding(
                 f"{label} at N = {', '.join(map(str, r['grid_sizes']))} is one function of "
@@ -369,7 +382,7 @@ def findings(r) -> list:
                 f"S = {col['s'][DP_EXPONENT]:.3g} ({v14}) against S = {col['s'][0.0]:.3g} for T "
                 f"itself ({v0}); split-half null 95 % {col['null95']:.3g}, 99.7 % "
                 f"{col['null997']:.3g}; least S {col['s_best']:.3g} at a = {col['best']:g} in "
-                f"T N^-a; {rng}",
+                f"T N^-a; {rng}{ptext}",
                 verdict,
             )
         )
@@ -401,19 +414,60 @@ def findings(r) -> list:
                 f"{sum(abs(v) < ANNEAL_NULL_Z for v in zs.values())} of {len(zs)}; "
                 f"every |Delta| below {bound:.2g} at 95 %",
                 verdict,
+                "the rule: supported if some Delta < 0 at |z| >= 3.5 with the same T below 0 "
+                f"at both N, not supported if every |z| < {ANNEAL_NULL_Z}; neither holds: "
+                f"{sum(abs(v) >= ANNEAL_NULL_Z for v in zs.values())} tests lie beyond "
+                f"{ANNEAL_NULL_Z}, {sum(v <= -ANNEAL_NULL_Z for v in zs.values())} of them "
+                f"below 0 (none beyond -{ANNEAL_Z}) and the others slowings (next finding)",
+            )
+        )
+        slow = sorted(
+            {
+                T
+                for T in {k[0] for k in zs}
+                if all(
+                    any(zs[(T, n, tn)] >= ANNEAL_Z for tn in ANNEAL_TIMES)
+                    for n in {k[1] for k in zs}
+                )
+            }
+        )
+        high = max(zs, key=lambda k: zs[k])
+        m, e, z = tests[high]
+        F.append(
+            A.Finding(
+                "A small temperature slows the compaction (the other side of the plan's "
+                "question, tested with the same Bonferroni threshold)",
+                f"the highest z is {z:.2f} (Delta = {A.fmt(m, e)} at T = {high[0]:g}, N = "
+                f"{high[1]}, t = {high[2]:g} N); Delta > 0 at z >= {ANNEAL_Z} at both N for "
+                + (f"T = {', '.join(f'{T:g}' for T in slow)}" if slow else "no T"),
+                SUPPORTED if slow else CANNOT_DECIDE,
+                "a question put after the data, but the plan's 24 tests at |z| >= 3.5 are "
+                "two-sided, so this side is within the same 1.1 % family-wise rate",
             )
         )
     return F
 
 
+def per_level_verdict(levels) -> str:
+    """The verdict of "T_x depends on N" when each threshold is a criterion of its own:
+    the verdict all thresholds share, else cannot be decided."""
+    verdicts = {v[-1] for v in levels.values()}
+    return verdicts.pop() if len(verdicts) == 1 else CANNOT_DECIDE
+
+
 def _levels_text(levels) -> str:
     parts = []
-    for lv, (ok, vals, const, _power, sign, verdict) in levels.items():
+    for lv, (ok, vals, const, power, sign, verdict) in levels.items():
         trend = "rises" if sign > 0 else "falls" if sign < 0 else "is flat"
+        ptxt = (
+            f"rejected ({power.brief(2)})"
+            if power.rejected
+            else f"z = {A.fmt(power.value('z'), power.error('z'), 2)} ({power.brief(2)})"
+        )
         parts.append(
             f"level {lv:g}: {A.fmt(vals[0])} to {A.fmt(vals[-1])} ({trend} from N = {ok[0]} "
             f"to {ok[-1]}), one value {'rejected' if const.rejected else 'accepted'} "
-            f"({const.brief(2)}): {verdict}"
+            f"({const.brief(2)}), N^z {ptxt}: {verdict}"
         )
     return "; ".join(parts)
 
@@ -430,8 +484,187 @@ def write_page(r, docs: Path, results: Path) -> Path:
         A.findings_block(findings(r)),
         "",
     ]
+    lines += _runs(r, results)
+    lines += _curves(r)
     lines += _tables(r, results)
+    lines += _collapse(r)
+    lines += _annealing(r)
+    lines += _decide(r)
+    lines += ["## Timings", "", timings_line(results, ("paired_", "anneal_")), ""]
     return scenes.write_page(docs, "README.md", lines)
+
+
+def _temps(ds_by_t) -> str:
+    return ", ".join(f"{T:g}" for T in ds_by_t)
+
+
+def _runs(r, results: Path) -> list[str]:
+    paired, anneal = r["paired"], r["anneal"]
+    cold = paired[0.0]
+    counts = {n: int(cold.sel(size=n)["n_samples"]) for n in sizes_of(cold)}
+    at512 = [T for T, ds in paired.items() if 512 in sizes_of(ds)]
+    steps = jaxshear.scene_of(cold).t_over_N
+    out = [
+        "## The runs",
+        "",
+        "At T > 0 the band of every step is drawn from the Gibbs measure over the spanning "
+        "directed paths, P(path) = exp(-E / T) / Z, E the path's summed density, with the "
+        "paper's refresh otherwise ([model.md](../model.md#the-band-at-finite-temperature)); "
+        "T = 0 is the paper's minimal band. Square lattice, site disorder, uniform "
+        "densities on [0, 1), float32 (the Gibbs weights in float32: "
+        "[precision.md](precision.md) compares float64), N x N sites, t = 0 .. "
+        f"{steps:g} N, one scene per temperature (`experiments/temperature/paired_T*.toml`) "
+        f"with one seed ({cold.attrs['seed']}), so that sample i has the same initial field "
+        "at every T: "
+        f"T = {_temps(paired)} at N = "
+        + ", ".join(f"{n} ({counts[n]} samples)" for n in counts if n != 512)
+        + (f"; N = 512 ({counts[512]} samples) at T = {', '.join(f'{T:g}' for T in at512)}"
+           if 512 in counts else "")  # fmt: skip
+        + ". Observables: 1 - <rho>, the Hamming distance d between successive bands, the "
+        "band density rho_SB and the band's energy excess over the ground state of the same "
+        "field.",
+        "",
+    ]
+    if anneal:
+        a0 = next(iter(anneal.values()))
+        acount = {n: int(a0.sel(size=n)["n_samples"]) for n in sizes_of(a0)}
+        out += [
+            f"Annealing (`anneal_T*.toml`, seed {a0.attrs['seed']}): T = {_temps(anneal)} at "
+            + ", ".join(f"N = {n} ({k} samples)" for n, k in acount.items())
+            + f", to t = {jaxshear.scene_of(a0).t_over_N:g} N, paired in the same way.",
+            "",
+        ]
+    out += [
+        "These runs supersede the earlier temperature scenes (`temp_T*.toml`, T = 0.01 .. "
+        "10, seeds 1700 to 1707, so every comparison across T was unpaired, to t = 1000 N "
+        "at N <= 256): their scenes, results and page were removed; the gaps, float32 "
+        "against float64 and the cost of the Gibbs band, which did not depend on them, are "
+        "now [precision.md](precision.md).",
+        "",
+        "## Changes of plan",
+        "",
+        "- The plan ([plans.md](../plans.md), section 1) put the threshold levels (0.25 and "
+        "0.35 for T_c, 0.03 and 0.08 for T_e, 0.4 and 0.6 for T_m) among the systematics of "
+        "a crossover. A level is another criterion, not an error of this one: it moves the "
+        "crossing by 0.04 to 0.16, far more than the sizes differ, so the plan's reading can "
+        "never decide. After the data, each level is read as a criterion of its own (its "
+        "systematic: the interpolations, linear in T, t = 300 N), and \"T_x depends on N\" "
+        "takes the verdict all levels share; the plan's verdict is given beside it. This "
+        "asks more of the claim, not less: it must hold at every level.",
+        "- T = 0.175 was added at N <= 256 after the first runs, by the issue's rule (a "
+        "crossing between grid temperatures more than a factor 1.3 apart gets one between): "
+        "T_e fell between 0.15 and 0.2. At N = 512 the grid starts at T = 0.2, so T_e(512) "
+        "is not bracketed.",
+        "- Annealing: the plan asked whether a small temperature *speeds* the compaction. "
+        "The tests beyond its null line are of the other sign; that side is reported with "
+        "the same threshold (the plan's tests are two-sided).",
+        "",
+    ]
+    return out
+
+
+def _curves(r) -> list[str]:
+    paired = r["paired"]
+    out = [
+        "## The curves",
+        "",
+        "Mean +- standard error over the samples at t = 100 N (d/N and the energy excess per "
+        "band cell: window averages ending there):",
+        "",
+    ]
+    for quantity, title in (
+        ("compaction", "1 - <rho>"),
+        ("excess", "energy excess per band cell"),
+        ("mobility", "d/N"),
+    ):
+        out += [f"{title}:", "", "| N | " + " | ".join(f"T = {T:g}" for T in paired) + " |",
+                "|---|" + "---|" * len(paired)]  # fmt: skip
+        for n in r["sizes"]:
+            cells = []
+            for T, ds in paired.items():
+                if n not in sizes_of(ds):
+                    cells.append("")
+                    continue
+                m, e = A.mean_sem(OBSERVABLE[quantity](ds, n, AT))
+                cells.append(A.fmt(m, e))
+            out.append(f"| {n} | " + " | ".join(cells) + " |")
+        out.append("")
+    return out
+
+
+def _collapse(r) -> list[str]:
+    out = [
+        "## The intermediate-disorder variable",
+        "",
+        "S (the collapse statistic of `jaxshear.analysis.collapse_quality`) of the curves at "
+        f"N = {', '.join(map(str, r['grid_sizes']))} against ln(T N^-a), T > 0; the "
+        f"split-half null ({SPLITS} splits) of the same curves sets the lines:",
+        "",
+        "| quantity | S at a = 0 | S at a = 1/4 | least S (at a) | null 95 % | null 99.7 % |",
+        "|---|---|---|---|---|---|",
+    ]
+    for quantity, label in (("compaction", "1 - <rho>(100 N)"), ("mobility", "d/N(100 N)")):
+        c = r["collapse"][quantity]
+        out.append(
+            f"| {label} | {c['s'][0.0]:.3g} | {c['s'][DP_EXPONENT]:.3g} | {c['s_best']:.3g} "
+            f"({c['best']:g}) | {c['null95']:.3g} | {c['null997']:.3g} |"
+        )
+    out += [
+        "",
+        "The null is small because the paired samples make each curve precise; the curves of "
+        "different N then differ by more than their errors at every exponent a.",
+        "",
+    ]
+    return out
+
+
+def _annealing(r) -> list[str]:
+    tests = r["anneal_tests"]
+    if not tests:
+        return []
+    temps = sorted({k[0] for k in tests})
+    sizes = sorted({k[1] for k in tests})
+    out = [
+        "## Annealing",
+        "",
+        "Delta = (1 - <rho>)_T - (1 - <rho>)_0, paired sample by sample (mean +- standard "
+        "error, z):",
+        "",
+        "| T | N | " + " | ".join(f"t = {tn:g} N" for tn in ANNEAL_TIMES) + " |",
+        "|---|---|" + "---|" * len(ANNEAL_TIMES),
+    ]
+    for T in temps:
+        for n in sizes:
+            cells = []
+            for tn in ANNEAL_TIMES:
+                m, e, z = tests[(T, n, tn)]
+                cells.append(f"{A.fmt(m, e)} ({z:+.1f})")
+            out.append(f"| {T:g} | {n} | " + " | ".join(cells) + " |")
+    at01 = [v for k, v in tests.items() if k[0] == 0.01]
+    if at01:
+        zmin = min(v[2] for v in at01)
+        zmax = max(v[2] for v in at01)
+        out += [
+            "",
+            "The earlier hint (T = 0.01 below T = 0 by 2.6 standard errors in the unpaired "
+            f"runs) against the plan's rule: paired, T = 0.01 gives z = {zmin:+.2f} to "
+            f"{zmax:+.2f} over its {len(at01)} tests, none beyond {ANNEAL_Z}.",
+        ]
+    out.append("")
+    return out
+
+
+def _decide(r) -> list[str]:
+    return [
+        "## What would decide the open questions",
+        "",
+        "- The size dependence of a crossover, where the levels disagree or a level cannot "
+        "decide: N = 512 at every grid temperature and N = 1024 near the crossings, with "
+        "the same seed.",
+        "- Annealing: whether T <= 0.01 speeds the compaction at all needs more samples; "
+        "the 95 % bound above says how small an effect these data exclude.",
+        "",
+    ]
 
 
 def _tables(r, results: Path) -> list[str]:
@@ -447,17 +680,18 @@ def _tables(r, results: Path) -> list[str]:
         out += [
             f"### {title}",
             "",
-            "| N | value +- stat | syst | interpolations (half range) | " + " | ".join(keys) + " |",
-            "|---|---|---|---|" + "---|" * len(keys),
+            "| N | value +- stat | syst, the plan's | syst, one level | interpolations "
+            "(half range) | " + " | ".join(keys) + " |",
+            "|---|---|---|---|---|" + "---|" * len(keys),
         ]
         for n, (cr, syst, alt) in rows.items():
             out.append(
-                f"| {n} | {A.fmt(cr.value, cr.stat)} | {syst:.2g} | {cr.syst:.2g} | "
+                f"| {n} | {A.fmt(cr.value, cr.stat)} | {syst:.2g} | "
+                f"{same_criterion_syst(cr, alt):.2g} | {cr.syst:.2g} | "
                 + " | ".join(A.fmt(alt[k]) for k in keys)
                 + " |"
             )
         out.append("")
-    out += ["## Timings", "", timings_line(results, ("paired_", "anneal_"))]
     return out
 
 
