@@ -206,7 +206,7 @@ def findings(r):
             SUPPORTED if all(pos) else CANNOT_DECIDE if any(pos) else NOT_SUPPORTED,
         )
     )
-    rows, above = [], []
+    rows, above, zs = [], [], []
     for (n, t), v in r.items():
         c = v["canyon"]
         rows.append(
@@ -214,14 +214,29 @@ def findings(r):
             f"against {A.fmt(c.null, c.null_err)} in shuffled fields (z = {c.z:.2g})"
         )
         above.append(c.z >= SIG)
+        zs.append(c.z)
     F.append(
         A.Finding(
             "The band sits in a canyon of density beyond what a minimal path selects",
             "; ".join(rows),
-            SUPPORTED if all(above) else CANNOT_DECIDE if any(above) else NOT_SUPPORTED,
+            SUPPORTED
+            if all(above)
+            else CANNOT_DECIDE
+            if any(above) or not all(np.isfinite(z) for z in zs)
+            else NOT_SUPPORTED,
+            "not supported needs z < 3 with a finite z at every snapshot",
         )
     )
     return F
+
+
+def _snapshot_plan(r) -> dict:
+    """{N: (snapshot steps, samples per snapshot)} of the analysed runs."""
+    out = {}
+    for (n, t), v in r.items():
+        steps, _ = out.get(n, ([], 0))
+        out[n] = ([*steps, t], len(v["clusters"][2]))
+    return out
 
 
 def write_page(r, docs: Path, results: Path) -> Path:
@@ -234,6 +249,19 @@ def write_page(r, docs: Path, results: Path) -> Path:
         "",
         A.findings_block(findings(r)),
         "",
+        "## The runs and the changes of plan",
+        "",
+        "Square lattice, site disorder, uniform densities on [0, 1), N x N sites to "
+        "t = 4000 N (16 samples per size); the snapshots hold each cell's density and the "
+        "step of its last refresh (-1: never). The plan asked for snapshots at t/N = 10, "
+        "100, 1000 and 4000 of every sample; to keep the committed files within the "
+        "issue's 30 MB, the runs took "
+        + "; ".join(
+            f"N = {n}: t/N = {', '.join(f'{t / n:g}' for t in steps)} of {count} samples"
+            for n, (steps, count) in _snapshot_plan(r).items()
+        )
+        + ". Every other number of the plan is as planned.",
+        "",
         "## Profiles around the band (mean over the snapshot samples)",
         "",
         "| N | t/N | offset | density | age / t |",
@@ -244,6 +272,8 @@ def write_page(r, docs: Path, results: Path) -> Path:
         dens = np.mean([p[1] for p in v["profiles"]], axis=0)
         age = np.mean([p[2] for p in v["profiles"]], axis=0) / t
         for k in (0, 1, 2, 3, 5, 10, 20):
+            if not np.any(off == k):  # a column shorter than the offset
+                continue
             i = int(np.flatnonzero(off == k)[0])
             lines.append(f"| {n} | {t / n:g} | {k} | {dens[i]:.4g} | {age[i]:.3g} |")
     lines += ["", timings_line(results, ("ages_",))]
