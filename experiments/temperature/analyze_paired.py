@@ -556,8 +556,9 @@ def _runs(r, results: Path) -> list[str]:
         "T_e fell between 0.15 and 0.2. At N = 512 the grid starts at T = 0.2, so T_e(512) "
         "is not bracketed.",
         "- Annealing: the plan asked whether a small temperature *speeds* the compaction. "
-        "The tests beyond its null line are of the other sign; that side is reported with "
-        "the same threshold (the plan's tests are two-sided).",
+        "Most of the tests beyond its null line are of the other sign (the findings count "
+        "them); that side is reported with the same threshold (the plan's tests are "
+        "two-sided).",
         "",
     ]
     return out
