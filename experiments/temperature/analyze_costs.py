@@ -144,9 +144,9 @@ def gaps_section(gaps) -> list[str]:
         f"The paired scenes' temperatures ([README.md](README.md)) run from T = {temps[0]:g}, "
         f"{lo_gap / temps[0]:.1f} times below the smallest median gap of a uniform field "
         f"({lo_gap:.3f}), to T = {temps[-1]:g}, {temps[-1] / hi_gap:.2f} of the largest median "
-        f"gap of an aged field ({hi_gap:.2f}); the annealing scenes go down to T = {cold[0]:g}, "
-        f"{lo_gap / cold[0]:.0f} times below the smallest uniform gap. The aged gap grows with N: a weighted fit of "
-        "median gap ~ N^z gives "
+        f"gap of an aged field ({hi_gap:.2f}); the annealing scenes go down to "
+        f"T = {cold[0]:g}, {lo_gap / cold[0]:.0f} times below the smallest uniform gap. The "
+        "aged gap grows with N: a weighted fit of median gap ~ N^z gives "
         + (fit.quality() if fit.rejected else fit.describe("z", 2))
         + f" (errors of the medians by a bootstrap over the samples, {N_BOOT} replicas; "
         "three sizes, one degree of freedom).",

@@ -345,8 +345,7 @@ def findings(r) -> list:
             A.Finding(
                 f"{sym} depends on N ({what}, in ln T; value +- stat +- syst)",
                 f"{sym} = {vals} at N = {sizes}; with each threshold a criterion of its own "
-                "(syst: the interpolations, linear in T, t = 300 N): "
-                + _levels_text(c["levels"]),
+                "(syst: the interpolations, linear in T, t = 300 N): " + _levels_text(c["levels"]),
                 verdict,
                 f"the common verdict of the {len(c['levels'])} thresholds, a change of plan "
                 "after the data (see 'Changes of plan'); the plan's reading, with the "
@@ -518,8 +517,11 @@ def _runs(r, results: Path) -> list[str]:
         "at every T: "
         f"T = {_temps(paired)} at N = "
         + ", ".join(f"{n} ({counts[n]} samples)" for n in counts if n != 512)
-        + (f"; N = 512 ({counts[512]} samples) at T = {', '.join(f'{T:g}' for T in at512)}"
-           if 512 in counts else "")  # fmt: skip
+        + (
+            f"; N = 512 ({counts[512]} samples) at T = {', '.join(f'{T:g}' for T in at512)}"
+            if 512 in counts
+            else ""
+        )
         + ". Observables: 1 - <rho>, the Hamming distance d between successive bands, the "
         "band density rho_SB and the band's energy excess over the ground state of the same "
         "field.",
@@ -548,7 +550,7 @@ def _runs(r, results: Path) -> list[str]:
         "a crossover. A level is another criterion, not an error of this one: it moves the "
         "crossing by 0.04 to 0.16, far more than the sizes differ, so the plan's reading can "
         "never decide. After the data, each level is read as a criterion of its own (its "
-        "systematic: the interpolations, linear in T, t = 300 N), and \"T_x depends on N\" "
+        'systematic: the interpolations, linear in T, t = 300 N), and "T_x depends on N" '
         "takes the verdict all levels share; the plan's verdict is given beside it. This "
         "asks more of the claim, not less: it must hold at every level.",
         "- T = 0.175 was added at N <= 256 after the first runs, by the issue's rule (a "
@@ -578,11 +580,15 @@ def _curves(r) -> list[str]:
         ("excess", "energy excess per band cell"),
         ("mobility", "d/N"),
     ):
-        out += [f"{title}:", "", "| N | " + " | ".join(f"T = {T:g}" for T in paired) + " |",
-                "|---|" + "---|" * len(paired)]  # fmt: skip
+        out += [
+            f"{title}:",
+            "",
+            "| N | " + " | ".join(f"T = {T:g}" for T in paired) + " |",
+            "|---|" + "---|" * len(paired),
+        ]
         for n in r["sizes"]:
             cells = []
-            for T, ds in paired.items():
+            for ds in paired.values():
                 if n not in sizes_of(ds):
                     cells.append("")
                     continue
