@@ -662,16 +662,32 @@ def _annealing(r) -> list[str]:
 
 
 def _decide(r) -> list[str]:
-    return [
-        "## What would decide the open questions",
-        "",
-        "- The size dependence of a crossover, where the levels disagree or a level cannot "
-        "decide: N = 512 at every grid temperature and N = 1024 near the crossings, with "
-        "the same seed.",
+    rows = r["cross"]["mobility"]["rows"]
+    found = r["cross"]["mobility"]["found"]
+    excess = r["cross"]["excess"]["found"]
+    out = ["## What would decide the open questions", ""]
+    level = r["cross"]["mobility"]["levels"].get(MOBILITY)
+    if len(found) >= 2 and level and not level[3].rejected:
+        a, b = found[-2], found[-1]
+        z = level[3].value("z")
+        out.append(
+            f"- Whether T_m saturates: it moved by {rows[b][0].value - rows[a][0].value:+.4f} "
+            f"from N = {a} to {b}, where the power law N^z fitted at level {MOBILITY:g} "
+            f"(z = {z:.2g}) predicts about {rows[a][0].value * ((b / a) ** z - 1):+.4f}: "
+            f"N = {2 * b} at the temperatures around T_m would tell a power law from a "
+            "finite limit."
+        )
+    if excess and max(excess) < max(r["sizes"]):
+        out.append(
+            f"- T_e at N = {max(r['sizes'])}: its grid starts at T = 0.2, above T_e; "
+            "T = 0.15 and 0.175 there would bracket it."
+        )
+    out += [
         "- Annealing: whether T <= 0.01 speeds the compaction at all needs more samples; "
         "the 95 % bound above says how small an effect these data exclude.",
         "",
     ]
+    return out
 
 
 def _tables(r, results: Path) -> list[str]:
@@ -693,8 +709,8 @@ def _tables(r, results: Path) -> list[str]:
         ]
         for n, (cr, syst, alt) in rows.items():
             out.append(
-                f"| {n} | {A.fmt(cr.value, cr.stat)} | {syst:.2g} | "
-                f"{same_criterion_syst(cr, alt):.2g} | {cr.syst:.2g} | "
+                f"| {n} | {A.fmt(cr.value, cr.stat)} | {A.fmt(syst, digits=2)} | "
+                f"{A.fmt(same_criterion_syst(cr, alt), digits=2)} | {A.fmt(cr.syst, digits=2)} | "
                 + " | ".join(A.fmt(alt[k]) for k in keys)
                 + " |"
             )
