@@ -344,7 +344,8 @@ def parts_main(
 def timings_line(results: Path, prefixes: tuple[str, ...] = ("",)) -> str:
     """One sentence on the wall time of the finished (not smoke) parts of the scenes whose
     names start with one of ``prefixes``, from ``RESULTS/timings.json``, and the CPUs
-    they ran on ("" when there is no such part)."""
+    they ran on ("" when there is no such part), with the note of any part that has one
+    (a wall time that includes time stopped, say)."""
     path = Path(results) / "timings.json"
     if not path.exists():
         return ""
@@ -357,9 +358,15 @@ def timings_line(results: Path, prefixes: tuple[str, ...] = ("",)) -> str:
         return ""
     cpus = sorted({f"{e['cpu']['cpu_model']} ({e['cpu']['xla_cpu_isa']})" for e in log})
     minutes = sum(e["wall_s"] for e in log) / 60
+    notes = "".join(
+        f" Part {e['scene']} N = {e['size']} samples {e['samples'][0]}-{e['samples'][1] - 1}: "
+        f"{e['note']}."
+        for e in log
+        if e.get("note")
+    )
     return (
         f"Runs: {len(log)} parts, {minutes:.1f} minutes of wall time (results/timings.json), "
-        f"on {', '.join(cpus)}."
+        f"on {', '.join(cpus)}.{notes}"
     )
 
 

@@ -68,6 +68,48 @@ def test_band_profile_on_a_known_canyon():
     assert np.all(np.isfinite(p2))
 
 
+def _flood_fill_sizes(mask):
+    """Brute force: a stack flood fill, open in x, periodic in y."""
+    length, width = mask.shape
+    seen = np.zeros(mask.shape, bool)
+    sizes = []
+    for x0, y0 in zip(*np.nonzero(mask), strict=True):
+        if seen[x0, y0]:
+            continue
+        seen[x0, y0], stack, count = True, [(x0, y0)], 0
+        while stack:
+            x, y = stack.pop()
+            count += 1
+            for nx, ny in ((x - 1, y), (x + 1, y), (x, (y - 1) % width), (x, (y + 1) % width)):
+                if 0 <= nx < length and mask[nx, ny] and not seen[nx, ny]:
+                    seen[nx, ny] = True
+                    stack.append((nx, ny))
+        sizes.append(count)
+    return sorted(sizes)
+
+
+def test_cluster_sizes_match_a_flood_fill_and_wrap_in_y_only():
+    from jaxshear.analysis import cluster_sizes, random_placement_null
+
+    rng = np.random.default_rng(3)
+    for fill in (0.0, 0.2, 0.55, 0.8, 1.0):  # below, near and above percolation
+        for shape in ((1, 7), (7, 1), (13, 9), (40, 32)):
+            mask = rng.random(shape) < fill
+            assert sorted(cluster_sizes(mask)) == _flood_fill_sizes(mask), (fill, shape)
+    ring = np.zeros((4, 6), bool)
+    ring[1] = True  # one row of x across the periodic y: a single cluster
+    assert list(cluster_sizes(ring)) == [6]
+    ends = np.zeros((4, 6), bool)
+    ends[0, 2] = ends[3, 2] = True  # first and last x are not neighbours
+    assert list(cluster_sizes(ends)) == [1, 1]
+    with pytest.raises(ValueError, match="mask: shape"):
+        cluster_sizes(np.zeros(5, bool))
+    null = random_placement_null(ring, placements=20, seed=1)
+    assert null.shape == (20, 2)
+    assert np.all((null[:, 0] >= 1) & (null[:, 0] <= 6))
+    np.testing.assert_array_equal(null, random_placement_null(ring, placements=20, seed=1))
+
+
 def test_crossing_time_bootstrap_error_shrinks_with_samples():
     from jaxshear.analysis import crossing_time_bootstrap
 

@@ -52,40 +52,12 @@ def snapshots(ds, n):
     return t, ds[f"snapshots_N{n}"].values.astype(float), ds[f"last_refresh_N{n}"].values
 
 
-def clusters(mask):
-    """Sizes of the 4-neighbour clusters of True cells, periodic in y (axis 1), open in x."""
-    length, width = mask.shape
-    label = -np.ones(mask.shape, np.int64)
-    sizes = []
-    for x0, y0 in zip(*np.nonzero(mask), strict=True):
-        if label[x0, y0] >= 0:
-            continue
-        k = len(sizes)
-        stack, count = [(x0, y0)], 0
-        label[x0, y0] = k
-        while stack:
-            x, y = stack.pop()
-            count += 1
-            for nx, ny in ((x - 1, y), (x + 1, y), (x, (y - 1) % width), (x, (y + 1) % width)):
-                if 0 <= nx < length and mask[nx, ny] and label[nx, ny] < 0:
-                    label[nx, ny] = k
-                    stack.append((nx, ny))
-        sizes.append(count)
-    return np.array(sizes, np.int64)
-
-
-def cluster_test(mask, rng):
+def cluster_test(mask, seed):
     """(largest, mean size) of the clusters of ``mask`` and of PLACEMENTS random placements
-    of the same number of cells."""
-    sizes = clusters(mask)
-    k = int(mask.sum())
-    null = []
-    for _ in range(PLACEMENTS):
-        m = np.zeros(mask.size, bool)
-        m[rng.choice(mask.size, k, replace=False)] = True
-        s = clusters(m.reshape(mask.shape))
-        null.append((s.max() if s.size else 0, s.mean() if s.size else 0.0))
-    return (sizes.max() if sizes.size else 0, sizes.mean() if sizes.size else 0.0), np.array(null)
+    of the same number of cells (the library's random-placement null, seeded per mask)."""
+    sizes = A.cluster_sizes(mask)
+    data = (sizes.max(), sizes.mean()) if sizes.size else (0, 0.0)
+    return data, A.random_placement_null(mask, placements=PLACEMENTS, seed=seed)
 
 
 def spearman(a, b):
@@ -95,14 +67,15 @@ def spearman(a, b):
 
 
 def analyse(runs):
-    rng = np.random.default_rng(SEED)
     out = {}
     for n, ds in runs.items():
         t, rho, last = snapshots(ds, n)
         for j, step in enumerate(t):
             never = last[:, j] == -1
             frac = float(never.mean())
-            tests = [cluster_test(never[q], rng) for q in range(never.shape[0])]
+            tests = [
+                cluster_test(never[q], seed=SEED + 1000 * j + q) for q in range(never.shape[0])
+            ]
             data = np.array([d for d, _ in tests])
             null = np.concatenate([nl for _, nl in tests])
             beyond = [bool(d[0] > nl[:, 0].max() or d[1] > nl[:, 1].max()) for d, nl in tests]

@@ -12,7 +12,8 @@ file alike. docs/api.md lists it; docs/statistics.md says what each verdict rest
 - :mod:`~jaxshear.analysis.crossings`: crossings with three interpolations (systematic =
   half their range) and bootstrap errors; threshold scans.
 - :mod:`~jaxshear.analysis.nulls`: the shuffled-field null, the homogeneous refresh null,
-  the band profile, the check that two results are paired.
+  the band profile, cluster sizes against random placements, the check that two results
+  are paired.
 - :mod:`~jaxshear.analysis.report`: numbers with errors, verdict words, findings blocks.
 - :mod:`~jaxshear.analysis.lpp`: the last-passage-percolation embedding and moments.
 
@@ -69,10 +70,12 @@ from jaxshear.analysis.nulls import (
     NotPaired,
     ShuffledNull,
     band_profile,
+    cluster_sizes,
     homogeneous_age_distribution,
     homogeneous_refresh_fraction,
     near_far,
     pairing,
+    random_placement_null,
     require_paired,
     shuffled_field_null,
 )
@@ -121,6 +124,7 @@ __all__ = [
     "bootstrap",
     "bootstrap_covariance",
     "calibrated_p",
+    "cluster_sizes",
     "collapse_quality",
     "collapse_test",
     "constancy_test",
@@ -153,6 +157,7 @@ __all__ = [
     "p_value",
     "pairing",
     "pooled_null",
+    "random_placement_null",
     "require_paired",
     "resampled_means",
     "rise_time",

@@ -1,7 +1,8 @@
 """Nulls: what a claim is measured against. The shuffled-field null for a density profile
 next to the band (the same field values, permuted, with their own minimal path), the
 homogeneous null model of refresh ages and counts, the density profile against the band,
-and the check that two results are paired before a paired comparison is made."""
+the clusters of a set of cells against as many cells placed at random, and the check that
+two results are paired before a paired comparison is made."""
 
 from __future__ import annotations
 
@@ -133,6 +134,55 @@ def shuffled_field_null(
     m, e = mean_sem(np.array(data))
     nm, ne = mean_sem(np.array(null))
     return ShuffledNull(m, e, nm, ne, shuffles)
+
+
+def cluster_sizes(mask) -> np.ndarray:
+    """Sizes of the 4-neighbour clusters of the True cells of a 2-D ``mask`` (L, W): open
+    in x (axis 0), periodic in y (axis 1), as the lattice is. Hook-and-jump connected
+    components in NumPy (each edge hooks the larger root onto the smaller, then pointer
+    jumping to the roots; repeated until no edge joins two roots): O(cells log cells)."""
+    mask = np.asarray(mask, dtype=bool)
+    if mask.ndim != 2:
+        raise ValueError(f"mask: shape {mask.shape}; a cluster count needs a 2-D (L, W) mask")
+    idx = np.arange(mask.size).reshape(mask.shape)
+    ux = idx[:-1][mask[:-1] & mask[1:]]  # x-neighbours, open ends
+    vx = idx[1:][mask[:-1] & mask[1:]]
+    up = np.roll(mask, -1, axis=1)
+    uy = idx[mask & up]  # y-neighbours, periodic
+    vy = np.roll(idx, -1, axis=1)[mask & up]
+    u, v = np.concatenate([ux, uy]), np.concatenate([vx, vy])
+    root = np.arange(mask.size)
+    while True:
+        ru, rv = root[u], root[v]
+        apart = ru != rv
+        if not apart.any():
+            break
+        ru, rv = ru[apart], rv[apart]
+        np.minimum.at(root, np.maximum(ru, rv), np.minimum(ru, rv))
+        while True:  # pointer jumping: every cell to its root
+            nxt = root[root]
+            if np.array_equal(nxt, root):
+                break
+            root = nxt
+    counts = np.bincount(root[mask.ravel()], minlength=mask.size)
+    return counts[counts > 0]
+
+
+def random_placement_null(mask, placements: int = 100, seed: int = 0) -> np.ndarray:
+    """(largest cluster, mean cluster size) of ``placements`` random placements of as many
+    cells as ``mask`` holds on its lattice (:func:`cluster_sizes`; fixed ``seed``): what
+    cells with no tendency to gather give. Returns an array (placements, 2)."""
+    mask = np.asarray(mask, dtype=bool)
+    rng = np.random.default_rng(seed)
+    k = int(mask.sum())
+    out = np.zeros((placements, 2))
+    for i in range(placements):
+        m = np.zeros(mask.size, bool)
+        m[rng.choice(mask.size, k, replace=False)] = True
+        s = cluster_sizes(m.reshape(mask.shape))
+        if s.size:
+            out[i] = s.max(), s.mean()
+    return out
 
 
 class NotPaired(ValueError):
