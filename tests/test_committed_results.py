@@ -325,6 +325,11 @@ def test_the_committed_results_are_all_there():
         "aging/results/aging_density_correlation.nc",
         *(f"temperature/results/paired_T{t}.nc" for t in TEMPERATURES),
         *(f"temperature/results/anneal_T{t}.nc" for t in ANNEALING),
+        "aging/results/aging_long.nc",
+        "hierarchical/results/hier_late.nc",
+        "jumps/results/walls.nc",
+        "ages/results/ages_N256.nc",
+        "ages/results/ages_N512.nc",
     }
 
 

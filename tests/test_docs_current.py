@@ -2,7 +2,7 @@
 on the committed results (text only, no figures, each in a process of its own) and must
 reproduce the committed files byte for byte (docs/paper, docs/hierarchical, docs/aging,
 docs/temperature/precision.md, and the pages of issue 28's studies: docs/temperature,
-docs/jumps, docs/aging/long.md, docs/hierarchical/late.md)."""
+docs/jumps, docs/aging/long.md, docs/hierarchical/late.md, docs/ages)."""
 
 from pathlib import Path
 
@@ -50,6 +50,10 @@ SCRIPTS = [
         ("long.md",),
         marks=pytest.mark.extended,
     ),
+    # the age maps: cluster nulls and the shuffled-field canyon (about 20 s)
+    pytest.param(
+        "experiments/ages/analyze.py", "docs/ages", ("README.md",), marks=pytest.mark.extended
+    ),
 ]
 # scripts that make no figures
 NO_FIGURES = (
@@ -58,6 +62,7 @@ NO_FIGURES = (
     "analyze_costs.py",
     "analyze_paired.py",
     "analyze_late.py",
+    "ages/analyze.py",
 )
 
 

@@ -139,12 +139,17 @@ def findings(r):
     verdict = (
         SUPPORTED if regions == total else NOT_SUPPORTED if isolated == total else CANNOT_DECIDE
     )
+    means = [v["clusters"][0][:, 1].mean() for v in r.values()]
+    largest = [v["clusters"][0][:, 0].mean() for v in r.values()]
     F.append(
         A.Finding(
             "The cells never refreshed form regions, not isolated cells (4-neighbour clusters "
             f"against {PLACEMENTS} random placements of as many cells)",
             "; ".join(rows),
             verdict,
+            "regions in the plan's sense: clustered beyond every random placement; the "
+            f"clusters stay small, of mean size {min(means):.3g}-{max(means):.3g} cells and the "
+            f"largest {min(largest):.3g}-{max(largest):.3g} on average",
         )
     )
     rows, dense = [], []
@@ -163,20 +168,26 @@ def findings(r):
             "them above the initial law's quantile of their fraction)",
             "; ".join(rows),
             verdict,
-            "a cell never refreshed holds its initial density",
+            "a mix: a cell never refreshed holds its initial density, denser than the law's "
+            "mean 0.5 but not only the densest",
         )
     )
-    rows, pos = [], []
+    rows, pos, neg = [], [], []
     for (n, t), v in r.items():
         m, e = v["corr"]
         rows.append(f"N = {n}, t = {t / n:g} N: {A.fmt(m, e)}")
         pos.append(m - SIG * e > 0)
+        neg.append(m + SIG * e < 0)
     F.append(
         A.Finding(
             "Older cells are denser (Spearman correlation of age and density over the cells, "
             "per sample)",
             "; ".join(rows),
             SUPPORTED if all(pos) else CANNOT_DECIDE if any(pos) else NOT_SUPPORTED,
+            "the correlation is negative beyond 3 errors at every snapshot: the young cells "
+            "beside the band are the densest, as the profiles below show"
+            if all(neg)
+            else "",
         )
     )
     rows, above, zs = [], [], []
