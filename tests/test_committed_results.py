@@ -57,7 +57,11 @@ def short_steps(scene, n: int) -> int:
     cells = (
         n * n if scene.disorder == "site" else (n - 1) * n * (3 if scene.lattice == "square" else 2)
     )
-    return min(full, MAX_STEPS, max(64, MAX_CELL_STEPS // cells))
+    steps = min(full, MAX_STEPS, max(64, MAX_CELL_STEPS // cells))
+    waiting = scene.model(n).waiting_times
+    if waiting and waiting[0] > steps:  # reach the first waiting time and a grid point past it
+        steps = min(full, -(-5 * waiting[0] // 4))
+    return steps
 
 
 def sample_ranges(count: int) -> list[tuple[int, int]]:
@@ -326,6 +330,7 @@ def test_the_committed_results_are_all_there():
         *(f"temperature/results/paired_T{t}.nc" for t in TEMPERATURES),
         *(f"temperature/results/anneal_T{t}.nc" for t in ANNEALING),
         "aging/results/aging_long.nc",
+        "aging/results/aging_long_N256.nc",
         "hierarchical/results/hier_late.nc",
         "jumps/results/walls.nc",
         "ages/results/ages_N256.nc",

@@ -35,6 +35,9 @@ SEED = 28
 AGREE, DRIFT = 2.0, 3.0
 DRIFT_FROM = 100.0  # "keeps drifting": one mu rejected over the windows at t_w >= this N
 SLOPE_WIDTH, SLOPE_STEP = 9, 8  # local exponents over half a decade (16 points per decade)
+# two sizes' windows are the same t/N within half a grid spacing: each size's windows
+# start at its first grid point at or after 10 N, and these lie up to a spacing apart
+MATCH = 0.5 * np.log(10) / 16
 FIT_FROM = 100.0  # the fits of 1 - <rho>(t) use t >= this many N ...
 FIT_POINTS_PER_DECADE = 4  # ... at this many points per decade (a well-conditioned covariance)
 N_CALIBRATE = 200  # bootstrap curves that calibrate a fit's p-value
@@ -242,7 +245,7 @@ def findings(r):
         pairs = []
         for i, c in enumerate(a.centres / sizes[0]):
             j = int(np.argmin(np.abs(np.log(b.centres / sizes[-1] / c))))
-            if abs(np.log(b.centres[j] / sizes[-1] / c)) < 0.05 and np.isfinite(a.values[i]):
+            if abs(np.log(b.centres[j] / sizes[-1] / c)) < MATCH and np.isfinite(a.values[i]):
                 pairs.append((c, a.values[i] - b.values[j], np.hypot(a.errors[i], b.errors[j])))
         lower = sum(d >= DRIFT * e for _, d, e in pairs)
         higher = sum(-d >= DRIFT * e for _, d, e in pairs)
@@ -255,7 +258,8 @@ def findings(r):
             A.Finding(
                 f"s is lower at N = {sizes[-1]} than at N = {sizes[0]} at the same t/N",
                 f"lower by {DRIFT:g} or more errors in {lower} of {len(pairs)} half-decade "
-                f"windows, higher in {higher}; differences "
+                f"windows (matched within half a grid spacing of t/N), higher in {higher}; "
+                "differences "
                 + ", ".join(f"{d:+.3f} +- {e:.2g} at {c:.3g} N" for c, d, e in pairs),
                 verdict,
             )
