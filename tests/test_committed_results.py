@@ -271,6 +271,18 @@ EXTENDED = {
 ISSUE_28 = ("paired_", "anneal_", "aging_long", "hier_late", "walls", "ages_")
 EXTENDED |= {label(p) for p in RESULTS if p.name.startswith(ISSUE_28)}
 EXTENDED -= {"temperature/results/paired_T0p1.nc"}
+# so do these with a file of their code path in the default pass: the hierarchical
+# lattice's other b, s (hier_b2s2 default), the tilted bond variant (the tilted site and
+# square bond variants default), and the tilted and density-correlation aging scenes
+# (aging_square_site default; the two-time observables against the NumPy reference in
+# test_dynamics.py and their definitions in test_aging.py)
+EXTENDED |= {
+    "hierarchical/results/hier_b2s3.nc",
+    "hierarchical/results/hier_b3s2.nc",
+    "paper/results/variant_tilted_bond.nc",
+    "aging/results/aging_tilted_site.nc",
+    "aging/results/aging_density_correlation.nc",
+}
 TEMPERATURES = ("0", "0p1", "0p15", "0p175", "0p2", "0p25", "0p3", "0p35", "0p45", "0p6", "1")
 ANNEALING = ("0", "0p003", "0p01", "0p03")
 
