@@ -11,12 +11,17 @@ from repo_copy import script
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# the default suite checks docs/paper (7 s) and docs/temperature/precision.md (1 s); the
+# the default suite checks docs/temperature/precision.md (1 s); docs/paper (11-13 s), the
 # longer analyses of docs/hierarchical and docs/aging (17 s and 44 s on a 2-core AMD EPYC:
 # their split-half nulls and exponent bootstraps) and issue 28's pages run in .ci/run's
 # extended pass
 SCRIPTS = [
-    ("experiments/paper/make_figures.py", "docs/paper", ("README.md", "claims.md")),
+    pytest.param(
+        "experiments/paper/make_figures.py",
+        "docs/paper",
+        ("README.md", "claims.md"),
+        marks=pytest.mark.extended,
+    ),
     pytest.param(
         "experiments/hierarchical/make_figures.py",
         "docs/hierarchical",

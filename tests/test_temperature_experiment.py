@@ -38,6 +38,7 @@ finally:
         sys.modules["scenes"] = _held
 
 
+@pytest.mark.extended  # 9 s; the runner's parts at smoke sizes, not a kernel path
 def test_the_temperature_parts_merge_into_their_scene_and_pair_across_temperatures(tmp_path):
     jobs = [("anneal_T0p03", 6, 1), ("anneal_T0p03", 8, 2), ("anneal_T0", 6, 1)]
     status = scenes.run_parts(
