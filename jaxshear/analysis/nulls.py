@@ -140,7 +140,8 @@ def cluster_sizes(mask) -> np.ndarray:
     """Sizes of the 4-neighbour clusters of the True cells of a 2-D ``mask`` (L, W): open
     in x (axis 0), periodic in y (axis 1), as the lattice is. Hook-and-jump connected
     components in NumPy (each edge hooks the larger root onto the smaller, then pointer
-    jumping to the roots; repeated until no edge joins two roots): O(cells log cells)."""
+    jumping to the roots; repeated until no edge joins two roots: a few passes for small
+    clusters, more for long winding ones)."""
     mask = np.asarray(mask, dtype=bool)
     if mask.ndim != 2:
         raise ValueError(f"mask: shape {mask.shape}; a cluster count needs a 2-D (L, W) mask")
